@@ -1,0 +1,1 @@
+//! skimmer-sim: the skimmer robot.
