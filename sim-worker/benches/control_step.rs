@@ -1,0 +1,62 @@
+//! Criterion benches of the 5 ms control step and its parts.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use skimmer_sim::experiments::paper::fig8_setting;
+use skimmer_sim::guidance::PurePursuit;
+use skimmer_sim::vessel::{BodyForces, VesselParams, VesselState, integrator::rk4_step};
+use skimmer_sim::{Mode, Robot, RobotParams};
+use std::hint::black_box;
+
+fn robot() -> Robot {
+    let s = fig8_setting();
+    let params = RobotParams {
+        guidance: s.guidance,
+        ..RobotParams::default()
+    };
+    let mut r = Robot::new(
+        params,
+        VesselState::at_rest(s.start[0], s.start[1], s.start[2]),
+    );
+    r.set_path(&s.waypoints);
+    r
+}
+
+fn benches(c: &mut Criterion) {
+    let mut r = robot();
+    c.bench_function("robot_step (guidance+PI+thrusters+RK4)", |b| {
+        b.iter(|| {
+            let rec = r.step();
+            if rec.mode == Mode::Finished {
+                r = robot();
+            }
+            black_box(rec)
+        })
+    });
+    let p = VesselParams::default();
+    let s = VesselState {
+        x: 1.0,
+        y: 2.0,
+        theta: 0.3,
+        v_x: 1.8,
+        v_y: 0.02,
+        omega: 0.1,
+    };
+    let f = BodyForces::from_thrusts(2000.0, 2500.0, 2.0);
+    c.bench_function("rk4_step", |b| {
+        b.iter(|| rk4_step(black_box(&p), black_box(&s), black_box(&f), 0.005))
+    });
+    let pp = PurePursuit::new(fig8_setting().guidance);
+    c.bench_function("improved_pure_pursuit", |b| {
+        b.iter(|| {
+            pp.step(
+                black_box((1.0, 29.0, 0.1)),
+                1.9,
+                [-40.0, 30.0],
+                [30.0, 30.0],
+            )
+        })
+    });
+}
+
+criterion_group!(control, benches);
+criterion_main!(control);

@@ -1,0 +1,226 @@
+//! SVG plots of the experiments, laid out like the paper's figures (plotters, SVG backend).
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// Palette for series, in order.
+const COLORS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
+
+/// A plotting failure, with the file it concerns.
+#[derive(Debug, thiserror::Error)]
+#[error("plot {file}: {message}")]
+pub struct PlotError {
+    file: String,
+    message: String,
+}
+
+/// One line of a plot.
+#[derive(Debug, Clone)]
+pub struct Line {
+    /// legend text
+    pub label: String,
+    /// (x, y) points
+    pub points: Vec<(f64, f64)>,
+    /// dashed (references) or solid (measurements)
+    pub dashed: bool,
+    /// index into the palette
+    pub color: usize,
+}
+
+impl Line {
+    /// A solid line.
+    pub fn solid(label: impl Into<String>, color: usize, points: Vec<(f64, f64)>) -> Self {
+        Self {
+            label: label.into(),
+            points,
+            dashed: false,
+            color,
+        }
+    }
+
+    /// A dashed line.
+    pub fn dashed(label: impl Into<String>, color: usize, points: Vec<(f64, f64)>) -> Self {
+        Self {
+            dashed: true,
+            ..Self::solid(label, color, points)
+        }
+    }
+}
+
+/// A chart: lines over shared axes.
+#[derive(Debug, Clone, Default)]
+pub struct Chart {
+    /// title above the chart
+    pub title: String,
+    /// x-axis label
+    pub x_label: String,
+    /// y-axis label
+    pub y_label: String,
+    /// the lines
+    pub lines: Vec<Line>,
+    /// waypoints drawn as labelled markers (path charts)
+    pub waypoints: Vec<[f64; 2]>,
+    /// fixed ranges (x0, x1, y0, y1); otherwise fitted to the data
+    pub bounds: Option<[f64; 4]>,
+    /// keep 1 m = 1 m on both axes (path charts)
+    pub equal_aspect: bool,
+}
+
+/// How charts are arranged on the page.
+#[derive(Debug, Clone, Copy)]
+pub enum Layout {
+    /// one chart above the other
+    Column,
+    /// the first chart on the left half, the others stacked on the right
+    PathAndSeries,
+    /// charts side by side
+    Row,
+}
+
+/// Writes `charts` into one SVG file.
+pub fn write_svg(
+    file: &Path,
+    size: (u32, u32),
+    layout: Layout,
+    charts: &[Chart],
+) -> Result<(), PlotError> {
+    let err = |e: &dyn std::fmt::Display| PlotError {
+        file: file.display().to_string(),
+        message: e.to_string(),
+    };
+    let root = SVGBackend::new(file, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let areas: Vec<DrawingArea<SVGBackend, Shift>> = match layout {
+        Layout::Column => root.split_evenly((charts.len(), 1)),
+        Layout::Row => root.split_evenly((1, charts.len())),
+        Layout::PathAndSeries => {
+            let (left, right) = root.split_horizontally((size.0 as f64 * 0.45) as u32);
+            let mut v = vec![left];
+            if charts.len() > 1 {
+                v.extend(right.split_evenly((charts.len() - 1, 1)));
+            }
+            v
+        }
+    };
+    for (area, chart) in areas.iter().zip(charts) {
+        draw_chart(area, chart).map_err(|e| err(&e))?;
+    }
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
+fn fitted_bounds(chart: &Chart, area: (u32, u32)) -> [f64; 4] {
+    if let Some(b) = chart.bounds {
+        return b;
+    }
+    let pts = chart
+        .lines
+        .iter()
+        .flat_map(|l| l.points.iter().copied())
+        .chain(chart.waypoints.iter().map(|w| (w[0], w[1])));
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (x, y) in pts.filter(|p| p.0.is_finite() && p.1.is_finite()) {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if x0 > x1 {
+        return [0.0, 1.0, 0.0, 1.0];
+    }
+    let pad = |a: f64, b: f64| {
+        let d = (b - a).abs().max(1e-3) * 0.05;
+        (a - d, b + d)
+    };
+    let (mut x0, mut x1) = pad(x0, x1);
+    let (mut y0, mut y1) = pad(y0, y1);
+    if chart.equal_aspect {
+        // widen the narrower axis so that a metre is as long on both
+        let (w, h) = (f64::from(area.0.max(1)), f64::from(area.1.max(1)));
+        let (sx, sy) = ((x1 - x0) / w, (y1 - y0) / h);
+        if sx > sy {
+            let extra = (sx * h - (y1 - y0)) / 2.0;
+            y0 -= extra;
+            y1 += extra;
+        } else {
+            let extra = (sy * w - (x1 - x0)) / 2.0;
+            x0 -= extra;
+            x1 += extra;
+        }
+    }
+    [x0, x1, y0, y1]
+}
+
+fn draw_chart(
+    area: &DrawingArea<SVGBackend, Shift>,
+    chart: &Chart,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let dims = area.dim_in_pixel();
+    let b = fitted_bounds(
+        chart,
+        (dims.0.saturating_sub(70), dims.1.saturating_sub(70)),
+    );
+    let mut ctx = ChartBuilder::on(area)
+        .caption(&chart.title, ("sans-serif", 16))
+        .margin(8)
+        .x_label_area_size(34)
+        .y_label_area_size(52)
+        .build_cartesian_2d(b[0]..b[1], b[2]..b[3])?;
+    ctx.configure_mesh()
+        .x_desc(chart.x_label.as_str())
+        .y_desc(chart.y_label.as_str())
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    for line in &chart.lines {
+        let color = COLORS[line.color % COLORS.len()];
+        let style = color.stroke_width(if line.dashed { 1 } else { 2 });
+        let pts = line.points.iter().copied();
+        let drawn = if line.dashed {
+            ctx.draw_series(DashedLineSeries::new(pts, 6, 4, style))?
+        } else {
+            ctx.draw_series(LineSeries::new(pts, style))?
+        };
+        if !line.label.is_empty() {
+            drawn.label(line.label.clone()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+            });
+        }
+    }
+    if !chart.waypoints.is_empty() {
+        ctx.draw_series(chart.waypoints.iter().enumerate().map(|(i, w)| {
+            EmptyElement::at((w[0], w[1]))
+                + Circle::new((0, 0), 4, BLACK.filled())
+                + Text::new(format!("W{i}"), (6, -14), ("sans-serif", 12))
+        }))?;
+    }
+    if chart.lines.iter().any(|l| !l.label.is_empty()) {
+        ctx.configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .label_font(("sans-serif", 12))
+            .draw()?;
+    }
+    Ok(())
+}
+
+/// Every `k`-th point (k ≥ 1), always keeping the last: plots need no 5 ms resolution.
+pub fn decimate<T: Copy>(points: &[T], k: usize) -> Vec<T> {
+    let k = k.max(1);
+    let mut v: Vec<T> = points.iter().step_by(k).copied().collect();
+    if let Some(&last) = points.last()
+        && k > 1
+        && points.len() % k != 1
+    {
+        v.push(last);
+    }
+    v
+}

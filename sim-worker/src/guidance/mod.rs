@@ -1,0 +1,11 @@
+//! The outer loop: pure-pursuit guidance (paper §3).
+//!
+//! [`conic`] holds the projective geometry (look-ahead circle as a conic matrix, the path
+//! segment as a homogeneous line, their intersection, eq 23's "inside" test);
+//! [`pure_pursuit`] the original algorithm (fixed look-ahead, constant speed) and the improved
+//! one (adaptive look-ahead and velocity profile, eqs 18–22).
+
+pub mod conic;
+pub mod pure_pursuit;
+
+pub use pure_pursuit::{Algorithm, GuidanceOutput, GuidanceParams, PurePursuit};
