@@ -318,15 +318,16 @@ fn one(e: Experiment, robot: &RobotParams, plot_file: Option<&Path>, out: Output
                     fig.trace.finished,
                     fig.max_speed_tracking_error_mps
                 );
-                println!("segment  turn [deg]  max |xte| [m]  mean |xte| [m]  min v_ref [m/s]  max v_x [m/s]");
+                println!("segment  turn [deg]  max |xte| [m]  mean |xte| [m]  overshoot [m]  min v_ref [m/s]  max v_x [m/s]");
                 for s in &fig.segments {
                     println!(
-                        "W{:<2}→W{:<2} {:>9.2} {:>14.3} {:>15.3} {:>16.3} {:>14.3}",
+                        "W{:<2}→W{:<2} {:>9.2} {:>14.3} {:>15.3} {:>14.3} {:>16.3} {:>14.3}",
                         s.target - 1,
                         s.target,
                         s.turn_deg,
                         s.max_cross_track_m,
                         s.mean_cross_track_m,
+                        s.overshoot_m,
                         s.min_v_ref_mps,
                         s.max_v_x_mps
                     );

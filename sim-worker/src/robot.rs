@@ -5,7 +5,7 @@
 
 use crate::control::{SpeedControlParams, SpeedController};
 use crate::guidance::{GuidanceOutput, GuidanceParams, PurePursuit};
-use crate::vessel::{BodyForces, VesselParams, VesselState, integrator::rk4_step};
+use crate::vessel::{BodyForces, VesselParams, VesselState, integrator::rk4_step_with_trig};
 use serde::{Deserialize, Serialize};
 
 /// The paper's control period: 5 ms (§4.1).
@@ -133,15 +133,17 @@ impl Robot {
         let dt = self.params.control_period_s;
         let s = self.state;
         let pose = (s.x, s.y, s.theta);
+        // one sin_cos for the guidance and the integrator's first stage
+        let trig = s.theta.sin_cos();
         let mut arrived = None;
         let mut g = GuidanceOutput::default();
         if self.mode == Mode::Tracking {
-            g = self.guide(pose, s.v_x);
+            g = self.guide(pose, trig, s.v_x);
             if g.arrived {
                 arrived = Some(self.target);
                 if self.target + 1 < self.path.len() {
                     self.target += 1;
-                    g = self.guide(pose, s.v_x);
+                    g = self.guide(pose, trig, s.v_x);
                 } else {
                     self.mode = Mode::Finished;
                     g = GuidanceOutput {
@@ -160,7 +162,7 @@ impl Robot {
             th.thrust_n(u_r),
             self.params.vessel.shaft_distance_m,
         );
-        self.state = rk4_step(&self.params.vessel, &s, &forces, dt);
+        self.state = rk4_step_with_trig(&self.params.vessel, &s, &forces, dt, trig);
         let record = StepRecord {
             t_s: self.t_s,
             state: s,
@@ -176,9 +178,10 @@ impl Robot {
     }
 
     #[inline]
-    fn guide(&self, pose: (f64, f64, f64), v_x: f64) -> GuidanceOutput {
-        self.guidance.step(
+    fn guide(&self, pose: (f64, f64, f64), trig: (f64, f64), v_x: f64) -> GuidanceOutput {
+        self.guidance.step_with_trig(
             pose,
+            trig,
             v_x,
             self.path[self.target - 1],
             self.path[self.target],

@@ -154,4 +154,13 @@ fn fig8_sharpest_turn_at_the_papers_speed() {
             .count(),
         9
     );
+    // the sharp turn overshoots more than any 90° corner
+    for s in &turns[..9] {
+        assert!(
+            last.overshoot_m > 2.0 * s.overshoot_m,
+            "{} vs {}",
+            last.overshoot_m,
+            s.overshoot_m
+        );
+    }
 }

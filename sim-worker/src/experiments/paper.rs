@@ -136,6 +136,8 @@ pub struct SegmentStats {
     pub max_cross_track_m: f64,
     /// mean |cross-track error| while tracking this segment [m]
     pub mean_cross_track_m: f64,
+    /// furthest excursion to the other side of the line than the robot started on [m]
+    pub overshoot_m: f64,
     /// smallest speed reference on the segment [m/s]
     pub min_v_ref_mps: f64,
     /// largest surge speed on the segment [m/s]
@@ -151,15 +153,19 @@ pub fn segment_stats(path: &[[f64; 2]], trace: &Trace) -> Vec<SegmentStats> {
             if on.is_empty() {
                 return None;
             }
-            let e: Vec<f64> = on
+            let signed: Vec<f64> = on
                 .iter()
-                .map(|s| cross_track_m(path[k - 1], path[k], s.x, s.y).abs())
+                .map(|s| cross_track_m(path[k - 1], path[k], s.x, s.y))
                 .collect();
+            let side = signed[0].signum();
+            let overshoot = signed.iter().map(|e| -side * e).fold(0.0, f64::max);
+            let e: Vec<f64> = signed.iter().map(|e| e.abs()).collect();
             Some(SegmentStats {
                 target: k,
                 turn_deg: if k >= 2 { turns[k - 2].1 } else { 0.0 },
                 max_cross_track_m: e.iter().copied().fold(0.0, f64::max),
                 mean_cross_track_m: e.iter().sum::<f64>() / e.len() as f64,
+                overshoot_m: overshoot,
                 min_v_ref_mps: on
                     .iter()
                     .filter(|s| s.l_d > 0.0)

@@ -179,23 +179,34 @@ fn draw_chart(
         .y_desc(chart.y_label.as_str())
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
+    let inside = |p: &(f64, f64)| p.0 >= b[0] && p.0 <= b[1] && p.1 >= b[2] && p.1 <= b[3];
     for line in &chart.lines {
         let color = COLORS[line.color % COLORS.len()];
         let style = color.stroke_width(if line.dashed { 1 } else { 2 });
-        let pts = line.points.iter().copied();
-        let drawn = if line.dashed {
-            ctx.draw_series(DashedLineSeries::new(pts, 6, 4, style))?
-        } else {
-            ctx.draw_series(LineSeries::new(pts, style))?
-        };
-        if !line.label.is_empty() {
-            drawn.label(line.label.clone()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
-            });
+        // plotters clamps points outside the ranges onto the frame: clip to the ranges instead
+        let mut labelled = line.label.is_empty();
+        for run in clip_polyline(&line.points, b) {
+            let pts = run.iter().copied();
+            let drawn = if line.dashed {
+                ctx.draw_series(DashedLineSeries::new(pts, 6, 4, style))?
+            } else {
+                ctx.draw_series(LineSeries::new(pts, style))?
+            };
+            if !labelled {
+                labelled = true;
+                drawn.label(line.label.clone()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                });
+            }
         }
     }
     if !chart.waypoints.is_empty() {
-        ctx.draw_series(chart.waypoints.iter().enumerate().map(|(i, w)| {
+        let shown = chart
+            .waypoints
+            .iter()
+            .enumerate()
+            .filter(|(_, w)| inside(&(w[0], w[1])));
+        ctx.draw_series(shown.map(|(i, w)| {
             EmptyElement::at((w[0], w[1]))
                 + Circle::new((0, 0), 4, BLACK.filled())
                 + Text::new(format!("W{i}"), (6, -14), ("sans-serif", 12))
@@ -210,6 +221,60 @@ fn draw_chart(
             .draw()?;
     }
     Ok(())
+}
+
+/// Splits a polyline into the runs that lie inside the rectangle `b` = (x0, x1, y0, y1),
+/// cutting each segment at the border (Liang–Barsky).
+fn clip_polyline(points: &[(f64, f64)], b: [f64; 4]) -> Vec<Vec<(f64, f64)>> {
+    let mut runs: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut current: Vec<(f64, f64)> = Vec::new();
+    for w in points.windows(2) {
+        let (p, q) = (w[0], w[1]);
+        let (dx, dy) = (q.0 - p.0, q.1 - p.1);
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        let mut visible = true;
+        for (den, num) in [
+            (-dx, p.0 - b[0]),
+            (dx, b[1] - p.0),
+            (-dy, p.1 - b[2]),
+            (dy, b[3] - p.1),
+        ] {
+            if den == 0.0 {
+                if num < 0.0 {
+                    visible = false;
+                }
+            } else {
+                let t = num / den;
+                if den < 0.0 {
+                    t0 = t0.max(t);
+                } else {
+                    t1 = t1.min(t);
+                }
+            }
+        }
+        if !visible || t0 > t1 {
+            if !current.is_empty() {
+                runs.push(std::mem::take(&mut current));
+            }
+            continue;
+        }
+        let a = (p.0 + t0 * dx, p.1 + t0 * dy);
+        let c = (p.0 + t1 * dx, p.1 + t1 * dy);
+        if current.last() != Some(&a) {
+            if !current.is_empty() {
+                runs.push(std::mem::take(&mut current));
+            }
+            current.push(a);
+        }
+        current.push(c);
+        if t1 < 1.0 {
+            runs.push(std::mem::take(&mut current));
+        }
+    }
+    if !current.is_empty() {
+        runs.push(current);
+    }
+    runs
 }
 
 /// Every `k`-th point (k ≥ 1), always keeping the last: plots need no 5 ms resolution.

@@ -130,7 +130,20 @@ impl PurePursuit {
         w_prev: [f64; 2],
         w_k: [f64; 2],
     ) -> GuidanceOutput {
-        let (x, y, theta) = pose;
+        self.step_with_trig(pose, pose.2.sin_cos(), v_x_mps, w_prev, w_k)
+    }
+
+    /// [`PurePursuit::step`] with (sin θ, cos θ) supplied by a caller that has them.
+    #[inline]
+    pub fn step_with_trig(
+        &self,
+        pose: (f64, f64, f64),
+        (sin, cos): (f64, f64),
+        v_x_mps: f64,
+        w_prev: [f64; 2],
+        w_k: [f64; 2],
+    ) -> GuidanceOutput {
+        let (x, y, _) = pose;
         let p = &self.params;
         let l_d = match p.algorithm {
             Algorithm::Improved => {
@@ -161,7 +174,6 @@ impl PurePursuit {
         };
 
         // the look-ahead point in the body frame (x_d, y_d); only y_d is needed (eq 16)
-        let (sin, cos) = theta.sin_cos();
         let (dx, dy) = (lookahead[0] - x, lookahead[1] - y);
         let y_d = -sin * dx + cos * dy;
         let dist2 = dx * dx + dy * dy;

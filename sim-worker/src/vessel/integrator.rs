@@ -31,7 +31,18 @@ fn rotate(sin: f64, cos: f64, delta: f64) -> (f64, f64) {
 /// One RK4 step of `dt_s` seconds.
 #[inline]
 pub fn rk4_step(p: &VesselParams, s: &VesselState, u: &BodyForces, dt_s: f64) -> VesselState {
-    let (sin0, cos0) = s.theta.sin_cos();
+    rk4_step_with_trig(p, s, u, dt_s, s.theta.sin_cos())
+}
+
+/// [`rk4_step`] with (sin θ, cos θ) of the start state supplied by a caller that has them.
+#[inline]
+pub fn rk4_step_with_trig(
+    p: &VesselParams,
+    s: &VesselState,
+    u: &BodyForces,
+    dt_s: f64,
+    (sin0, cos0): (f64, f64),
+) -> VesselState {
     let h = 0.5 * dt_s;
     let k1 = derivative_with_trig(p, s, u, (sin0, cos0));
     let k2 = derivative_with_trig(
