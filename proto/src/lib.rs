@@ -19,3 +19,9 @@ pub struct Pose {
 
 /// A waypoint in the world frame, `[x, y]` in metres.
 pub type Waypoint = [f64; 2];
+
+pub mod mission;
+pub use mission::{
+    Fleet, Frame, Plan, PlanRequest, PlanTotals, PlannerParams, Region, RobotPlan, RobotSpec, Run,
+    TrashMap,
+};

@@ -1,0 +1,220 @@
+//! Missions: the trash map and the fleet that go into the coverage planner, and the plan that comes out.
+//!
+//! All geometry is in the local metric frame of the crate: metres, x east, y north. Every struct
+//! rejects unknown JSON fields so that a typo in a map file is an error, not a silently ignored key.
+
+use serde::{Deserialize, Serialize};
+
+use crate::Waypoint;
+
+/// The frame tag of a local trash map; only `"local"` (metres, x east, y north) exists.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Frame {
+    /// metres east/north of an arbitrary local origin
+    #[default]
+    Local,
+}
+
+/// A trash map in the local metric frame (the GeoJSON form is projected into this one).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct TrashMap {
+    /// always `local`
+    pub frame: Frame,
+    /// where runs start and end (unloading point), `[x, y]` [m]
+    pub mothership: Waypoint,
+    /// the trash regions
+    pub regions: Vec<Region>,
+}
+
+/// One trash region: a simple polygon minus simple holes, with a uniform surface density.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Region {
+    /// outer ring, `[x, y]` [m], either orientation, closing point optional
+    pub polygon: Vec<Waypoint>,
+    /// rings that hold no trash and must not be crossed by lanes (islands, moored boats) [m]
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub holes: Vec<Vec<Waypoint>>,
+    /// floating trash per unit surface [kg/m²]
+    pub density_kg_per_m2: f64,
+}
+
+/// The robots available for a plan.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Fleet {
+    /// the robots, in the order their plans are reported
+    pub robots: Vec<RobotSpec>,
+}
+
+impl Default for Fleet {
+    /// The mothership's own robots: three skimmers `r1`..`r3` with the default [`RobotSpec`].
+    fn default() -> Self {
+        Fleet {
+            robots: (1..=3)
+                .map(|i| RobotSpec {
+                    id: format!("r{i}"),
+                    ..RobotSpec::default()
+                })
+                .collect(),
+        }
+    }
+}
+
+/// One skimmer robot as the planner sees it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    /// unique robot id, e.g. `r1`
+    pub id: String,
+    /// trash the hold takes before the robot must unload [kg]
+    #[serde(default = "RobotSpec::default_capacity_kg")]
+    pub capacity_kg: f64,
+    /// swath swept by the intake; lane spacing [m]
+    #[serde(default = "RobotSpec::default_intake_width_m")]
+    pub intake_width_m: f64,
+    /// cruise speed of the velocity profile, eq 21 [m/s]
+    #[serde(default = "RobotSpec::default_v_d")]
+    pub v_d: f64,
+}
+
+impl RobotSpec {
+    /// Default hold: 500 kg, a plausible load for a 6 m skimmer of Table 1 (not given by the paper).
+    pub const DEFAULT_CAPACITY_KG: f64 = 500.0;
+    /// Default intake width: the beam of Table 1 [m].
+    pub const DEFAULT_INTAKE_WIDTH_M: f64 = 2.0;
+    /// Default cruise speed: the paper's §4.5 value [m/s].
+    pub const DEFAULT_V_D: f64 = 2.0;
+
+    fn default_capacity_kg() -> f64 {
+        Self::DEFAULT_CAPACITY_KG
+    }
+    fn default_intake_width_m() -> f64 {
+        Self::DEFAULT_INTAKE_WIDTH_M
+    }
+    fn default_v_d() -> f64 {
+        Self::DEFAULT_V_D
+    }
+}
+
+impl Default for RobotSpec {
+    fn default() -> Self {
+        RobotSpec {
+            id: "r1".into(),
+            capacity_kg: Self::DEFAULT_CAPACITY_KG,
+            intake_width_m: Self::DEFAULT_INTAKE_WIDTH_M,
+            v_d: Self::DEFAULT_V_D,
+        }
+    }
+}
+
+/// Parameters of the planner's time model: the look-ahead bounds of the robot's improved pure
+/// pursuit (eqs 18–21), which set how much each turn slows the robot.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerParams {
+    /// minimum look-ahead distance l_min [m] (paper §4.5: 1.5)
+    pub l_min_m: f64,
+    /// maximum look-ahead distance l_max [m] (paper: 8.0)
+    pub l_max_m: f64,
+}
+
+impl Default for PlannerParams {
+    fn default() -> Self {
+        PlannerParams {
+            l_min_m: 1.5,
+            l_max_m: 8.0,
+        }
+    }
+}
+
+/// Everything the planner needs: map, fleet and time-model parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct PlanRequest {
+    /// the trash map, local frame
+    pub map: TrashMap,
+    /// the robots; the mothership's defaults when absent
+    #[serde(default)]
+    pub fleet: Fleet,
+    /// time-model parameters
+    #[serde(default)]
+    pub params: PlannerParams,
+}
+
+/// The planner's answer: runs per robot and totals.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Plan {
+    /// one entry per robot of the fleet, in fleet order (a robot may have no runs)
+    pub robots: Vec<RobotPlan>,
+    /// figures over the whole plan
+    pub totals: PlanTotals,
+}
+
+/// The runs of one robot, executed in order, each starting and ending at the mothership.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RobotPlan {
+    /// robot id from the fleet
+    pub robot_id: String,
+    /// runs in execution order
+    pub runs: Vec<Run>,
+    /// sum of the runs' lengths [m]
+    pub length_m: f64,
+    /// sum of the runs' estimated times: when this robot is back for good [s]
+    pub time_s: f64,
+}
+
+/// One sortie: mothership → sweep lanes → mothership.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Run {
+    /// robot that flies the run
+    pub robot_id: String,
+    /// indices into `TrashMap::regions` that this run sweeps (sorted, unique)
+    pub regions: Vec<usize>,
+    /// path, `[x, y]` [m]; first and last are the mothership
+    pub waypoints: Vec<Waypoint>,
+    /// index of the first waypoint of the sweep part (end of the outbound transit)
+    pub sweep_start: usize,
+    /// index of the last waypoint of the sweep part (start of the return transit)
+    pub sweep_end: usize,
+    /// indices `i` such that `waypoints[i] → waypoints[i + 1]` is a swept lane (the other sweep
+    /// segments are the turns between lanes)
+    pub lanes: Vec<usize>,
+    /// number of (possibly partial) lanes swept
+    pub lane_count: usize,
+    /// estimated trash collected, ≤ the robot's capacity [kg]
+    pub trash_kg: f64,
+    /// path length [m]
+    pub length_m: f64,
+    /// estimated duration at the robot's v_d with the eq 21 velocity profile [s]
+    pub est_time_s: f64,
+    /// planned start, counted from the start of the plan [s]
+    pub start_s: f64,
+}
+
+/// Figures over the whole plan.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct PlanTotals {
+    /// trash area: regions with density > 0, holes excluded [m²]
+    pub area_m2: f64,
+    /// trash on the map: Σ area × density [kg]
+    pub trash_kg: f64,
+    /// trash assigned to runs: Σ runs' trash_kg [kg] (equals `trash_kg` up to rounding)
+    pub planned_trash_kg: f64,
+    /// fraction of the trash area within half a swath of a lane, in [0, 1]
+    pub covered_fraction: f64,
+    /// number of runs
+    pub run_count: usize,
+    /// number of (possibly partial) lanes over all runs
+    pub lane_count: usize,
+    /// Σ of all runs' lengths [m]
+    pub total_length_m: f64,
+    /// time until the last robot is back at the mothership [s]
+    pub makespan_s: f64,
+}

@@ -1,0 +1,187 @@
+//! Boustrophedon cell decomposition (Choset & Pignon) of a polygon with holes.
+//!
+//! In the frame where the region's lanes run along +x, the region is cut into horizontal strips at
+//! every vertex height; inside a strip no vertex lies, so the region meets the strip in trapezoids,
+//! found by pairing the crossing edges left to right. Trapezoids of consecutive strips are joined
+//! into one cell as long as each has exactly one neighbour across the shared line; a split or a merge
+//! (the critical points of the sweep: a hole starting or ending, a notch) starts a new cell. Every
+//! cell is therefore monotone along the lanes (each lane line meets it in one interval), holds no
+//! hole, and the cells tile the region exactly (their areas add up to the region's area).
+
+use super::geometry::{P, from_frame, to_frame};
+
+/// A monotone, hole-free piece of a region.
+#[derive(Debug, Clone)]
+pub struct Cell {
+    /// boundary ring in world coordinates [m], counter-clockwise
+    pub ring: Vec<P>,
+    /// exact area [m²]
+    pub area_m2: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Trap {
+    y0: f64,
+    y1: f64,
+    xl0: f64,
+    xl1: f64,
+    xr0: f64,
+    xr1: f64,
+}
+
+impl Trap {
+    fn area(&self) -> f64 {
+        0.5 * (self.y1 - self.y0) * ((self.xr0 - self.xl0) + (self.xr1 - self.xl1))
+    }
+}
+
+fn x_at(a: P, b: P, y: f64) -> f64 {
+    if b[1] == a[1] {
+        a[0]
+    } else {
+        a[0] + (y - a[1]) * (b[0] - a[0]) / (b[1] - a[1])
+    }
+}
+
+/// Decomposes `outer` minus `holes` (validated rings, world frame) into cells monotone along the
+/// lane direction `phi` [rad].
+pub fn decompose(outer: &[P], holes: &[Vec<P>], phi: f64) -> Vec<Cell> {
+    let rings: Vec<Vec<P>> = std::iter::once(outer)
+        .chain(holes.iter().map(|h| h.as_slice()))
+        .map(|r| r.iter().map(|&p| to_frame(p, phi)).collect())
+        .collect();
+    let scale = rings
+        .iter()
+        .flatten()
+        .fold(1.0_f64, |m, p| m.max(p[0].abs()).max(p[1].abs()));
+    let tol = 1e-9 * scale;
+    // non-horizontal edges as (bottom, top)
+    let mut edges: Vec<(P, P)> = Vec::new();
+    let mut ys: Vec<f64> = Vec::new();
+    for r in &rings {
+        let n = r.len();
+        for i in 0..n {
+            let (a, b) = (r[i], r[(i + 1) % n]);
+            ys.push(a[1]);
+            if (a[1] - b[1]).abs() > 0.0 {
+                edges.push(if a[1] < b[1] { (a, b) } else { (b, a) });
+            }
+        }
+    }
+    ys.sort_by(f64::total_cmp);
+    ys.dedup_by(|a, b| (*a - *b).abs() <= tol);
+    edges.sort_by(|a, b| a.0[1].total_cmp(&b.0[1]));
+
+    // cells as lists of trapezoids; `prev` = (trapezoid, cell index) of the strip below
+    let mut cells: Vec<Vec<Trap>> = Vec::new();
+    let mut prev: Vec<(Trap, usize)> = Vec::new();
+    let mut active: Vec<(P, P)> = Vec::new();
+    let mut next_edge = 0;
+    for w in ys.windows(2) {
+        let (y0, y1) = (w[0], w[1]);
+        let ym = 0.5 * (y0 + y1);
+        while next_edge < edges.len() && edges[next_edge].0[1] <= ym {
+            active.push(edges[next_edge]);
+            next_edge += 1;
+        }
+        active.retain(|e| e.1[1] > ym);
+        let mut xs: Vec<(f64, P, P)> = active
+            .iter()
+            .map(|&(a, b)| (x_at(a, b, ym), a, b))
+            .collect();
+        xs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let traps: Vec<Trap> = xs
+            .chunks_exact(2)
+            .map(|c| Trap {
+                y0,
+                y1,
+                xl0: x_at(c[0].1, c[0].2, y0),
+                xl1: x_at(c[0].1, c[0].2, y1),
+                xr0: x_at(c[1].1, c[1].2, y0),
+                xr1: x_at(c[1].1, c[1].2, y1),
+            })
+            .collect();
+        // adjacency across y0 with the strip below (only if it ends exactly here)
+        let touching = |t: &Trap, u: &Trap| {
+            (t.y1 - u.y0).abs() <= tol && t.xr1.min(u.xr0) - t.xl1.max(u.xl0) > tol
+        };
+        let up: Vec<usize> = prev
+            .iter()
+            .map(|(t, _)| traps.iter().filter(|u| touching(t, u)).count())
+            .collect();
+        let mut now = Vec::with_capacity(traps.len());
+        for u in traps {
+            let below: Vec<usize> = (0..prev.len())
+                .filter(|&i| touching(&prev[i].0, &u))
+                .collect();
+            let cell = match below.as_slice() {
+                [i] if up[*i] == 1 => prev[*i].1,
+                _ => {
+                    cells.push(Vec::new());
+                    cells.len() - 1
+                }
+            };
+            cells[cell].push(u);
+            now.push((u, cell));
+        }
+        prev = now;
+    }
+
+    cells
+        .into_iter()
+        .filter_map(|traps| {
+            let area_m2: f64 = traps.iter().map(Trap::area).sum();
+            let mut ring: Vec<P> = Vec::with_capacity(4 * traps.len());
+            for t in &traps {
+                ring.push([t.xr0, t.y0]);
+                ring.push([t.xr1, t.y1]);
+            }
+            for t in traps.iter().rev() {
+                ring.push([t.xl1, t.y1]);
+                ring.push([t.xl0, t.y0]);
+            }
+            ring.dedup_by(|a, b| (a[0] - b[0]).abs() <= tol && (a[1] - b[1]).abs() <= tol);
+            while ring.len() > 1 {
+                let (f, l) = (ring[0], ring[ring.len() - 1]);
+                if (f[0] - l[0]).abs() <= tol && (f[1] - l[1]).abs() <= tol {
+                    ring.pop();
+                } else {
+                    break;
+                }
+            }
+            (ring.len() >= 3 && area_m2 > 0.0).then(|| Cell {
+                ring: ring.into_iter().map(|p| from_frame(p, phi)).collect(),
+                area_m2,
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plan::geometry::signed_area;
+
+    #[test]
+    fn square_with_hole_gives_four_cells() {
+        let outer = vec![[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]];
+        let hole = vec![[4.0, 4.0], [6.0, 4.0], [6.0, 6.0], [4.0, 6.0]];
+        let cells = decompose(&outer, &[hole], 0.0);
+        assert_eq!(cells.len(), 4);
+        let a: f64 = cells.iter().map(|c| c.area_m2).sum();
+        assert!((a - 96.0).abs() < 1e-9);
+        for c in &cells {
+            assert!((signed_area(&c.ring) - c.area_m2).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn convex_is_one_cell_in_any_direction() {
+        let tri = vec![[0.0, 0.0], [10.0, 1.0], [3.0, 8.0]];
+        for k in 0..8 {
+            let cells = decompose(&tri, &[], k as f64 * 0.4);
+            assert_eq!(cells.len(), 1);
+            assert!((cells[0].area_m2 - signed_area(&tri)).abs() < 1e-9);
+        }
+    }
+}

@@ -1,0 +1,178 @@
+//! Sweep direction per cell and boustrophedon lanes.
+//!
+//! A cell gets the lane direction that needs the fewest lanes (hence the fewest turns): lanes
+//! parallel to a hull edge of minimum width, among the directions in which the cell is monotone (so
+//! that each lane is one straight interval). Lanes are spaced by the swath `w`, centred on the cell
+//! so that the first and last lie within `w/2` of its extremes. Lane `k` covers the band
+//! `y_k ± w/2`; it spans the x-extent of (cell ∩ band), computed exactly from the cell's vertices in
+//! the band and its crossings of the band's edges. Hence every point of the cell is within `w/2` of
+//! its lane (coverage 100 % by construction), and every lane point is within `w/2` of the cell
+//! (the extent is that of a connected set). A lane that would run over a neighbouring hole is
+//! trimmed at the hole; only that trimmed sliver can stay unswept, and it is measured.
+
+use super::geometry::{P, extent_y, from_frame, hull_directions, in_ring, is_monotone, to_frame};
+
+/// Lane direction [rad] for a cell: fewest lanes among monotone directions, then `preferred`
+/// (the region's direction), then the smallest width.
+pub fn cell_direction(ring: &[P], preferred: f64, w: f64) -> f64 {
+    let mut best = (usize::MAX, 1, f64::INFINITY, preferred);
+    let cands = std::iter::once(preferred).chain(hull_directions(ring));
+    for phi in cands {
+        if !is_monotone(ring, phi) {
+            continue;
+        }
+        let (lo, hi) = extent_y(ring, phi);
+        let lanes = lane_count(hi - lo, w);
+        let pref = usize::from((phi - preferred).abs() > 1e-12);
+        if (lanes, pref, hi - lo) < (best.0, best.1, best.2) {
+            best = (lanes, pref, hi - lo, phi);
+        }
+    }
+    best.3
+}
+
+/// Lanes needed for a width [m] at swath `w` [m].
+pub fn lane_count(width_m: f64, w: f64) -> usize {
+    ((width_m / w - 1e-9).ceil() as usize).max(1)
+}
+
+/// The lanes of one cell.
+#[derive(Debug, Clone, Default)]
+pub struct CellLanes {
+    /// lanes in band order, each `[start, end]` in world coordinates [m]
+    pub lanes: Vec<[P; 2]>,
+    /// cell area farther than `w/2` from every lane (only where hole trimming cut a lane) [m²]
+    pub uncovered_m2: f64,
+}
+
+fn crossings(ring: &[P], y: f64, out: &mut Vec<f64>) {
+    let n = ring.len();
+    for i in 0..n {
+        let (a, b) = (ring[i], ring[(i + 1) % n]);
+        if (a[1] > y) != (b[1] > y) {
+            out.push(a[0] + (y - a[1]) * (b[0] - a[0]) / (b[1] - a[1]));
+        }
+    }
+}
+
+/// Lanes of a monotone cell along `phi` [rad] at swath `w` [m]; `holes` are the region's holes
+/// (world), used to trim lanes.
+pub fn cell_lanes(ring: &[P], phi: f64, w: f64, holes: &[&[P]]) -> CellLanes {
+    let r: Vec<P> = ring.iter().map(|&p| to_frame(p, phi)).collect();
+    let hs: Vec<Vec<P>> = holes
+        .iter()
+        .map(|h| h.iter().map(|&p| to_frame(p, phi)).collect())
+        .collect();
+    let (ymin, ymax) = extent_y(&r, 0.0);
+    let n = lane_count(ymax - ymin, w);
+    let ymid = 0.5 * (ymin + ymax);
+    let half = 0.5 * w;
+    let m = r.len();
+    let mut out = CellLanes::default();
+    let mut xs = Vec::new();
+    for k in 0..n {
+        let y = ymid + (k as f64 - 0.5 * (n as f64 - 1.0)) * w;
+        let (b0, b1) = (y - half, y + half);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for i in 0..m {
+            let (a, b) = (r[i], r[(i + 1) % m]);
+            if a[1] >= b0 && a[1] <= b1 {
+                lo = lo.min(a[0]);
+                hi = hi.max(a[0]);
+            }
+            for yl in [b0, b1] {
+                if (a[1] - yl) * (b[1] - yl) < 0.0 {
+                    let x = a[0] + (yl - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
+                    lo = lo.min(x);
+                    hi = hi.max(x);
+                }
+            }
+        }
+        if lo > hi || lo.is_nan() {
+            continue;
+        }
+        let (elo, ehi) = (lo, hi);
+        if !hs.is_empty() {
+            // the cell's own interval on the lane line is hole-free; keep the piece around it
+            xs.clear();
+            crossings(&r, y, &mut xs);
+            let c0 = xs.iter().copied().fold(f64::INFINITY, f64::min);
+            let c1 = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            if c0 <= c1 {
+                for h in &hs {
+                    xs.clear();
+                    crossings(h, y, &mut xs);
+                    xs.sort_by(f64::total_cmp);
+                    for pair in xs.chunks_exact(2) {
+                        if pair[1] <= c0 + 1e-9 {
+                            lo = lo.max(pair[1]);
+                        } else if pair[0] >= c1 - 1e-9 {
+                            hi = hi.min(pair[0]);
+                        }
+                    }
+                }
+            }
+            out.uncovered_m2 += trimmed_uncovered(&r, y, w, [elo, ehi], [lo, hi]);
+        }
+        out.lanes
+            .push([from_frame([lo, y], phi), from_frame([hi, y], phi)]);
+    }
+    out
+}
+
+/// Area of the cell's band around lane `y` within the trimmed-off x ranges that is farther than
+/// `w/2` from the trimmed lane, sampled on a grid of about `w/10` [m²].
+fn trimmed_uncovered(r: &[P], y: f64, w: f64, extent: [f64; 2], lane: [f64; 2]) -> f64 {
+    const NY: usize = 10;
+    let sy = w / NY as f64;
+    let mut area = 0.0;
+    for (a, b) in [(extent[0], lane[0]), (lane[1], extent[1])] {
+        if b - a <= 1e-9 {
+            continue;
+        }
+        let nx = ((b - a) / sy).ceil() as usize;
+        let sx = (b - a) / nx as f64;
+        let mut count = 0usize;
+        for i in 0..nx {
+            let x = a + (i as f64 + 0.5) * sx;
+            let dx = if x < lane[0] {
+                lane[0] - x
+            } else {
+                (x - lane[1]).max(0.0)
+            };
+            for j in 0..NY {
+                let py = y - 0.5 * w + (j as f64 + 0.5) * sy;
+                if dx.hypot(py - y) > 0.5 * w && in_ring([x, py], r) {
+                    count += 1;
+                }
+            }
+        }
+        area += count as f64 * sx * sy;
+    }
+    area
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rectangle_lanes_run_along_the_long_side() {
+        let rect = vec![[0.0, 0.0], [70.0, 0.0], [70.0, 20.0], [0.0, 20.0]];
+        let phi = cell_direction(&rect, std::f64::consts::FRAC_PI_2, 2.0);
+        assert!(phi.abs() < 1e-12, "{phi}");
+        let l = cell_lanes(&rect, phi, 2.0, &[]);
+        assert_eq!(l.lanes.len(), 10);
+        assert!((l.lanes[0][0][1] - 1.0).abs() < 1e-9);
+        assert!((l.lanes[0][1][0] - 70.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn triangle_lanes_reach_the_band_extent() {
+        let tri = vec![[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]];
+        let l = cell_lanes(&tri, 0.0, 2.0, &[]);
+        assert_eq!(l.lanes.len(), 5);
+        // band [0, 2] around y = 1 reaches x = 10 at its bottom edge
+        assert!((l.lanes[0][1][0] - 10.0).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,261 @@
+//! The coverage planner: from a trash map and a fleet to capacity-split boustrophedon runs.
+//!
+//! Pipeline: [`validate`] the input; per region pick the lane direction of minimum width and
+//! [`decompose`] it into monotone, hole-free cells; per cell pick its own lane direction and lay
+//! its [`lanes`]; chain all cells into one sweep tour and cut it into runs of equal mass ≤ capacity
+//! ([`split`]); time each run with eq 21 ([`timing`]); [`assign`] runs to robots for the smallest
+//! makespan. No I/O here except in [`load`], [`geojson`] and [`plot`].
+
+pub mod assign;
+pub mod decompose;
+pub mod error;
+pub mod geojson;
+pub mod geometry;
+pub mod lanes;
+pub mod load;
+pub mod plot;
+pub mod scenes;
+pub mod split;
+pub mod timing;
+pub mod validate;
+
+use skimmer_proto::{
+    Fleet, Plan, PlanRequest, PlanTotals, PlannerParams, RobotPlan, Run, TrashMap,
+};
+
+pub use error::{PlanError, Problem};
+use geometry::{dist, extent_y, hull_directions};
+use split::{Piece, SweepCell};
+
+/// Limit on the number of lanes of one plan.
+pub const MAX_LANES: u64 = 1_000_000;
+
+/// A plan with the figures that explain it.
+#[derive(Debug, Clone)]
+pub struct Planned {
+    /// the plan
+    pub plan: Plan,
+    /// makespan of greedy longest-first on the same runs [s]
+    pub greedy_makespan_s: f64,
+    /// makespan of the baseline: fewest runs (⌈M/C⌉) assigned greedy longest-first [s]
+    pub baseline_makespan_s: f64,
+}
+
+/// Plans a request (regions named `regions[i]` in errors).
+pub fn plan(req: &PlanRequest) -> Result<Plan, PlanError> {
+    plan_detailed(req, &|i| format!("regions[{i}]")).map(|p| p.plan)
+}
+
+/// Plans `map` for `fleet` with the given parameters.
+pub fn plan_map(map: &TrashMap, fleet: &Fleet, params: PlannerParams) -> Result<Plan, PlanError> {
+    plan(&PlanRequest {
+        map: map.clone(),
+        fleet: fleet.clone(),
+        params,
+    })
+}
+
+/// Lane direction of a region [rad]: along the hull edge of minimum width (fewest lanes).
+fn region_direction(outer: &[geometry::P]) -> f64 {
+    let mut best = (f64::INFINITY, 0.0);
+    for phi in hull_directions(outer) {
+        let (lo, hi) = extent_y(outer, phi);
+        if hi - lo < best.0 - 1e-9 {
+            best = (hi - lo, phi);
+        }
+    }
+    best.1
+}
+
+struct Draft {
+    pieces: Vec<Piece>,
+    waypoints: Vec<[f64; 2]>,
+    lanes: Vec<usize>,
+    length_m: f64,
+    unit_time_s: f64, // time at v_d = 1 m/s [s·m/s]
+}
+
+fn drafts(tour: &[Piece], n: usize, ms: [f64; 2], p: &PlannerParams) -> Vec<Draft> {
+    split::split(tour, n)
+        .into_iter()
+        .map(|pieces| {
+            let mut waypoints = Vec::with_capacity(2 * pieces.len() + 2);
+            let mut lanes = Vec::with_capacity(pieces.len());
+            waypoints.push(ms);
+            for pc in &pieces {
+                lanes.push(waypoints.len());
+                waypoints.push(pc.a);
+                waypoints.push(pc.b);
+            }
+            waypoints.push(ms);
+            let length_m = waypoints.windows(2).map(|w| dist(w[0], w[1])).sum();
+            let unit_time_s = timing::path_time_s(&waypoints, 1.0, p);
+            Draft {
+                pieces,
+                waypoints,
+                lanes,
+                length_m,
+                unit_time_s,
+            }
+        })
+        .collect()
+}
+
+/// Plans a request; `label(i)` names region `i` in errors.
+pub fn plan_detailed(
+    req: &PlanRequest,
+    label: &dyn Fn(usize) -> String,
+) -> Result<Planned, PlanError> {
+    let regions = validate::map(&req.map, label)?;
+    validate::fleet(&req.fleet)?;
+    validate::params(&req.params)?;
+    let robots = &req.fleet.robots;
+    // one lane layout serves every robot: the narrowest swath and the smallest hold
+    let w = robots
+        .iter()
+        .map(|r| r.intake_width_m)
+        .fold(f64::INFINITY, f64::min);
+    let cap = robots
+        .iter()
+        .map(|r| r.capacity_kg)
+        .fold(f64::INFINITY, f64::min);
+    let speeds: Vec<f64> = robots.iter().map(|r| r.v_d).collect();
+
+    // decomposition and lane directions
+    let mut cells = Vec::new(); // (region, ring, area, phi)
+    let mut lane_total: u64 = 0;
+    let mut area_m2 = 0.0;
+    let mut trash_kg = 0.0;
+    for (ri, r) in regions.iter().enumerate() {
+        if r.density_kg_per_m2 <= 0.0 {
+            continue; // nothing to collect: not swept, not counted as trash area
+        }
+        area_m2 += r.area_m2;
+        trash_kg += r.area_m2 * r.density_kg_per_m2;
+        let phi_r = region_direction(&r.outer);
+        for c in decompose::decompose(&r.outer, &r.holes, phi_r) {
+            let phi = lanes::cell_direction(&c.ring, phi_r, w);
+            let (lo, hi) = extent_y(&c.ring, phi);
+            lane_total += lanes::lane_count(hi - lo, w) as u64;
+            if lane_total > MAX_LANES {
+                return Err(PlanError::TooManyLanes {
+                    lanes: lane_total,
+                    limit: MAX_LANES,
+                    intake_width_m: w,
+                });
+            }
+            cells.push((ri, c, phi));
+        }
+    }
+    let mut uncovered_m2 = 0.0;
+    let sweep_cells: Vec<SweepCell> = cells
+        .iter()
+        .map(|(ri, c, phi)| {
+            let reg = &regions[*ri];
+            let holes: Vec<&[geometry::P]> = reg.holes.iter().map(|h| h.as_slice()).collect();
+            let cl = lanes::cell_lanes(&c.ring, *phi, w, &holes);
+            uncovered_m2 += cl.uncovered_m2;
+            let lens: Vec<f64> = cl.lanes.iter().map(|l| dist(l[0], l[1])).collect();
+            let total_len: f64 = lens.iter().sum();
+            let mass = c.area_m2 * reg.density_kg_per_m2;
+            let lane_mass_kg = lens
+                .iter()
+                .map(|&l| {
+                    if total_len > 0.0 {
+                        mass * l / total_len
+                    } else {
+                        mass / lens.len() as f64
+                    }
+                })
+                .collect();
+            SweepCell {
+                region: *ri,
+                lanes: cl.lanes,
+                lane_mass_kg,
+            }
+        })
+        .collect();
+    let ms = req.map.mothership;
+    let tour = split::tour(&sweep_cells, ms);
+    let tour_mass: f64 = tour.iter().map(|p| p.mass_kg).sum();
+
+    // run count: from the fewest that fit (⌈M/C⌉) up to one more run per robot, keep the shortest
+    // makespan (more, smaller runs only when they let idle robots help)
+    let mut best: Option<(f64, Vec<Draft>, assign::Assignment)> = None;
+    let mut baseline_makespan_s = 0.0;
+    if tour_mass > 0.0 {
+        let n_cap = ((tour_mass / (cap * (1.0 - 1e-9))).ceil() as usize).max(1);
+        for n in n_cap..=n_cap + robots.len() {
+            let ds = drafts(&tour, n, ms, &req.params);
+            let times: Vec<f64> = ds.iter().map(|d| d.unit_time_s).collect();
+            if n == n_cap {
+                baseline_makespan_s = assign::greedy_lpt(&times, &speeds).makespan_s();
+            }
+            let a = assign::assign(&times, &speeds);
+            let m = a.makespan_s();
+            if best.as_ref().is_none_or(|b| m < b.0 * (1.0 - 1e-9)) {
+                best = Some((m, ds, a));
+            }
+        }
+    }
+
+    let mut robot_plans: Vec<RobotPlan> = robots
+        .iter()
+        .map(|r| RobotPlan {
+            robot_id: r.id.clone(),
+            ..RobotPlan::default()
+        })
+        .collect();
+    let mut greedy_makespan_s = 0.0;
+    let mut totals = PlanTotals {
+        area_m2,
+        trash_kg,
+        covered_fraction: if area_m2 > 0.0 {
+            (1.0 - uncovered_m2 / area_m2).clamp(0.0, 1.0)
+        } else {
+            1.0
+        },
+        ..PlanTotals::default()
+    };
+    if let Some((_, ds, a)) = best {
+        let times: Vec<f64> = ds.iter().map(|d| d.unit_time_s).collect();
+        greedy_makespan_s = assign::greedy_lpt(&times, &speeds).makespan_s();
+        for (j, d) in ds.into_iter().enumerate() {
+            let i = a.robot_of[j];
+            let rp = &mut robot_plans[i];
+            let mut regs: Vec<usize> = d.pieces.iter().map(|p| p.region).collect();
+            regs.sort_unstable();
+            regs.dedup();
+            let est_time_s = d.unit_time_s / robots[i].v_d;
+            let run = Run {
+                robot_id: robots[i].id.clone(),
+                regions: regs,
+                sweep_start: 1,
+                sweep_end: d.waypoints.len().saturating_sub(2),
+                lane_count: d.lanes.len(),
+                lanes: d.lanes,
+                waypoints: d.waypoints,
+                trash_kg: d.pieces.iter().map(|p| p.mass_kg).sum(),
+                length_m: d.length_m,
+                est_time_s,
+                start_s: rp.time_s,
+            };
+            rp.time_s += est_time_s;
+            rp.length_m += run.length_m;
+            totals.planned_trash_kg += run.trash_kg;
+            totals.run_count += 1;
+            totals.lane_count += run.lane_count;
+            totals.total_length_m += run.length_m;
+            rp.runs.push(run);
+        }
+    }
+    totals.makespan_s = robot_plans.iter().map(|r| r.time_s).fold(0.0, f64::max);
+    Ok(Planned {
+        plan: Plan {
+            robots: robot_plans,
+            totals,
+        },
+        greedy_makespan_s,
+        baseline_makespan_s,
+    })
+}

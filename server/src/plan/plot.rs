@@ -1,0 +1,153 @@
+//! SVG plot of a plan: regions shaded by density (holes blank), every robot's runs in its colour
+//! (lanes bold, turns and transits thin), the mothership as a black dot.
+
+use plotters::prelude::*;
+use skimmer_proto::{Plan, TrashMap};
+
+/// Why a plot failed (file or backend error).
+#[derive(Debug, thiserror::Error)]
+#[error("plot {path}: {message}")]
+pub struct PlotError {
+    /// output file
+    pub path: String,
+    /// backend message
+    pub message: String,
+}
+
+const ROBOT_COLOURS: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
+
+/// Writes the SVG plot of `plan` over `map` to `path`.
+pub fn plot_svg(map: &TrashMap, plan: &Plan, path: &str) -> Result<(), PlotError> {
+    let err = |e: &dyn std::fmt::Display| PlotError {
+        path: path.to_string(),
+        message: e.to_string(),
+    };
+    let pts = map
+        .regions
+        .iter()
+        .flat_map(|r| r.polygon.iter())
+        .chain(std::iter::once(&map.mothership));
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for p in pts {
+        x0 = x0.min(p[0]);
+        x1 = x1.max(p[0]);
+        y0 = y0.min(p[1]);
+        y1 = y1.max(p[1]);
+    }
+    let pad = 0.05 * (x1 - x0).max(y1 - y0).max(1.0);
+    let (x0, x1, y0, y1) = (x0 - pad, x1 + pad, y0 - pad, y1 + pad);
+    // equal scale on both axes: plot area ≈ 900 px wide, height to match (plus margins)
+    let width = 1000u32;
+    let height = ((900.0 * (y1 - y0) / (x1 - x0)) as u32).clamp(200, 1600) + 110;
+    let root = SVGBackend::new(path, (width, height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let t = &plan.totals;
+    let caption = format!(
+        "{} runs, {:.0} kg, makespan {:.0} s, covered {:.2} %",
+        t.run_count,
+        t.planned_trash_kg,
+        t.makespan_s,
+        100.0 * t.covered_fraction
+    );
+    let mut chart = ChartBuilder::on(&root)
+        .caption(caption, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(50)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("x east [m]")
+        .y_desc("y north [m]")
+        .light_line_style(WHITE)
+        .draw()
+        .map_err(|e| err(&e))?;
+    let dmax = map
+        .regions
+        .iter()
+        .map(|r| r.density_kg_per_m2)
+        .fold(0.0, f64::max)
+        .max(1e-12);
+    for r in &map.regions {
+        // light sand (low density) to dark brown (the map's highest density)
+        let f = (r.density_kg_per_m2 / dmax).clamp(0.0, 1.0);
+        let mix = |lo: f64, hi: f64| (lo + f * (hi - lo)) as u8;
+        let c = RGBColor(mix(250.0, 150.0), mix(235.0, 90.0), mix(200.0, 40.0));
+        let poly: Vec<(f64, f64)> = r.polygon.iter().map(|p| (p[0], p[1])).collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(poly, c.filled())))
+            .map_err(|e| err(&e))?;
+        for h in &r.holes {
+            let hole: Vec<(f64, f64)> = h.iter().map(|p| (p[0], p[1])).collect();
+            chart
+                .draw_series(std::iter::once(Polygon::new(hole, WHITE.filled())))
+                .map_err(|e| err(&e))?;
+        }
+    }
+    for (i, rp) in plan.robots.iter().enumerate() {
+        let colour = ROBOT_COLOURS[i % ROBOT_COLOURS.len()];
+        let mut labelled = false;
+        for run in &rp.runs {
+            let path: Vec<(f64, f64)> = run.waypoints.iter().map(|p| (p[0], p[1])).collect();
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    path,
+                    colour.mix(0.6).stroke_width(1),
+                )))
+                .map_err(|e| err(&e))?;
+            let lanes = run.lanes.iter().filter_map(|&k| {
+                let (a, b) = (run.waypoints.get(k)?, run.waypoints.get(k + 1)?);
+                Some(PathElement::new(
+                    vec![(a[0], a[1]), (b[0], b[1])],
+                    colour.stroke_width(2),
+                ))
+            });
+            let series = chart.draw_series(lanes).map_err(|e| err(&e))?;
+            if !labelled {
+                labelled = true;
+                series
+                    .label(format!(
+                        "{} ({} runs, {:.0} s)",
+                        rp.robot_id,
+                        rp.runs.len(),
+                        rp.time_s
+                    ))
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                    });
+            }
+        }
+    }
+    chart
+        .draw_series(std::iter::once(Circle::new(
+            (map.mothership[0], map.mothership[1]),
+            5,
+            BLACK.filled(),
+        )))
+        .map_err(|e| err(&e))?
+        .label("mothership")
+        .legend(|(x, y)| Circle::new((x + 10, y), 4, BLACK.filled()));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
