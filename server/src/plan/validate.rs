@@ -3,7 +3,9 @@
 use skimmer_proto::{Fleet, PlannerParams, TrashMap};
 
 use super::error::{PlanError, Problem};
-use super::geometry::{P, clean_ring, in_ring, rings_meet, self_intersection, signed_area};
+use super::geometry::{
+    P, clean_ring, convex_hull, in_ring, rings_meet, self_intersection, signed_area,
+};
 
 /// Largest region (and map) area accepted [m²] (100 km²).
 pub const MAX_AREA_M2: f64 = 100e6;
@@ -37,6 +39,9 @@ fn ring(at: &str, r: &[P]) -> Result<Vec<P>, PlanError> {
             at,
             Problem::TooFewPoints(distinct.len()),
         ));
+    }
+    if convex_hull(&c).len() < 3 {
+        return Err(PlanError::invalid(at, Problem::ZeroArea));
     }
     if let Some((i, j)) = self_intersection(&c) {
         return Err(PlanError::invalid(at, Problem::SelfIntersecting(i, j)));

@@ -1,0 +1,64 @@
+//! The `mothership` binary: the paper's §4.5 example, errors, the missing server.
+#![allow(clippy::unwrap_used)]
+
+use std::process::Command;
+
+fn repo(p: &str) -> String {
+    format!("{}/../{p}", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn mothership(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_mothership"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn paper_4_5_example_is_one_run_of_ten_lanes() {
+    let out = mothership(&[
+        "plan",
+        "--map",
+        &repo("examples/maps/paper-4.5.json"),
+        "--fleet",
+        &repo("examples/fleets/one-robot.json"),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let plan: skimmer_proto::Plan = serde_json::from_slice(&out.stdout).unwrap();
+    let runs = &plan.robots[0].runs;
+    assert_eq!(runs.len(), 1);
+    let run = &runs[0];
+    // lanes along the 70 m side (fewest turns), first from the corner nearest the mothership
+    assert_eq!(run.lane_count, 10);
+    assert_eq!(run.waypoints[0], [-40.0, 0.0]);
+    assert_eq!(run.waypoints[1], [-40.0, 11.0]);
+    assert_eq!(run.waypoints[2], [30.0, 11.0]);
+    assert!((run.trash_kg - 70.0).abs() < 1e-9);
+    assert_eq!(plan.totals.covered_fraction, 1.0);
+}
+
+#[test]
+fn bad_input_is_one_line_and_non_zero() {
+    let dir = std::env::temp_dir().join(format!("mothership-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("bad.json");
+    std::fs::write(&f, r#"{"frame": "local", "mothership": [0, 0], "regions": [{"polygon": [[0,0],[1,1],[1,0],[0,1]], "density_kg_per_m2": 1}]}"#).unwrap();
+    let out = mothership(&["plan", "--map", f.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("regions[0]: is self-intersecting"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn no_subcommand_says_the_server_is_not_there_yet() {
+    let out = mothership(&[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("use `mothership plan`"));
+}
