@@ -25,3 +25,5 @@ pub use mission::{
     Fleet, Frame, Plan, PlanRequest, PlanTotals, PlannerParams, Region, RobotPlan, RobotSpec, Run,
     TrashMap,
 };
+
+pub mod shm;

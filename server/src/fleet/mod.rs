@@ -1,0 +1,344 @@
+//! The fleet: the robots, as the rest of the mothership sees them.
+//!
+//! A [`FleetHandle`] is all that missions and the API need: the latest state of every robot
+//! (a `watch` channel, latest wins), robot events (lossless to the mission manager through an
+//! unbounded `mpsc`, and best-effort to WebSocket clients through a `broadcast`), and
+//! [`FleetCommand`]s. The backend that fills it — worker processes over iceoryx2 shared memory,
+//! on plain threads — lives in [`shm`]; its ports never leave their thread.
+
+use serde::Serialize;
+use skimmer_proto::RobotSpec;
+use std::sync::Arc;
+use tokio::sync::{broadcast, mpsc, watch};
+
+/// How the mothership sees a robot's link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Health {
+    /// its worker is being started, or has not sent a state yet
+    Starting,
+    /// states arriving
+    Up,
+    /// its worker died or went silent; being restarted
+    Lost,
+}
+
+/// The latest state of one robot, as served over REST and WebSocket.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RobotTelemetry {
+    /// robot id
+    pub robot_id: String,
+    /// worker process hosting it
+    pub worker_id: String,
+    /// link health
+    pub health: Health,
+    /// idle, transiting, sweeping, returning, unloading, paused, link_lost
+    pub mode: &'static str,
+    /// east [m]
+    pub x: f64,
+    /// north [m]
+    pub y: f64,
+    /// heading [rad]
+    pub theta: f64,
+    /// surge [m/s]
+    pub v_x: f64,
+    /// sway [m/s]
+    pub v_y: f64,
+    /// yaw rate [rad/s]
+    pub omega: f64,
+    /// surge reference [m/s]
+    pub v_ref: f64,
+    /// yaw-rate reference [rad/s]
+    pub omega_ref: f64,
+    /// look-ahead distance [m]
+    pub l_d: f64,
+    /// look-ahead point [m]
+    pub lookahead: [f64; 2],
+    /// left thruster input [%]
+    pub u_left: f64,
+    /// right thruster input [%]
+    pub u_right: f64,
+    /// trash in the hopper [kg]
+    pub trash_on_board_kg: f64,
+    /// hopper capacity [kg]
+    pub capacity_kg: f64,
+    /// run being flown
+    pub run_id: Option<u64>,
+    /// index of the target waypoint in the run
+    pub waypoint_index: u32,
+    /// waypoints in the run
+    pub waypoint_count: u32,
+    /// simulated time of the robot [s]
+    pub sim_time_s: f64,
+    /// wall clock when the worker published this state [ns since the Unix epoch]
+    pub publish_unix_ns: u64,
+    /// wall clock when the mothership received it [ns since the Unix epoch]
+    pub receive_unix_ns: u64,
+}
+
+/// Every robot's latest state.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct FleetSnapshot {
+    /// one entry per robot, in a stable order
+    pub robots: Vec<RobotTelemetry>,
+    /// state batches ingested since start
+    pub states_received: u64,
+    /// control-step deadline misses reported by the workers, summed
+    pub deadline_misses: u64,
+    /// control steps reported by the workers, summed
+    pub steps: u64,
+}
+
+/// Something that happened to a robot.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum FleetEvent {
+    /// the robot's worker is up and idle
+    RobotUp {
+        /// robot id
+        robot_id: String,
+    },
+    /// the robot's worker died or went silent
+    RobotLost {
+        /// robot id
+        robot_id: String,
+        /// run it was flying
+        run_id: Option<u64>,
+        /// waypoint index it was heading for
+        waypoint_index: u32,
+        /// trash on board at its last state [kg]
+        trash_on_board_kg: f64,
+        /// time from its last state to the detection [ms]
+        detected_after_ms: f64,
+    },
+    /// a run was accepted by the robot
+    RunStarted {
+        /// robot id
+        robot_id: String,
+        /// run id
+        run_id: u64,
+    },
+    /// a waypoint was reached
+    WaypointReached {
+        /// robot id
+        robot_id: String,
+        /// run id
+        run_id: u64,
+        /// index in the run's waypoints
+        waypoint: u32,
+    },
+    /// the robot is back at the mothership and unloaded
+    RunFinished {
+        /// robot id
+        robot_id: String,
+        /// run id
+        run_id: u64,
+        /// trash unloaded [kg]
+        trash_kg: f64,
+    },
+    /// the hopper is full
+    HopperFull {
+        /// robot id
+        robot_id: String,
+        /// run id
+        run_id: u64,
+        /// trash on board [kg]
+        trash_kg: f64,
+    },
+    /// paused on command
+    Paused {
+        /// robot id
+        robot_id: String,
+    },
+    /// resumed on command
+    Resumed {
+        /// robot id
+        robot_id: String,
+    },
+    /// the run was dropped on command
+    Aborted {
+        /// robot id
+        robot_id: String,
+        /// run id
+        run_id: u64,
+        /// trash on board [kg]
+        trash_kg: f64,
+    },
+    /// the robot lost its link to the mothership and holds position
+    LinkLost {
+        /// robot id
+        robot_id: String,
+    },
+    /// the link is back
+    LinkRestored {
+        /// robot id
+        robot_id: String,
+    },
+    /// the robot refused a command
+    CommandRejected {
+        /// robot id
+        robot_id: String,
+        /// the command's kind, as in `skimmer_proto::shm::CommandKind`
+        command: u32,
+    },
+}
+
+/// A run as sent to a robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunDispatch {
+    /// run id, unique in the mothership's store, never 0
+    pub run_id: u64,
+    /// path [m]; first and last are the mothership
+    pub waypoints: Vec<[f64; 2]>,
+    /// density swept on segment i → i+1 [kg/m²]; 0 on transits and turns; same length as
+    /// `waypoints`
+    pub density_kg_per_m2: Vec<f32>,
+    /// waypoint to head for first (1 for a fresh run)
+    pub first_waypoint: u32,
+    /// trash already on board (a resumed run) [kg]
+    pub trash_on_board_kg: f64,
+    /// cruise speed [m/s]
+    pub v_d_mps: f64,
+    /// minimum look-ahead [m]
+    pub l_min_m: f64,
+    /// maximum look-ahead [m]
+    pub l_max_m: f64,
+}
+
+/// What the mothership asks of a robot.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FleetCommand {
+    /// fly a run
+    StartRun {
+        /// robot id
+        robot_id: String,
+        /// the run
+        run: RunDispatch,
+    },
+    /// hold position
+    Pause {
+        /// robot id
+        robot_id: String,
+    },
+    /// go on
+    Resume {
+        /// robot id
+        robot_id: String,
+    },
+    /// drop the run and idle
+    Abort {
+        /// robot id
+        robot_id: String,
+    },
+    /// drop the run and go back to the mothership
+    ReturnHome {
+        /// robot id
+        robot_id: String,
+    },
+}
+
+impl FleetCommand {
+    /// The robot the command is for.
+    pub fn robot_id(&self) -> &str {
+        match self {
+            Self::StartRun { robot_id, .. }
+            | Self::Pause { robot_id }
+            | Self::Resume { robot_id }
+            | Self::Abort { robot_id }
+            | Self::ReturnHome { robot_id } => robot_id,
+        }
+    }
+}
+
+/// A command could not be handed to the fleet.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum FleetError {
+    /// no such robot
+    #[error("no robot {0:?}")]
+    UnknownRobot(String),
+    /// the fleet backend has stopped
+    #[error("the fleet is shutting down")]
+    Stopped,
+    /// the run does not fit a command
+    #[error("{0}")]
+    RunTooLong(String),
+}
+
+/// The mothership's view of, and hold on, its robots. Cheap to clone.
+#[derive(Debug, Clone)]
+pub struct FleetHandle {
+    /// the robots, their specs, in a stable order
+    pub robots: Arc<Vec<RobotSpec>>,
+    /// the latest state of every robot
+    pub snapshot: watch::Receiver<Arc<FleetSnapshot>>,
+    /// events for WebSocket clients (best effort: a lagging receiver skips)
+    pub events: broadcast::Sender<FleetEvent>,
+    commands: mpsc::UnboundedSender<FleetCommand>,
+}
+
+/// The backend's end of a [`FleetHandle`].
+#[derive(Debug)]
+pub struct FleetBackend {
+    /// publish snapshots here
+    pub snapshot: watch::Sender<Arc<FleetSnapshot>>,
+    /// publish events to WebSocket clients here
+    pub events: broadcast::Sender<FleetEvent>,
+    /// publish events to the mission manager here (lossless)
+    pub mission_events: mpsc::UnboundedSender<FleetEvent>,
+    /// commands arrive here
+    pub commands: mpsc::UnboundedReceiver<FleetCommand>,
+}
+
+/// A handle, its backend's end, and the mission manager's lossless event stream.
+pub fn channels(
+    robots: Vec<RobotSpec>,
+) -> (
+    FleetHandle,
+    FleetBackend,
+    mpsc::UnboundedReceiver<FleetEvent>,
+) {
+    let (snap_tx, snap_rx) = watch::channel(Arc::new(FleetSnapshot::default()));
+    let (ev_tx, _) = broadcast::channel(4096);
+    let (mission_tx, mission_rx) = mpsc::unbounded_channel();
+    let (cmd_tx, cmd_rx) = mpsc::unbounded_channel();
+    (
+        FleetHandle {
+            robots: Arc::new(robots),
+            snapshot: snap_rx,
+            events: ev_tx.clone(),
+            commands: cmd_tx,
+        },
+        FleetBackend {
+            snapshot: snap_tx,
+            events: ev_tx,
+            mission_events: mission_tx,
+            commands: cmd_rx,
+        },
+        mission_rx,
+    )
+}
+
+impl FleetHandle {
+    /// Hands a command to the fleet; it reaches the robot within a control period or two.
+    pub fn send(&self, cmd: FleetCommand) -> Result<(), FleetError> {
+        if !self.robots.iter().any(|r| r.id == cmd.robot_id()) {
+            return Err(FleetError::UnknownRobot(cmd.robot_id().to_string()));
+        }
+        if let FleetCommand::StartRun { run, .. } = &cmd
+            && run.waypoints.len() > skimmer_proto::shm::MAX_RUN_WAYPOINTS
+        {
+            return Err(FleetError::RunTooLong(format!(
+                "run {} has {} waypoints; a robot takes at most {}",
+                run.run_id,
+                run.waypoints.len(),
+                skimmer_proto::shm::MAX_RUN_WAYPOINTS
+            )));
+        }
+        self.commands.send(cmd).map_err(|_| FleetError::Stopped)
+    }
+
+    /// The spec of robot `id`.
+    pub fn robot(&self, id: &str) -> Option<&RobotSpec> {
+        self.robots.iter().find(|r| r.id == id)
+    }
+}
