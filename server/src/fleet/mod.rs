@@ -6,6 +6,8 @@
 //! [`FleetCommand`]s. The backend that fills it — worker processes over iceoryx2 shared memory,
 //! on plain threads — lives in [`shm`]; its ports never leave their thread.
 
+pub mod shm;
+
 use serde::Serialize;
 use skimmer_proto::RobotSpec;
 use std::sync::Arc;
