@@ -1,8 +1,10 @@
 //! The `sim-worker` command line (the binary's `main` only parses and calls [`run`]).
 
+use crate::agent::AgentParams;
 use crate::experiments::{bench, paper, plot, scenario, step_response, table2};
 use crate::robot::RobotParams;
 use crate::vessel::VesselParams;
+use crate::worker::WorkerConfig;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use serde::Serialize;
@@ -26,6 +28,42 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// Measure full control steps per second on one core.
     Bench(BenchArgs),
+    /// Run robots as a worker process of the mothership (iceoryx2 shared memory).
+    Run(RunArgs),
+}
+
+/// `run` arguments.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// one robot per process: worker id = robot id = ID
+    #[arg(long, value_name = "ID")]
+    pub robot_id: Option<String>,
+    /// host K robots (indices 0..K-1 in the state batch); needs --worker-id
+    #[arg(long, value_name = "K")]
+    pub robots: Option<u32>,
+    /// the worker id when hosting several robots
+    #[arg(long, value_name = "W")]
+    pub worker_id: Option<String>,
+    /// sim seconds per wall second: 1 real time (5 ms per step), 10 ten times faster, 0 as fast
+    /// as the mothership acknowledges the state batches
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    pub time_scale: f64,
+    /// iceoryx2 instance [default: env SKIMMER_IOX_INSTANCE, else `default`]
+    #[arg(long, value_name = "NAME")]
+    pub instance: Option<String>,
+    /// start pose X,Y,THETA [m, m, rad]; once (several robots are spaced 3 m apart to its left)
+    /// or once per robot
+    #[arg(long, value_name = "X,Y,THETA", value_parser = crate::worker::parse_pose, allow_hyphen_values = true)]
+    pub start: Vec<[f64; 3]>,
+    /// silence from the mothership after which the link counts as lost [s of sim time]
+    #[arg(long, value_name = "S", default_value_t = AgentParams::default().link_timeout_s)]
+    pub link_timeout_s: f64,
+    /// further silence, once the link is lost, before heading home [s of sim time]
+    #[arg(long, value_name = "S", default_value_t = AgentParams::default().link_return_after_s)]
+    pub link_return_after_s: f64,
+    /// time spent unloading at the mothership [s of sim time]
+    #[arg(long, value_name = "S", default_value_t = AgentParams::default().unload_time_s)]
+    pub unload_time_s: f64,
 }
 
 /// The experiments.
@@ -100,6 +138,24 @@ pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Experiment(a) => experiment(&a),
         Command::Simulate(a) => simulate(&a),
+        Command::Run(a) => {
+            init_logging();
+            let cfg = WorkerConfig::new(
+                a.robot_id,
+                a.worker_id,
+                a.robots,
+                a.instance,
+                a.time_scale,
+                &a.start,
+                AgentParams {
+                    unload_time_s: a.unload_time_s,
+                    link_timeout_s: a.link_timeout_s,
+                    link_return_after_s: a.link_return_after_s,
+                    ..AgentParams::default()
+                },
+            )?;
+            crate::worker::run(&cfg)
+        }
         Command::Bench(a) => {
             let r = bench::run(a.steps);
             if a.json {
@@ -117,6 +173,18 @@ pub fn run(cli: Cli) -> Result<()> {
             }
         }
     }
+}
+
+/// tracing to stderr, filtered by RUST_LOG (default `info`); iceoryx2's own level from
+/// IOX2_LOG_LEVEL (default warn).
+fn init_logging() {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(filter)
+        .try_init();
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Warn);
 }
 
 fn print_json<T: Serialize>(v: &T) -> Result<()> {

@@ -6,8 +6,11 @@
 //! - [`control`]: the speed loop (eqs 10–12);
 //! - [`guidance`]: pure pursuit, original and improved (eqs 13–23);
 //! - [`robot`]: one 5 ms control step through all of them;
+//! - [`agent`]: a robot's mission (modes, collection, pause, link loss) over its control step;
+//! - [`worker`]: the `sim-worker run` process loop (iceoryx2, pacing, flow control);
 //! - [`experiments`]: the paper's §4, reproduced.
 
+pub mod agent;
 pub mod cli;
 pub mod config;
 pub mod control;
@@ -15,6 +18,7 @@ pub mod experiments;
 pub mod guidance;
 pub mod robot;
 pub mod vessel;
+pub mod worker;
 
 pub use config::ConfigError;
 pub use robot::{Mode, Robot, RobotParams, StepRecord};

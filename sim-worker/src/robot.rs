@@ -121,6 +121,13 @@ impl Robot {
         };
     }
 
+    /// Makes room for paths of up to `waypoints` waypoints, so that later [`Robot::set_path`]
+    /// calls of that length do not allocate (the worker re-plans inside its control step).
+    pub fn reserve_path(&mut self, waypoints: usize) {
+        self.path
+            .reserve((waypoints + 1).saturating_sub(self.path.len()));
+    }
+
     /// Changes the guidance parameters (e.g. the cruise speed) from the next step on.
     pub fn set_guidance(&mut self, params: GuidanceParams) {
         self.params.guidance = params;

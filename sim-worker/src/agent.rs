@@ -1,0 +1,1004 @@
+//! One skimmer robot and its mission: the run's mode machine, trash collection, pause and
+//! link-loss station keeping, all on top of [`Robot`]'s control step.
+//!
+//! No I/O, no clock, no allocation in [`SkimmerAgent::step`]: the worker loop feeds it commands
+//! and the link's silence, and collects [`RobotState`]s and [`RobotEvent`]s. Time is the robot's
+//! simulated time, advanced one control period per step.
+
+use crate::guidance::{Algorithm, GuidanceParams};
+use crate::robot::{Mode, Robot, RobotParams};
+use crate::vessel::VesselState;
+use skimmer_proto::shm::{
+    Command, CommandKind, EventKind, MAX_RUN_WAYPOINTS, RobotEvent, RobotMode, RobotState,
+};
+
+/// Mission parameters of an agent (the control loops' come with [`RobotParams`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AgentParams {
+    /// time spent at the mothership emptying the hopper [s of sim time]
+    pub unload_time_s: f64,
+    /// silence after which the link counts as lost [s]
+    pub link_timeout_s: f64,
+    /// further silence, once the link is lost, after which the robot heads home [s]
+    pub link_return_after_s: f64,
+    /// station keeping moves the robot back only when it is farther than this from its hold
+    /// point [m]
+    pub hold_radius_m: f64,
+    /// guidance used to get back to a hold point: slow, and with l_min below the hold radius so
+    /// that arriving does not immediately re-trigger it
+    pub hold_guidance: GuidanceParams,
+}
+
+impl Default for AgentParams {
+    fn default() -> Self {
+        Self {
+            unload_time_s: 10.0,
+            link_timeout_s: 1.5,
+            link_return_after_s: 30.0,
+            hold_radius_m: 1.0,
+            hold_guidance: GuidanceParams {
+                algorithm: Algorithm::Improved,
+                v_d_mps: 0.5,
+                l_min_m: 0.5,
+                l_max_m: 2.0,
+                epsilon_m: 0.0,
+                l_d_m: 0.5,
+            },
+        }
+    }
+}
+
+impl AgentParams {
+    /// Checks every field; errors name it.
+    pub fn validate(&self) -> Result<(), crate::ConfigError> {
+        use crate::config::{finite_positive, finite_positive_or_zero};
+        finite_positive_or_zero("", "unload_time_s", self.unload_time_s)?;
+        finite_positive("", "link_timeout_s", self.link_timeout_s)?;
+        finite_positive_or_zero("", "link_return_after_s", self.link_return_after_s)?;
+        finite_positive("", "hold_radius_m", self.hold_radius_m)?;
+        self.hold_guidance.validate("hold_guidance")?;
+        if self.hold_guidance.l_min_m >= self.hold_radius_m {
+            return Err(crate::ConfigError::invalid(
+                "hold_guidance",
+                "l_min_m",
+                "must be below hold_radius_m",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The run being flown.
+#[derive(Debug, Clone)]
+struct Run {
+    id: u64,
+    /// waypoints[0] and the last are the mothership
+    waypoints: Vec<[f64; 2]>,
+    /// density on segment i → i+1 [kg/m²]
+    density: Vec<f32>,
+    /// index of the waypoint being headed for
+    target: usize,
+    /// first and last target index whose incoming segment is swept (None: nothing to sweep)
+    swept: Option<(usize, usize)>,
+    intake_width_m: f64,
+    guidance: GuidanceParams,
+    hopper_full_sent: bool,
+}
+
+impl Run {
+    fn last(&self) -> usize {
+        self.waypoints.len() - 1
+    }
+
+    /// Density of the segment ending at the target [kg/m²].
+    fn target_density(&self) -> f64 {
+        f64::from(self.density[self.target - 1])
+    }
+
+    fn mode(&self) -> RobotMode {
+        let j = self.target;
+        match self.swept {
+            Some((_, last)) if j > last => RobotMode::Returning,
+            Some((first, _)) if j >= first => RobotMode::Sweeping,
+            Some(_) => RobotMode::Transiting,
+            None if j == self.last() => RobotMode::Returning,
+            None => RobotMode::Transiting,
+        }
+    }
+}
+
+/// What the robot works on when not interrupted by a pause or a lost link.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Task {
+    Idle,
+    /// following the run
+    Run,
+    /// going to `home` (ReturnHome), then unloading
+    Home,
+    /// emptying the hopper at the mothership
+    Unload {
+        remaining_s: f64,
+        unloaded_kg: f64,
+    },
+}
+
+/// The link to the mothership as the agent sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Link {
+    Up,
+    Lost {
+        hold: [f64; 2],
+        /// heading home after `link_return_after_s`
+        returning: bool,
+        /// home reached while the link is still lost: hold there
+        at_home: bool,
+    },
+}
+
+/// What the robot's path is set up for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Plan {
+    /// zero references
+    Stop,
+    /// the run's remaining waypoints
+    FollowRun,
+    /// straight to `home`
+    GoHome,
+    /// station keeping at a point
+    Hold([f64; 2]),
+}
+
+/// Why a command was refused (logged by the worker; the event carries the command's kind).
+pub type Rejection = &'static str;
+
+/// One robot and its mission state machine.
+#[derive(Debug, Clone)]
+pub struct SkimmerAgent {
+    index: u32,
+    params: AgentParams,
+    robot: Robot,
+    default_guidance: GuidanceParams,
+    run: Option<Run>,
+    /// the run's buffers, kept when no run is active so a new run reuses them
+    spare: Option<(Vec<[f64; 2]>, Vec<f32>)>,
+    run_id: u64,
+    task: Task,
+    paused: Option<[f64; 2]>,
+    link: Link,
+    /// where the mothership is (the last run's final waypoint or the ReturnHome point)
+    home: Option<[f64; 2]>,
+    plan: Plan,
+    replan: bool,
+    /// the robot's path starts with this many points that are not run waypoints
+    lead_points: usize,
+    /// hold plan: following a path back to the hold point
+    hold_tracking: bool,
+    /// where the run was left when interrupted: the run goes on from here
+    resume_point: Option<[f64; 2]>,
+    trash_kg: f64,
+    capacity_kg: f64,
+    scratch: Vec<[f64; 2]>,
+    steps: u64,
+}
+
+impl SkimmerAgent {
+    /// An idle robot at rest at `start` = (x, y, θ). `robot` and `params` must have passed their
+    /// `validate`. Allocates every buffer a run may need.
+    pub fn new(index: u32, params: AgentParams, robot: RobotParams, start: [f64; 3]) -> Self {
+        let mut r = Robot::new(robot, VesselState::at_rest(start[0], start[1], start[2]));
+        // a run plus a side point and a resume point
+        r.reserve_path(MAX_RUN_WAYPOINTS + 2);
+        Self {
+            index,
+            params,
+            default_guidance: robot.guidance,
+            robot: r,
+            run: None,
+            spare: Some((
+                Vec::with_capacity(MAX_RUN_WAYPOINTS),
+                Vec::with_capacity(MAX_RUN_WAYPOINTS),
+            )),
+            run_id: 0,
+            task: Task::Idle,
+            paused: None,
+            link: Link::Up,
+            home: None,
+            plan: Plan::Stop,
+            replan: false,
+            lead_points: 0,
+            hold_tracking: false,
+            resume_point: None,
+            trash_kg: 0.0,
+            capacity_kg: 0.0,
+            scratch: Vec::with_capacity(MAX_RUN_WAYPOINTS + 2),
+            steps: 0,
+        }
+    }
+
+    /// The mode shown to the mothership.
+    pub fn mode(&self) -> RobotMode {
+        match self.link {
+            Link::Lost {
+                returning: true,
+                at_home: false,
+                ..
+            } if self.home.is_some() => return RobotMode::Returning,
+            Link::Lost { .. } => return RobotMode::LinkLost,
+            Link::Up => {}
+        }
+        if self.paused.is_some() {
+            return RobotMode::Paused;
+        }
+        match self.task {
+            Task::Idle => RobotMode::Idle,
+            Task::Home => RobotMode::Returning,
+            Task::Unload { .. } => RobotMode::Unloading,
+            Task::Run => self.run.as_ref().map_or(RobotMode::Idle, Run::mode),
+        }
+    }
+
+    /// Trash in the hopper [kg].
+    pub fn trash_on_board_kg(&self) -> f64 {
+        self.trash_kg
+    }
+
+    /// The robot.
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    /// Position (x, y) [m].
+    pub fn position(&self) -> [f64; 2] {
+        let s = self.robot.state();
+        [s.x, s.y]
+    }
+
+    fn event(&self, kind: EventKind, waypoint: u32, value: f64) -> RobotEvent {
+        let s = self.robot.state();
+        RobotEvent {
+            seq: 0,
+            kind: kind as u32,
+            robot_index: self.index,
+            run_id: self.run_id,
+            sim_time_s: self.robot.time_s(),
+            waypoint,
+            _pad: 0,
+            value,
+            x: s.x,
+            y: s.y,
+        }
+    }
+
+    fn reject(&self, kind: u32, why: Rejection, out: &mut impl FnMut(RobotEvent)) -> Rejection {
+        out(self.event(EventKind::CommandRejected, 0, f64::from(kind)));
+        why
+    }
+
+    /// Handles a command for this robot; a refused one gives a CommandRejected event and the
+    /// reason. `Shutdown` is the worker's business and is refused here.
+    pub fn command(
+        &mut self,
+        c: &Command,
+        out: &mut impl FnMut(RobotEvent),
+    ) -> Result<(), Rejection> {
+        let Some(kind) = CommandKind::from_u32(c.kind) else {
+            return Err(self.reject(c.kind, "unknown command kind", out));
+        };
+        match kind {
+            CommandKind::StartRun => {
+                if let Err(why) = check_start_run(c) {
+                    return Err(self.reject(c.kind, why, out));
+                }
+                self.start_run(c);
+                out(self.event(EventKind::RunStarted, c.first_waypoint, self.trash_kg));
+            }
+            CommandKind::Pause => {
+                if self.task == Task::Idle {
+                    return Err(self.reject(c.kind, "nothing to pause", out));
+                }
+                if self.paused.is_some() {
+                    return Err(self.reject(c.kind, "already paused", out));
+                }
+                self.paused = Some(self.position());
+                out(self.event(EventKind::Paused, self.target_index(), self.trash_kg));
+            }
+            CommandKind::Resume => {
+                if self.paused.is_none() {
+                    return Err(self.reject(c.kind, "not paused", out));
+                }
+                self.paused = None;
+                out(self.event(EventKind::Resumed, self.target_index(), self.trash_kg));
+            }
+            CommandKind::Abort => {
+                if self.task == Task::Idle {
+                    return Err(self.reject(c.kind, "nothing to abort", out));
+                }
+                out(self.event(EventKind::Aborted, self.target_index(), self.trash_kg));
+                self.drop_run();
+                self.run_id = 0;
+                self.task = Task::Idle;
+                self.paused = None;
+                self.replan = true;
+            }
+            CommandKind::ReturnHome => {
+                let home = if c.waypoint_count >= 1 {
+                    let w = c.waypoints[0];
+                    if !(w[0].is_finite() && w[1].is_finite()) {
+                        return Err(self.reject(c.kind, "non-finite mothership position", out));
+                    }
+                    Some(w)
+                } else {
+                    self.run
+                        .as_ref()
+                        .map(|r| r.waypoints[r.last()])
+                        .or(self.home)
+                };
+                let Some(home) = home else {
+                    return Err(self.reject(c.kind, "no mothership position known", out));
+                };
+                if let Some(r) = &self.run {
+                    self.default_guidance = r.guidance;
+                }
+                self.drop_run();
+                self.home = Some(home);
+                self.task = Task::Home;
+                self.paused = None;
+                self.replan = true;
+            }
+            CommandKind::Shutdown => {
+                return Err(self.reject(c.kind, "shutdown is for the worker", out));
+            }
+        }
+        Ok(())
+    }
+
+    fn target_index(&self) -> u32 {
+        self.run.as_ref().map_or(0, |r| r.target as u32)
+    }
+
+    fn drop_run(&mut self) {
+        if let Some(r) = self.run.take() {
+            self.spare = Some((r.waypoints, r.density));
+        }
+        self.resume_point = None;
+    }
+
+    fn start_run(&mut self, c: &Command) {
+        self.drop_run();
+        let (mut waypoints, mut density) = self.spare.take().unwrap_or_default();
+        waypoints.clear();
+        waypoints.extend_from_slice(c.waypoints());
+        density.clear();
+        density.extend_from_slice(&c.density_kg_per_m2[..waypoints.len()]);
+        // targets j whose incoming segment j-1 → j is swept
+        let swept_targets = || (1..waypoints.len()).filter(|&j| density[j - 1] > 0.0);
+        let swept = swept_targets().next().zip(swept_targets().next_back());
+        let guidance = GuidanceParams {
+            algorithm: Algorithm::Improved,
+            v_d_mps: c.v_d_mps,
+            l_min_m: c.l_min_m,
+            l_max_m: c.l_max_m,
+            ..self.default_guidance
+        };
+        self.home = waypoints.last().copied();
+        self.run = Some(Run {
+            id: c.run_id,
+            target: c.first_waypoint as usize,
+            swept,
+            intake_width_m: c.intake_width_m,
+            guidance,
+            hopper_full_sent: false,
+            waypoints,
+            density,
+        });
+        self.run_id = c.run_id;
+        self.trash_kg = c.trash_on_board_kg;
+        self.capacity_kg = c.capacity_kg;
+        self.task = Task::Run;
+        self.paused = None;
+        self.replan = true;
+    }
+
+    /// Tells the agent how long the mothership has been silent: `None` while no heartbeat has
+    /// ever been heard (the link is not established yet, so it cannot be lost), else the time
+    /// since the last heartbeat [s]. Call it before each step and whenever the link is checked.
+    pub fn update_link(&mut self, silence_s: Option<f64>, out: &mut impl FnMut(RobotEvent)) {
+        let Some(silence) = silence_s else { return };
+        let p = self.params;
+        match self.link {
+            Link::Up if silence >= p.link_timeout_s => {
+                self.link = Link::Lost {
+                    hold: self.position(),
+                    returning: false,
+                    at_home: false,
+                };
+                out(self.event(EventKind::LinkLost, self.target_index(), silence));
+            }
+            Link::Lost { .. } if silence < p.link_timeout_s => {
+                self.link = Link::Up;
+                out(self.event(EventKind::LinkRestored, self.target_index(), silence));
+            }
+            Link::Lost {
+                hold,
+                returning: false,
+                at_home,
+            } if self.home.is_some() && silence >= p.link_timeout_s + p.link_return_after_s => {
+                self.link = Link::Lost {
+                    hold,
+                    returning: true,
+                    at_home,
+                };
+            }
+            _ => {}
+        }
+    }
+
+    fn desired_plan(&self) -> Plan {
+        match self.link {
+            Link::Lost {
+                returning: true,
+                at_home: false,
+                ..
+            } if self.home.is_some() => return Plan::GoHome,
+            Link::Lost {
+                returning: true,
+                at_home: true,
+                ..
+            } => return Plan::Hold(self.home.unwrap_or_else(|| self.position())),
+            Link::Lost { hold, .. } => return Plan::Hold(hold),
+            Link::Up => {}
+        }
+        if let Some(p) = self.paused {
+            return Plan::Hold(p);
+        }
+        match self.task {
+            Task::Idle | Task::Unload { .. } => Plan::Stop,
+            Task::Run => Plan::FollowRun,
+            Task::Home => Plan::GoHome,
+        }
+    }
+
+    /// Prepends a point to the robot's left when `first` lies behind it: pure pursuit cannot
+    /// turn round for a point dead astern (ω_ref ∝ its lateral offset, which is then zero).
+    fn push_side_point(&mut self, first: [f64; 2], l_min_m: f64) {
+        let s = *self.robot.state();
+        let (sin, cos) = s.theta.sin_cos();
+        let (dx, dy) = (first[0] - s.x, first[1] - s.y);
+        let ahead = cos * dx + sin * dy;
+        if ahead < 0.0 && dx * dx + dy * dy > l_min_m * l_min_m {
+            let r = (2.0 * l_min_m).max(3.0);
+            self.scratch.push([s.x - sin * r, s.y + cos * r]);
+        }
+    }
+
+    fn enter(&mut self, plan: Plan) {
+        if self.plan == Plan::FollowRun && self.lead_points == 0 {
+            self.resume_point = Some(self.position());
+        }
+        self.plan = plan;
+        self.scratch.clear();
+        self.hold_tracking = false;
+        self.lead_points = 0;
+        match plan {
+            Plan::Stop | Plan::Hold(_) => self.robot.set_path(&[]),
+            Plan::FollowRun => {
+                let Some(run) = self.run.take() else {
+                    self.robot.set_path(&[]);
+                    return;
+                };
+                let first = self.resume_point.unwrap_or(run.waypoints[run.target]);
+                self.push_side_point(first, run.guidance.l_min_m);
+                if let Some(r) = self.resume_point {
+                    self.scratch.push(r);
+                }
+                self.lead_points = self.scratch.len();
+                self.scratch.extend_from_slice(&run.waypoints[run.target..]);
+                self.robot.set_guidance(run.guidance);
+                self.robot.set_path(&self.scratch);
+                self.run = Some(run);
+            }
+            Plan::GoHome => {
+                let home = self.home.unwrap_or_else(|| self.position());
+                let g = self
+                    .run
+                    .as_ref()
+                    .map_or(self.default_guidance, |r| r.guidance);
+                self.push_side_point(home, g.l_min_m);
+                self.lead_points = self.scratch.len();
+                self.scratch.push(home);
+                self.robot.set_guidance(g);
+                self.robot.set_path(&self.scratch);
+            }
+        }
+    }
+
+    /// Station keeping: head back (slowly) only when farther than the hold radius.
+    fn keep_station(&mut self, point: [f64; 2]) {
+        if self.hold_tracking {
+            return;
+        }
+        let [x, y] = self.position();
+        let (dx, dy) = (point[0] - x, point[1] - y);
+        if dx * dx + dy * dy > self.params.hold_radius_m * self.params.hold_radius_m {
+            let g = self.params.hold_guidance;
+            self.scratch.clear();
+            self.push_side_point(point, g.l_min_m);
+            self.lead_points = self.scratch.len();
+            self.scratch.push(point);
+            self.robot.set_guidance(g);
+            self.robot.set_path(&self.scratch);
+            self.hold_tracking = true;
+        }
+    }
+
+    /// One control period: re-plans if the mode changed, steps the robot, collects trash,
+    /// handles arrivals and unloading. Events go to `out`.
+    pub fn step(&mut self, out: &mut impl FnMut(RobotEvent)) -> RobotState {
+        let want = self.desired_plan();
+        if want != self.plan || self.replan {
+            self.replan = false;
+            self.enter(want);
+        }
+        if let Plan::Hold(p) = self.plan {
+            self.keep_station(p);
+        }
+        let collecting = match (&self.run, self.plan) {
+            (Some(r), Plan::FollowRun) if self.lead_points == 0 => {
+                r.target_density() * r.intake_width_m
+            }
+            _ => 0.0,
+        };
+        let before = self.position();
+        let rec = self.robot.step();
+        self.steps += 1;
+        let after = self.position();
+        if collecting > 0.0 {
+            let d = ((after[0] - before[0]).powi(2) + (after[1] - before[1]).powi(2)).sqrt();
+            self.collect(collecting * d, out);
+        }
+        if rec.arrived.is_some() {
+            self.arrived(rec.mode, out);
+        }
+        if let Task::Unload {
+            remaining_s,
+            unloaded_kg,
+        } = self.task
+            && self.plan == Plan::Stop
+        {
+            let dt = self.robot.params().control_period_s;
+            let left = remaining_s - dt;
+            if left <= 0.0 {
+                self.trash_kg = 0.0;
+                out(self.event(EventKind::RunFinished, self.target_index(), unloaded_kg));
+                self.drop_run();
+                self.run_id = 0;
+                self.task = Task::Idle;
+            } else {
+                self.trash_kg = unloaded_kg * left / self.params.unload_time_s;
+                self.task = Task::Unload {
+                    remaining_s: left,
+                    unloaded_kg,
+                };
+            }
+        }
+        self.state(&rec)
+    }
+
+    fn collect(&mut self, kg: f64, out: &mut impl FnMut(RobotEvent)) {
+        let room = (self.capacity_kg - self.trash_kg).max(0.0);
+        self.trash_kg += kg.min(room);
+        if kg >= room
+            && let Some(r) = &mut self.run
+            && !r.hopper_full_sent
+        {
+            r.hopper_full_sent = true;
+            out(self.event(EventKind::HopperFull, self.target_index(), self.trash_kg));
+        }
+    }
+
+    fn arrived(&mut self, robot_mode: Mode, out: &mut impl FnMut(RobotEvent)) {
+        if self.lead_points > 0 {
+            self.lead_points -= 1;
+            if self.lead_points == 0 && self.plan == Plan::FollowRun {
+                self.resume_point = None;
+            }
+            return;
+        }
+        match self.plan {
+            Plan::FollowRun => {
+                let Some(run) = &mut self.run else { return };
+                let reached = run.target;
+                let last = reached == run.last();
+                if !last {
+                    run.target += 1;
+                }
+                out(self.event(EventKind::WaypointReached, reached as u32, self.trash_kg));
+                if last {
+                    self.start_unloading();
+                }
+            }
+            Plan::GoHome if robot_mode == Mode::Finished => match self.link {
+                Link::Lost {
+                    hold, returning, ..
+                } => {
+                    self.link = Link::Lost {
+                        hold,
+                        returning,
+                        at_home: true,
+                    }
+                }
+                Link::Up => self.start_unloading(),
+            },
+            Plan::Hold(_) if robot_mode == Mode::Finished => {
+                self.hold_tracking = false;
+                self.robot.set_path(&[]);
+            }
+            _ => {}
+        }
+    }
+
+    fn start_unloading(&mut self) {
+        self.task = Task::Unload {
+            remaining_s: self.params.unload_time_s,
+            unloaded_kg: self.trash_kg,
+        };
+    }
+
+    fn state(&self, rec: &crate::StepRecord) -> RobotState {
+        let s = self.robot.state();
+        let (waypoint_index, waypoint_count) = self
+            .run
+            .as_ref()
+            .map_or((0, 0), |r| (r.target as u32, r.waypoints.len() as u32));
+        RobotState {
+            robot_index: self.index,
+            mode: self.mode() as u32,
+            step: self.steps,
+            sim_time_s: self.robot.time_s(),
+            x: s.x,
+            y: s.y,
+            theta: s.theta,
+            v_x: s.v_x,
+            v_y: s.v_y,
+            omega: s.omega,
+            v_ref: rec.guidance.v_ref_mps,
+            omega_ref: rec.guidance.omega_ref_rad_s,
+            l_d: rec.guidance.l_d_m,
+            lookahead_x: rec.guidance.lookahead[0],
+            lookahead_y: rec.guidance.lookahead[1],
+            u_left: rec.u_left_pct,
+            u_right: rec.u_right_pct,
+            trash_on_board_kg: self.trash_kg,
+            capacity_kg: self.capacity_kg,
+            run_id: self.run.as_ref().map_or(self.run_id, |r| r.id),
+            waypoint_index,
+            waypoint_count,
+        }
+    }
+}
+
+/// A StartRun the agent can fly, or why not.
+fn check_start_run(c: &Command) -> Result<(), Rejection> {
+    let n = c.waypoint_count as usize;
+    if !(2..=MAX_RUN_WAYPOINTS).contains(&n) {
+        return Err("a run needs 2 to 1024 waypoints");
+    }
+    if c.run_id == 0 {
+        return Err("run_id 0 is reserved for no run");
+    }
+    if c.waypoints[..n]
+        .iter()
+        .any(|w| !(w[0].is_finite() && w[1].is_finite()))
+    {
+        return Err("non-finite waypoint");
+    }
+    if c.density_kg_per_m2[..n]
+        .iter()
+        .any(|d| !d.is_finite() || *d < 0.0)
+    {
+        return Err("densities must be finite and >= 0");
+    }
+    if c.first_waypoint == 0 || c.first_waypoint as usize >= n {
+        return Err("first_waypoint must be in 1..waypoint_count");
+    }
+    let pos = |v: f64| v.is_finite() && v > 0.0;
+    if !pos(c.v_d_mps) {
+        return Err("v_d must be finite and > 0");
+    }
+    if !pos(c.l_min_m) || !pos(c.l_max_m) || c.l_min_m > c.l_max_m {
+        return Err("need 0 < l_min <= l_max, finite");
+    }
+    if !pos(c.capacity_kg) || !pos(c.intake_width_m) {
+        return Err("capacity and intake width must be finite and > 0");
+    }
+    if !c.trash_on_board_kg.is_finite()
+        || c.trash_on_board_kg < 0.0
+        || c.trash_on_board_kg > c.capacity_kg
+    {
+        return Err("trash_on_board must be in 0..=capacity");
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DT: f64 = crate::robot::CONTROL_PERIOD_S;
+
+    /// mothership (0,0) → lane (10,10)→(40,10) → (40,14)→(10,14) → (0,0); lanes at ρ
+    fn zigzag(rho: f32, capacity_kg: f64) -> Box<Command> {
+        let mut c = Box::new(Command {
+            kind: CommandKind::StartRun as u32,
+            run_id: 7,
+            v_d_mps: 2.0,
+            l_min_m: 1.0,
+            l_max_m: 8.0,
+            capacity_kg,
+            intake_width_m: 1.0,
+            first_waypoint: 1,
+            ..Command::default()
+        });
+        c.set_path(
+            &[
+                [0.0, 0.0],
+                [10.0, 10.0],
+                [40.0, 10.0],
+                [40.0, 14.0],
+                [10.0, 14.0],
+                [0.0, 0.0],
+            ],
+            &[0.0, rho, 0.0, rho, 0.0, 0.0],
+        )
+        .unwrap();
+        c
+    }
+
+    fn agent() -> SkimmerAgent {
+        SkimmerAgent::new(
+            0,
+            AgentParams::default(),
+            RobotParams::default(),
+            [0.0, 0.0, 0.0],
+        )
+    }
+
+    fn kinds(ev: &[RobotEvent]) -> Vec<EventKind> {
+        ev.iter()
+            .filter_map(|e| EventKind::from_u32(e.kind))
+            .collect()
+    }
+
+    /// Steps until idle (or `max_s`), with the link up; returns the modes in order of appearance.
+    fn fly(a: &mut SkimmerAgent, ev: &mut Vec<RobotEvent>, max_s: f64) -> Vec<RobotMode> {
+        let mut modes = vec![a.mode()];
+        for _ in 0..(max_s / DT) as usize {
+            a.update_link(Some(0.0), &mut |e| ev.push(e));
+            let s = a.step(&mut |e| ev.push(e));
+            let m = RobotMode::from_u32(s.mode);
+            if modes.last() != Some(&m) {
+                modes.push(m);
+            }
+            if m == RobotMode::Idle {
+                break;
+            }
+        }
+        modes
+    }
+
+    #[test]
+    fn zigzag_run_modes_waypoints_and_collection() {
+        let mut a = agent();
+        let mut ev = Vec::new();
+        a.command(&zigzag(0.05, 100.0), &mut |e| ev.push(e))
+            .unwrap();
+        let modes = fly(&mut a, &mut ev, 300.0);
+        use RobotMode::*;
+        assert_eq!(modes, [Transiting, Sweeping, Returning, Unloading, Idle]);
+        let reached: Vec<u32> = ev
+            .iter()
+            .filter(|e| e.kind == EventKind::WaypointReached as u32)
+            .map(|e| e.waypoint)
+            .collect();
+        assert_eq!(reached, [1, 2, 3, 4, 5]);
+        let fin = ev
+            .iter()
+            .find(|e| e.kind == EventKind::RunFinished as u32)
+            .unwrap();
+        let expected = 2.0 * 30.0 * 1.0 * 0.05;
+        assert!(
+            (fin.value - expected).abs() < 0.05 * expected,
+            "unloaded {} kg, expected {expected}",
+            fin.value
+        );
+        assert_eq!(a.trash_on_board_kg(), 0.0);
+        let [x, y] = a.position();
+        assert!(x.hypot(y) < 1.0, "back at the mothership: ({x}, {y})");
+        assert_eq!(kinds(&ev)[0], EventKind::RunStarted);
+        // unloading lasts unload_time_s
+        let reach5 = ev.iter().find(|e| e.waypoint == 5).unwrap().sim_time_s;
+        assert!((fin.sim_time_s - reach5 - 10.0).abs() < 2.0 * DT);
+    }
+
+    #[test]
+    fn hopper_full_once_and_capped() {
+        let mut a = agent();
+        let mut ev = Vec::new();
+        a.command(&zigzag(0.05, 1.0), &mut |e| ev.push(e)).unwrap();
+        let mut max_kg: f64 = 0.0;
+        for _ in 0..(300.0 / DT) as usize {
+            a.update_link(Some(0.0), &mut |e| ev.push(e));
+            let s = a.step(&mut |e| ev.push(e));
+            max_kg = max_kg.max(s.trash_on_board_kg);
+            if s.mode == RobotMode::Idle as u32 {
+                break;
+            }
+        }
+        let k = kinds(&ev);
+        assert_eq!(k.iter().filter(|&&k| k == EventKind::HopperFull).count(), 1);
+        assert!(max_kg <= 1.0 + 1e-12 && max_kg > 0.999, "{max_kg}");
+        let fin = ev
+            .iter()
+            .find(|e| e.kind == EventKind::RunFinished as u32)
+            .unwrap();
+        assert!((fin.value - 1.0).abs() < 1e-9, "the run went on to the end");
+    }
+
+    #[test]
+    fn pause_holds_then_resume_finishes() {
+        let mut a = agent();
+        let mut ev = Vec::new();
+        a.command(&zigzag(0.05, 100.0), &mut |e| ev.push(e))
+            .unwrap();
+        // well into the first lane, at speed
+        for _ in 0..(25.0 / DT) as usize {
+            a.step(&mut |e| ev.push(e));
+        }
+        assert_eq!(a.mode(), RobotMode::Sweeping, "{:?} {:?}", a.position(), ev);
+        let pause = Command {
+            kind: CommandKind::Pause as u32,
+            ..Command::default()
+        };
+        a.command(&pause, &mut |e| ev.push(e)).unwrap();
+        let hold = a.position();
+        let kg = a.trash_on_board_kg();
+        let mut worst: f64 = 0.0;
+        for _ in 0..(60.0 / DT) as usize {
+            let s = a.step(&mut |e| ev.push(e));
+            assert_eq!(s.mode, RobotMode::Paused as u32);
+            worst = worst.max((s.x - hold[0]).hypot(s.y - hold[1]));
+        }
+        assert!(worst < 2.0, "drifted {worst} m from the hold point");
+        assert_eq!(a.trash_on_board_kg(), kg, "no collection while paused");
+        // a second pause is refused
+        assert!(a.command(&pause, &mut |e| ev.push(e)).is_err());
+        let resume = Command {
+            kind: CommandKind::Resume as u32,
+            ..Command::default()
+        };
+        a.command(&resume, &mut |e| ev.push(e)).unwrap();
+        fly(&mut a, &mut ev, 300.0);
+        let fin = ev
+            .iter()
+            .find(|e| e.kind == EventKind::RunFinished as u32)
+            .unwrap();
+        assert!((fin.value - 3.0).abs() < 0.15, "{}", fin.value);
+        let reached: Vec<u32> = ev
+            .iter()
+            .filter(|e| e.kind == EventKind::WaypointReached as u32)
+            .map(|e| e.waypoint)
+            .collect();
+        assert_eq!(reached, [1, 2, 3, 4, 5]);
+        println!("pause: worst distance from hold point over 60 s: {worst:.3} m");
+    }
+
+    #[test]
+    fn link_loss_holds_returns_and_resumes() {
+        let mut a = agent();
+        let mut ev = Vec::new();
+        let mut silence = None;
+        // no heartbeat yet: never lost
+        a.command(&zigzag(0.05, 100.0), &mut |e| ev.push(e))
+            .unwrap();
+        for _ in 0..(20.0 / DT) as usize {
+            a.update_link(silence, &mut |e| ev.push(e));
+            a.step(&mut |e| ev.push(e));
+        }
+        assert!(!kinds(&ev).contains(&EventKind::LinkLost));
+        // a heartbeat, then silence
+        let mut t_lost = None;
+        let mut went_home = false;
+        let mut hold = [0.0; 2];
+        for i in 0..(40.0 / DT) as usize {
+            silence = Some(i as f64 * DT);
+            a.update_link(silence, &mut |e| ev.push(e));
+            if t_lost.is_none() && a.mode() == RobotMode::LinkLost {
+                t_lost = silence;
+                hold = a.position();
+            }
+            let s = a.step(&mut |e| ev.push(e));
+            if s.mode == RobotMode::Returning as u32 {
+                went_home = true;
+            }
+            if s.mode == RobotMode::LinkLost as u32 {
+                assert!((s.x - hold[0]).hypot(s.y - hold[1]) < 2.0);
+            }
+        }
+        let t_lost = t_lost.unwrap();
+        assert!((1.5..1.5 + 2.0 * DT).contains(&t_lost), "{t_lost}");
+        assert!(went_home, "returning after 1.5 + 30 s of silence");
+        a.update_link(Some(0.0), &mut |e| ev.push(e));
+        assert!(kinds(&ev).contains(&EventKind::LinkRestored));
+        fly(&mut a, &mut ev, 400.0);
+        let fin = ev
+            .iter()
+            .find(|e| e.kind == EventKind::RunFinished as u32)
+            .unwrap();
+        assert!((fin.value - 3.0).abs() < 0.15, "{}", fin.value);
+        let reached: Vec<u32> = ev
+            .iter()
+            .filter(|e| e.kind == EventKind::WaypointReached as u32)
+            .map(|e| e.waypoint)
+            .collect();
+        assert_eq!(reached, [1, 2, 3, 4, 5]);
+    }
+
+    #[test]
+    fn invalid_start_runs_are_rejected() {
+        let bad: [fn(&mut Command); 6] = [
+            |c| c.waypoint_count = 1,
+            |c| c.waypoints[2][0] = f64::NAN,
+            |c| c.first_waypoint = 6,
+            |c| c.l_min_m = 0.0,
+            |c| c.l_min_m = 9.0,
+            |c| c.v_d_mps = f64::INFINITY,
+        ];
+        for f in bad {
+            let mut a = agent();
+            let mut ev = Vec::new();
+            let mut c = zigzag(0.05, 100.0);
+            f(&mut c);
+            assert!(a.command(&c, &mut |e| ev.push(e)).is_err());
+            assert_eq!(kinds(&ev), [EventKind::CommandRejected]);
+            assert_eq!(ev[0].value, f64::from(CommandKind::StartRun as u32));
+            assert_eq!(a.mode(), RobotMode::Idle);
+        }
+    }
+
+    #[test]
+    fn abort_and_return_home() {
+        let mut a = agent();
+        let mut ev = Vec::new();
+        a.command(&zigzag(0.05, 100.0), &mut |e| ev.push(e))
+            .unwrap();
+        for _ in 0..(15.0 / DT) as usize {
+            a.step(&mut |e| ev.push(e));
+        }
+        let home = Command {
+            kind: CommandKind::ReturnHome as u32,
+            ..Command::default()
+        };
+        a.command(&home, &mut |e| ev.push(e)).unwrap();
+        assert_eq!(a.mode(), RobotMode::Returning);
+        let modes = fly(&mut a, &mut ev, 200.0);
+        assert_eq!(
+            modes,
+            [RobotMode::Returning, RobotMode::Unloading, RobotMode::Idle]
+        );
+        let [x, y] = a.position();
+        assert!(x.hypot(y) < 1.0);
+        a.command(&zigzag(0.05, 100.0), &mut |e| ev.push(e))
+            .unwrap();
+        for _ in 0..(15.0 / DT) as usize {
+            a.step(&mut |e| ev.push(e));
+        }
+        let abort = Command {
+            kind: CommandKind::Abort as u32,
+            ..Command::default()
+        };
+        a.command(&abort, &mut |e| ev.push(e)).unwrap();
+        assert_eq!(a.mode(), RobotMode::Idle);
+        assert_eq!(*kinds(&ev).last().unwrap(), EventKind::Aborted);
+        assert!(a.command(&abort, &mut |e| ev.push(e)).is_err());
+    }
+}

@@ -1,0 +1,343 @@
+//! `sim-worker run`: the robot worker process. One thread steps every hosted robot, paced by a
+//! WaitSet interval (or by the mothership's acks at time scale 0), and talks to the mothership
+//! over the iceoryx2 services of [`skimmer_proto::shm`].
+
+use crate::agent::{AgentParams, SkimmerAgent};
+use crate::robot::RobotParams;
+use anyhow::{Context, Result, anyhow, bail};
+use iceoryx2::prelude::*;
+use skimmer_proto::shm::{
+    self, CommandKind, EventKind, MAX_ROBOTS_PER_WORKER, RobotEvent, WorkerPorts,
+};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// At time scale 0, how many state batches the worker may run ahead of the newest ack.
+pub const FLOW_WINDOW_BATCHES: u64 = 64;
+/// Most control steps run in one wake before going back to the WaitSet to read commands.
+pub const MAX_STEPS_PER_WAKE: u64 = 64;
+/// Longest WaitSet wait: bounds how late a signal, a shutdown or a link timeout is noticed.
+const MAX_WAIT: Duration = Duration::from_millis(50);
+/// Spacing of the start poses when one `--start` is given for several robots [m].
+pub const START_SPACING_M: f64 = 3.0;
+
+/// Everything `sim-worker run` needs, checked.
+#[derive(Debug, Clone)]
+pub struct WorkerConfig {
+    /// the iceoryx2 services' worker id
+    pub worker_id: String,
+    /// iceoryx2 instance
+    pub instance: String,
+    /// sim seconds per wall second; 0: as fast as the mothership acks
+    pub time_scale: f64,
+    /// one start pose (x, y, θ) per robot
+    pub starts: Vec<[f64; 3]>,
+    /// mission parameters
+    pub agent: AgentParams,
+    /// control parameters
+    pub robot: RobotParams,
+}
+
+impl WorkerConfig {
+    /// From the command line's values: `robots` None is the one-robot form (`--robot-id`).
+    pub fn new(
+        robot_id: Option<String>,
+        worker_id: Option<String>,
+        robots: Option<u32>,
+        instance: Option<String>,
+        time_scale: f64,
+        starts: &[[f64; 3]],
+        agent: AgentParams,
+    ) -> Result<Self> {
+        let (worker_id, count) = match (robots, robot_id, worker_id) {
+            (None, Some(id), None) => (id, 1),
+            (None, Some(id), Some(w)) if w == id => (id, 1),
+            (None, Some(_), Some(_)) => bail!("--worker-id differs from --robot-id"),
+            (None, None, _) => bail!("give --robot-id ID, or --robots K with --worker-id W"),
+            (Some(k), None, Some(w)) => (w, k as usize),
+            (Some(_), None, None) => bail!("--robots needs --worker-id"),
+            (Some(_), Some(_), _) => {
+                bail!("--robot-id is for a one-robot worker; with --robots use --worker-id")
+            }
+        };
+        shm::check_worker_id(&worker_id).map_err(|e| anyhow!(e))?;
+        if !(1..=MAX_ROBOTS_PER_WORKER).contains(&count) {
+            bail!("--robots must be 1 to {MAX_ROBOTS_PER_WORKER}");
+        }
+        if !time_scale.is_finite() || time_scale < 0.0 {
+            bail!("--time-scale must be a finite number >= 0");
+        }
+        let instance = instance
+            .or_else(|| std::env::var("SKIMMER_IOX_INSTANCE").ok())
+            .unwrap_or_else(|| "default".to_string());
+        shm::config(&instance).map_err(|e| anyhow!(e))?;
+        agent.validate().context("worker parameters")?;
+        let starts = match starts {
+            [] => spaced([0.0, 0.0, 0.0], count),
+            [one] => spaced(*one, count),
+            many if many.len() == count => many.to_vec(),
+            many => bail!("{} --start poses for {count} robots", many.len()),
+        };
+        if starts.iter().flatten().any(|v| !v.is_finite()) {
+            bail!("--start must be finite");
+        }
+        Ok(Self {
+            worker_id,
+            instance,
+            time_scale,
+            starts,
+            agent,
+            robot: RobotParams::default(),
+        })
+    }
+}
+
+/// `count` poses from `first`, [`START_SPACING_M`] apart to the left of its heading.
+fn spaced(first: [f64; 3], count: usize) -> Vec<[f64; 3]> {
+    let (sin, cos) = first[2].sin_cos();
+    (0..count)
+        .map(|i| {
+            let d = i as f64 * START_SPACING_M;
+            [first[0] - sin * d, first[1] + cos * d, first[2]]
+        })
+        .collect()
+}
+
+/// Parses `X,Y,THETA`.
+pub fn parse_pose(s: &str) -> std::result::Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|e| format!("{s:?}: {e}"))?;
+    match v[..] {
+        [x, y, t] => Ok([x, y, t]),
+        _ => Err(format!("{s:?}: want X,Y,THETA")),
+    }
+}
+
+/// Numbers events and publishes them at once (they must not wait for the end of the wake:
+/// the batch that shows their effect follows them).
+struct EventOut<'a> {
+    publisher: &'a iceoryx2::port::publisher::Publisher<ipc::Service, RobotEvent, ()>,
+    seq: u64,
+    sent: u64,
+}
+
+impl EventOut<'_> {
+    fn publish(&mut self, mut e: RobotEvent) {
+        self.seq += 1;
+        e.seq = self.seq;
+        match self.publisher.send_copy(e) {
+            Ok(_) => self.sent += 1,
+            Err(err) => tracing::warn!(?err, kind = e.kind, "event not sent"),
+        }
+    }
+}
+
+/// Runs the worker until SIGINT, SIGTERM or a Shutdown command.
+pub fn run(cfg: &WorkerConfig) -> Result<()> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop)).context("signal handler")?;
+    }
+    let iox = shm::config(&cfg.instance).map_err(|e| anyhow!(e))?;
+    let node = shm::node(&iox, &shm::names::node(&cfg.worker_id)).map_err(|e| anyhow!(e))?;
+    let ports = WorkerPorts::open(&node, &cfg.worker_id).map_err(|e| anyhow!(e))?;
+    let waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let _wake = waitset
+        .attach_notification(&ports.to_worker)
+        .map_err(|e| anyhow!("attach to-worker listener: {e:?}"))?;
+    let dt = cfg.robot.control_period_s;
+    let period = (cfg.time_scale > 0.0).then(|| Duration::from_secs_f64(dt / cfg.time_scale));
+    let _tick = match period {
+        Some(p) => Some(
+            waitset
+                .attach_interval(p)
+                .map_err(|e| anyhow!("attach interval: {e:?}"))?,
+        ),
+        None => None,
+    };
+
+    let mut agents: Vec<SkimmerAgent> = cfg
+        .starts
+        .iter()
+        .enumerate()
+        .map(|(i, s)| SkimmerAgent::new(i as u32, cfg.agent, cfg.robot, *s))
+        .collect();
+    let mut events = EventOut {
+        publisher: &ports.events,
+        seq: 0,
+        sent: 0,
+    };
+    let pid = std::process::id();
+    events.publish(RobotEvent {
+        kind: EventKind::WorkerReady as u32,
+        value: agents.len() as f64,
+        ..RobotEvent::default()
+    });
+    notify(&ports)?;
+    tracing::info!(
+        worker = %cfg.worker_id, robots = agents.len(), time_scale = cfg.time_scale,
+        instance = %cfg.instance, pid, "worker ready"
+    );
+
+    let t0 = Instant::now();
+    let mut steps: u64 = 0;
+    let mut misses: u64 = 0;
+    let mut batch_seq: u64 = 0;
+    let mut acked: u64 = 0;
+    let mut last_heartbeat: Option<Instant> = None;
+    let due = |k: u64| period.map(|p| t0 + p.mul_f64(k as f64));
+
+    'main: loop {
+        let now = Instant::now();
+        let at_window = period.is_none() && batch_seq >= acked + FLOW_WINDOW_BATCHES;
+        let timeout = match due(steps) {
+            Some(d) => d.saturating_duration_since(now).min(MAX_WAIT),
+            None if at_window => MAX_WAIT,
+            None => Duration::ZERO,
+        };
+        waitset
+            .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
+            .map_err(|e| anyhow!("waitset wait: {e:?}"))?;
+        // drain the wake-ups, or the WaitSet reports them again at once
+        ports
+            .to_worker
+            .try_wait(|_| {})
+            .map_err(|e| anyhow!("to-worker listener: {e:?}"))?;
+        while let Some(h) = ports
+            .heartbeats
+            .receive()
+            .map_err(|e| anyhow!("heartbeat receive: {e:?}"))?
+        {
+            last_heartbeat = Some(Instant::now());
+            acked = acked.max(h.acked_state_seq);
+        }
+        // sim time at a time scale, wall time at 0 (sim time then stalls with the acks)
+        let silence_s = last_heartbeat.map(|t| {
+            let wall = t.elapsed().as_secs_f64();
+            if cfg.time_scale > 0.0 {
+                wall * cfg.time_scale
+            } else {
+                wall
+            }
+        });
+        for a in &mut agents {
+            a.update_link(silence_s, &mut |e| events.publish(e));
+        }
+        while let Some(c) = ports
+            .commands
+            .receive()
+            .map_err(|e| anyhow!("command receive: {e:?}"))?
+        {
+            if c.kind == CommandKind::Shutdown as u32 {
+                tracing::info!(seq = c.seq, "shutdown command");
+                break 'main;
+            }
+            match agents.get_mut(c.robot_index as usize) {
+                Some(a) => {
+                    if let Err(why) = a.command(&c, &mut |e| events.publish(e)) {
+                        tracing::warn!(
+                            seq = c.seq,
+                            kind = c.kind,
+                            robot = c.robot_index,
+                            why,
+                            "command rejected"
+                        );
+                    }
+                }
+                None => {
+                    tracing::warn!(seq = c.seq, robot = c.robot_index, "command for no robot");
+                    events.publish(RobotEvent {
+                        kind: EventKind::CommandRejected as u32,
+                        robot_index: c.robot_index,
+                        value: f64::from(c.kind),
+                        ..RobotEvent::default()
+                    });
+                }
+            }
+        }
+        if stop.load(Ordering::Relaxed) {
+            tracing::info!("signal: stopping");
+            break;
+        }
+
+        let sent_before = (batch_seq, events.sent);
+        let mut n = 0;
+        while n < MAX_STEPS_PER_WAKE {
+            match due(steps) {
+                Some(d) => {
+                    let now = Instant::now();
+                    if d > now {
+                        break;
+                    }
+                    if let Some(p) = period
+                        && now.duration_since(d) > p
+                    {
+                        misses += 1;
+                    }
+                }
+                None if batch_seq >= acked + FLOW_WINDOW_BATCHES => break,
+                None => {}
+            }
+            steps += 1;
+            batch_seq += 1;
+            publish_batch(
+                &ports,
+                &mut agents,
+                &mut events,
+                batch_seq,
+                steps,
+                misses,
+                pid,
+            )?;
+            n += 1;
+        }
+        if (batch_seq, events.sent) != sent_before {
+            notify(&ports)?;
+        }
+    }
+    tracing::info!(steps, misses, batches = batch_seq, "worker stopped");
+    // the guards, the WaitSet, the ports and the node drop here, in that order
+    Ok(())
+}
+
+fn notify(ports: &WorkerPorts) -> Result<()> {
+    ports
+        .to_server
+        .notify()
+        .map_err(|e| anyhow!("to-server notify: {e:?}"))?;
+    Ok(())
+}
+
+fn publish_batch(
+    ports: &WorkerPorts,
+    agents: &mut [SkimmerAgent],
+    events: &mut EventOut<'_>,
+    seq: u64,
+    steps: u64,
+    misses: u64,
+    pid: u32,
+) -> Result<()> {
+    let mut sample = ports
+        .state
+        .loan()
+        .map_err(|e| anyhow!("state loan: {e:?}"))?;
+    let b = sample.payload_mut();
+    b.seq = seq;
+    b.steps = steps;
+    b.deadline_misses = misses;
+    b.count = agents.len() as u32;
+    b.pid = pid;
+    for (slot, a) in b.states.iter_mut().zip(agents.iter_mut()) {
+        *slot = a.step(&mut |e| events.publish(e));
+    }
+    b.publish_unix_ns = shm::unix_ns();
+    sample.send().map_err(|e| anyhow!("state send: {e:?}"))?;
+    Ok(())
+}
