@@ -8,12 +8,17 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    /// this thread's allocations: libtest's own threads allocate while a test runs
+    static MINE: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
 
 // SAFETY: forwards to the system allocator, only counting calls.
 #[allow(unsafe_code)]
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        let _ = MINE.try_with(|c| c.set(c.get() + 1));
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
@@ -26,8 +31,12 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// The counter is global: the tests take turns.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[test]
 fn control_step_does_not_allocate() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let s = fig8_setting();
     let params = RobotParams {
         guidance: s.guidance,
@@ -38,13 +47,13 @@ fn control_step_does_not_allocate() {
         VesselState::at_rest(s.start[0], s.start[1], s.start[2]),
     );
     robot.set_path(&s.waypoints);
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = MINE.with(|c| c.get());
     let mut steps = 0;
     while robot.mode() != Mode::Finished && steps < 200_000 {
         std::hint::black_box(robot.step());
         steps += 1;
     }
-    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    let after = MINE.with(|c| c.get());
     assert_eq!(robot.mode(), Mode::Finished, "the mission completes");
     assert_eq!(
         after - before,
@@ -52,4 +61,72 @@ fn control_step_does_not_allocate() {
         "{} allocations in {steps} steps",
         after - before
     );
+}
+
+#[test]
+fn agent_step_does_not_allocate() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    use skimmer_proto::shm::{Command, CommandKind, RobotEvent, RobotMode};
+    use skimmer_sim::agent::{AgentParams, SkimmerAgent};
+    let mut c = Box::new(Command {
+        kind: CommandKind::StartRun as u32,
+        run_id: 1,
+        v_d_mps: 2.0,
+        l_min_m: 1.0,
+        l_max_m: 8.0,
+        capacity_kg: 1.0,
+        intake_width_m: 1.0,
+        first_waypoint: 1,
+        ..Command::default()
+    });
+    c.set_path(
+        &[
+            [0.0, 0.0],
+            [10.0, 10.0],
+            [40.0, 10.0],
+            [40.0, 14.0],
+            [10.0, 14.0],
+            [0.0, 0.0],
+        ],
+        &[0.0, 0.05, 0.0, 0.05, 0.0, 0.0],
+    )
+    .unwrap();
+    let pause = Command {
+        kind: CommandKind::Pause as u32,
+        ..Command::default()
+    };
+    let resume = Command {
+        kind: CommandKind::Resume as u32,
+        ..Command::default()
+    };
+    let mut agent = SkimmerAgent::new(0, AgentParams::default(), RobotParams::default(), [0.0; 3]);
+    let mut events = [RobotEvent::default(); 64];
+    let mut n = 0;
+    let mut out = |e: RobotEvent| {
+        events[n % 64] = e;
+        n += 1;
+    };
+    let before = MINE.with(|c| c.get());
+    agent.command(&c, &mut out).unwrap();
+    // pauses, link loss (hold, return home, restore), hopper full, unloading
+    for i in 0..200_000u32 {
+        match i {
+            5_000 => agent.command(&pause, &mut out).unwrap(),
+            7_000 => agent.command(&resume, &mut out).unwrap(),
+            _ => {}
+        }
+        let silence = if (10_000..20_000).contains(&i) {
+            f64::from(i - 10_000) * 0.005
+        } else {
+            0.0
+        };
+        agent.update_link(Some(silence), &mut out);
+        let s = agent.step(&mut out);
+        if i > 20_000 && s.mode == RobotMode::Idle as u32 {
+            break;
+        }
+    }
+    let after = MINE.with(|c| c.get());
+    assert_eq!(agent.mode(), RobotMode::Idle, "the run completes");
+    assert_eq!(after - before, 0, "{} allocations", after - before);
 }
