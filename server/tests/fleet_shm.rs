@@ -1,0 +1,193 @@
+//! The iceoryx2 fleet backend against real `sim-worker` processes.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use skimmer_proto::RobotSpec;
+use skimmer_server::fleet::shm::{self, ShmFleetConfig};
+use skimmer_server::fleet::{self, FleetCommand, FleetEvent, Health, RunDispatch};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// `sim-worker`, built beside this test's binary (`cargo build --workspace --bins`).
+fn worker_bin() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().unwrap().parent().unwrap();
+    let bin = dir.join("sim-worker");
+    assert!(
+        bin.is_file(),
+        "{} missing: run `cargo build --workspace --bins` first",
+        bin.display()
+    );
+    bin
+}
+
+fn robots(n: usize) -> Vec<RobotSpec> {
+    (1..=n)
+        .map(|i| RobotSpec {
+            id: format!("r{i}"),
+            ..RobotSpec::default()
+        })
+        .collect()
+}
+
+fn run(run_id: u64, y: f64) -> RunDispatch {
+    // mothership (0,0) → lane (5,y)→(30,y) → (0,0)
+    let waypoints = vec![[0.0, 0.0], [5.0, y], [30.0, y], [0.0, 0.0]];
+    RunDispatch {
+        run_id,
+        density_kg_per_m2: vec![0.0, 0.1, 0.0, 0.0],
+        waypoints,
+        first_waypoint: 1,
+        trash_on_board_kg: 0.0,
+        v_d_mps: 2.0,
+        l_min_m: 1.5,
+        l_max_m: 8.0,
+    }
+}
+
+struct Fixture {
+    instance: String,
+}
+
+impl Drop for Fixture {
+    fn drop(&mut self) {
+        skimmer_proto::shm::remove_instance_files(&self.instance);
+    }
+}
+
+async fn next_event(
+    rx: &mut tokio::sync::mpsc::UnboundedReceiver<FleetEvent>,
+    deadline: Instant,
+    mut pred: impl FnMut(&FleetEvent) -> bool,
+) -> FleetEvent {
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        let ev = tokio::time::timeout(left, rx.recv())
+            .await
+            .expect("timed out waiting for an event")
+            .expect("fleet stopped");
+        if pred(&ev) {
+            return ev;
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn runs_finish_and_a_killed_worker_is_detected_and_restarted() {
+    let instance = format!("ft{}", std::process::id());
+    let _fx = Fixture {
+        instance: instance.clone(),
+    };
+    let specs = robots(2);
+    let (handle, backend, mut events) = fleet::channels(specs.clone());
+    let cfg =
+        ShmFleetConfig::one_robot_per_worker(&instance, worker_bin(), &specs, [0.0, 0.0], 0.0);
+    let backend = shm::spawn(cfg, backend).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut up = 0;
+    while up < 2 {
+        next_event(&mut events, deadline, |e| {
+            matches!(e, FleetEvent::RobotUp { .. })
+        })
+        .await;
+        up += 1;
+    }
+    // wait until both have reported a state (health up)
+    let mut snap = handle.snapshot.clone();
+    while !snap.borrow().robots.iter().all(|r| r.health == Health::Up) {
+        tokio::time::timeout(Duration::from_secs(10), snap.changed())
+            .await
+            .unwrap()
+            .unwrap();
+    }
+
+    handle
+        .send(FleetCommand::StartRun {
+            robot_id: "r1".into(),
+            run: run(11, 10.0),
+        })
+        .unwrap();
+    handle
+        .send(FleetCommand::StartRun {
+            robot_id: "r2".into(),
+            run: run(12, 14.0),
+        })
+        .unwrap();
+    let mut finished = Vec::new();
+    while finished.len() < 2 {
+        if let FleetEvent::RunFinished {
+            robot_id,
+            run_id,
+            trash_kg,
+        } = next_event(&mut events, deadline, |e| {
+            matches!(e, FleetEvent::RunFinished { .. })
+        })
+        .await
+        {
+            // 25 m lane × 2 m × 0.1 kg/m² = 5 kg
+            assert!((trash_kg - 5.0).abs() < 0.25, "{robot_id}: {trash_kg} kg");
+            finished.push((robot_id, run_id));
+        }
+    }
+    finished.sort();
+    assert_eq!(
+        finished,
+        vec![("r1".to_string(), 11), ("r2".to_string(), 12)]
+    );
+
+    // kill -9 r1's worker mid-run: detected within 500 ms, restarted, up again
+    handle
+        .send(FleetCommand::StartRun {
+            robot_id: "r1".into(),
+            run: run(13, 10.0),
+        })
+        .unwrap();
+    next_event(&mut events, deadline, |e| {
+        matches!(e, FleetEvent::WaypointReached { robot_id, waypoint: 1, .. } if robot_id == "r1")
+    })
+    .await;
+    let pid = snap.borrow().robots[0].worker_id.clone();
+    assert_eq!(pid, "r1");
+    let out = std::process::Command::new("pkill")
+        .args([
+            "-9",
+            "-f",
+            &format!("sim-worker run --instance {instance} .*--robot-id r1"),
+        ])
+        .status()
+        .unwrap();
+    assert!(out.success(), "pkill found the worker");
+    let killed = Instant::now();
+    let lost = next_event(&mut events, deadline, |e| {
+        matches!(e, FleetEvent::RobotLost { .. })
+    })
+    .await;
+    let detect = killed.elapsed();
+    match lost {
+        FleetEvent::RobotLost {
+            robot_id,
+            run_id,
+            detected_after_ms,
+            ..
+        } => {
+            assert_eq!(robot_id, "r1");
+            assert_eq!(run_id, Some(13));
+            assert!(
+                detect < Duration::from_millis(500),
+                "detected after {detect:?}"
+            );
+            assert!(
+                detected_after_ms < 500.0,
+                "{detected_after_ms} ms after the last state"
+            );
+        }
+        _ => unreachable!(),
+    }
+    next_event(
+        &mut events,
+        deadline,
+        |e| matches!(e, FleetEvent::RobotUp { robot_id } if robot_id == "r1"),
+    )
+    .await;
+    backend.stop();
+}
