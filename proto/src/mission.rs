@@ -2,13 +2,14 @@
 //!
 //! All geometry is in the local metric frame of the crate: metres, x east, y north. Every struct
 //! rejects unknown JSON fields so that a typo in a map file is an error, not a silently ignored key.
+//! Each derives `utoipa::ToSchema` for the mothership's OpenAPI document.
 
 use serde::{Deserialize, Serialize};
 
 use crate::Waypoint;
 
 /// The frame tag of a local trash map; only `"local"` (metres, x east, y north) exists.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, utoipa::ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Frame {
     /// metres east/north of an arbitrary local origin
@@ -17,32 +18,35 @@ pub enum Frame {
 }
 
 /// A trash map in the local metric frame (the GeoJSON form is projected into this one).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TrashMap {
     /// always `local`
     pub frame: Frame,
     /// where runs start and end (unloading point), `[x, y]` [m]
+    #[schema(value_type = Vec<f64>)]
     pub mothership: Waypoint,
     /// the trash regions
     pub regions: Vec<Region>,
 }
 
 /// One trash region: a simple polygon minus simple holes, with a uniform surface density.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Region {
     /// outer ring, `[x, y]` [m], either orientation, closing point optional
+    #[schema(value_type = Vec<Vec<f64>>)]
     pub polygon: Vec<Waypoint>,
     /// rings that hold no trash and must not be crossed by lanes (islands, moored boats) [m]
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    #[schema(value_type = Vec<Vec<Vec<f64>>>)]
     pub holes: Vec<Vec<Waypoint>>,
     /// floating trash per unit surface [kg/m²]
     pub density_kg_per_m2: f64,
 }
 
 /// The robots available for a plan.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Fleet {
     /// the robots, in the order their plans are reported
@@ -64,7 +68,7 @@ impl Default for Fleet {
 }
 
 /// One skimmer robot as the planner sees it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RobotSpec {
     /// unique robot id, e.g. `r1`
@@ -112,7 +116,7 @@ impl Default for RobotSpec {
 
 /// Parameters of the planner's time model: the look-ahead bounds of the robot's improved pure
 /// pursuit (eqs 18–21), which set how much each turn slows the robot.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlannerParams {
     /// minimum look-ahead distance l_min [m] (paper §4.5: 1.5)
@@ -131,7 +135,7 @@ impl Default for PlannerParams {
 }
 
 /// Everything the planner needs: map, fleet and time-model parameters.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PlanRequest {
     /// the trash map, local frame
@@ -145,7 +149,7 @@ pub struct PlanRequest {
 }
 
 /// The planner's answer: runs per robot and totals.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Plan {
     /// one entry per robot of the fleet, in fleet order (a robot may have no runs)
@@ -155,7 +159,7 @@ pub struct Plan {
 }
 
 /// The runs of one robot, executed in order, each starting and ending at the mothership.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RobotPlan {
     /// robot id from the fleet
@@ -169,7 +173,7 @@ pub struct RobotPlan {
 }
 
 /// One sortie: mothership → sweep lanes → mothership.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Run {
     /// robot that flies the run
@@ -177,6 +181,7 @@ pub struct Run {
     /// indices into `TrashMap::regions` that this run sweeps (sorted, unique)
     pub regions: Vec<usize>,
     /// path, `[x, y]` [m]; first and last are the mothership
+    #[schema(value_type = Vec<Vec<f64>>)]
     pub waypoints: Vec<Waypoint>,
     /// index of the first waypoint of the sweep part (end of the outbound transit)
     pub sweep_start: usize,
@@ -198,7 +203,7 @@ pub struct Run {
 }
 
 /// Figures over the whole plan.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PlanTotals {
     /// trash area: regions with density > 0, holes excluded [m²]

@@ -1,5 +1,11 @@
-//! skimmer-server: the mothership. For now the coverage planner ([`plan`]) and its CLI ([`cli`]).
+//! skimmer-server: the mothership: the coverage planner ([`plan`]) and its CLI ([`cli`]), the
+//! fleet interface ([`fleet`]), the store ([`store`]), the mission lifecycle ([`mission`]) and the
+//! REST/WebSocket API ([`api`]) wired together by [`app`].
 
+pub mod api;
+pub mod app;
 pub mod cli;
 pub mod fleet;
+pub mod mission;
 pub mod plan;
+pub mod store;

@@ -1,0 +1,191 @@
+//! The API's error body and the JSON body extractor.
+//!
+//! Every error is `{"error": {"code": "...", "message": "..."}}` with:
+//! - 400 `bad_json`: the body is not JSON (syntax, truncated, a number out of the f64 range) or
+//!   a query parameter is malformed;
+//! - 401 `unauthorized`: a write without `Authorization: Bearer TOKEN` or with a wrong token;
+//! - 404 `not_found`: no such route, mission or robot (a malformed id is an unknown one);
+//! - 405 `method_not_allowed`;
+//! - 409 `conflict`: the mission is already done or cancelled;
+//! - 413 `payload_too_large`: the body is over the limit;
+//! - 422 `invalid_body`: JSON of the wrong shape (wrong type, unknown or missing field);
+//! - 422 `invalid_input`: well-formed but out of range (the planner's validation, unknown robots);
+//! - 500 `internal` / 503 `unavailable`: the store or the fleet failed — never caused by input.
+
+use axum::body::Bytes;
+use axum::extract::{FromRequest, Request};
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+/// An error answer.
+#[derive(Debug, Clone)]
+pub struct ApiError {
+    /// HTTP status
+    pub status: StatusCode,
+    /// short machine-readable code
+    pub code: &'static str,
+    /// what is wrong, for people
+    pub message: String,
+}
+
+/// The error body.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct ErrorBody {
+    /// the error
+    pub error: ErrorDetail,
+}
+
+/// Code and message.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct ErrorDetail {
+    /// `bad_json`, `unauthorized`, `not_found`, `method_not_allowed`, `conflict`,
+    /// `payload_too_large`, `invalid_body`, `invalid_input`, `internal`, `unavailable`
+    pub code: String,
+    /// human-readable explanation
+    pub message: String,
+}
+
+impl ApiError {
+    /// An error with status, code and message.
+    pub fn new(status: StatusCode, code: &'static str, message: impl Into<String>) -> Self {
+        ApiError {
+            status,
+            code,
+            message: message.into(),
+        }
+    }
+    /// 400 bad_json
+    pub fn bad_request(m: impl Into<String>) -> Self {
+        Self::new(StatusCode::BAD_REQUEST, "bad_json", m)
+    }
+    /// 404 not_found
+    pub fn not_found(m: impl Into<String>) -> Self {
+        Self::new(StatusCode::NOT_FOUND, "not_found", m)
+    }
+    /// 422 invalid_input
+    pub fn invalid(m: impl Into<String>) -> Self {
+        Self::new(StatusCode::UNPROCESSABLE_ENTITY, "invalid_input", m)
+    }
+    /// 500 internal (logged)
+    pub fn internal(m: impl std::fmt::Display) -> Self {
+        tracing::error!(error = %m, "internal error");
+        Self::new(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            "internal",
+            "internal error",
+        )
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        (
+            self.status,
+            axum::Json(ErrorBody {
+                error: ErrorDetail {
+                    code: self.code.to_string(),
+                    message: self.message,
+                },
+            }),
+        )
+            .into_response()
+    }
+}
+
+/// Body size limit of every request [bytes].
+pub const DEFAULT_BODY_LIMIT_BYTES: usize = 8 * 1024 * 1024;
+
+/// A JSON body: read up to the limit (413 past it), parsed strictly (400 for bad syntax, 422
+/// for a wrong shape, with the path of the offending field).
+#[derive(Debug)]
+pub struct ApiJson<T>(pub T);
+
+/// The body limit in force, set as a request extension by the app.
+#[derive(Debug, Clone, Copy)]
+pub struct BodyLimit(pub usize);
+
+/// Reads the body as bytes within the limit.
+pub async fn read_body(req: Request) -> Result<Bytes, ApiError> {
+    let limit = req
+        .extensions()
+        .get::<BodyLimit>()
+        .map_or(DEFAULT_BODY_LIMIT_BYTES, |l| l.0);
+    axum::body::to_bytes(req.into_body(), limit)
+        .await
+        .map_err(|e| {
+            let too_big = std::error::Error::source(&e)
+                .is_some_and(|s| s.is::<http_body_util::LengthLimitError>());
+            if too_big {
+                ApiError::new(
+                    StatusCode::PAYLOAD_TOO_LARGE,
+                    "payload_too_large",
+                    format!("the body exceeds {limit} bytes"),
+                )
+            } else {
+                ApiError::bad_request(format!("cannot read the body: {e}"))
+            }
+        })
+}
+
+/// Parses JSON strictly, classifying errors.
+pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    let de = &mut serde_json::Deserializer::from_slice(bytes);
+    let v: T = serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        use serde_json::error::Category;
+        match inner.classify() {
+            Category::Data => ApiError::new(
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "invalid_body",
+                if path == "." || path.is_empty() {
+                    inner.to_string()
+                } else {
+                    format!("{path}: {inner}")
+                },
+            ),
+            Category::Syntax | Category::Eof | Category::Io => {
+                ApiError::bad_request(format!("malformed JSON: {inner}"))
+            }
+        }
+    })?;
+    Ok(v)
+}
+
+impl<S, T> FromRequest<S> for ApiJson<T>
+where
+    S: Send + Sync,
+    T: DeserializeOwned,
+{
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, _state: &S) -> Result<Self, Self::Rejection> {
+        let bytes = read_body(req).await?;
+        if bytes.iter().all(|b| b.is_ascii_whitespace()) {
+            return Err(ApiError::bad_request("the body is empty; JSON expected"));
+        }
+        parse_json(&bytes).map(ApiJson)
+    }
+}
+
+/// An optional JSON body: empty means `T::default()`.
+#[derive(Debug)]
+pub struct OptionalJson<T>(pub Option<T>);
+
+impl<S, T> FromRequest<S> for OptionalJson<T>
+where
+    S: Send + Sync,
+    T: DeserializeOwned,
+{
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, _state: &S) -> Result<Self, Self::Rejection> {
+        let bytes = read_body(req).await?;
+        if bytes.iter().all(|b| b.is_ascii_whitespace()) {
+            return Ok(OptionalJson(None));
+        }
+        parse_json(&bytes).map(|v| OptionalJson(Some(v)))
+    }
+}

@@ -1,0 +1,181 @@
+//! `/healthz` and `/metrics` (Prometheus text format 0.0.4).
+//!
+//! Metric names: `skimmer_robots{health}`, `skimmer_robots_up`, `skimmer_states_received_total`,
+//! `skimmer_states_per_second`, `skimmer_control_steps_total`,
+//! `skimmer_control_deadline_misses_total`, `skimmer_missions{status}`,
+//! `skimmer_ws_clients`, `skimmer_ws_frames_sent_total`, `skimmer_ws_clients_stalled_total`,
+//! `skimmer_ws_events_skipped_total`.
+
+use std::fmt::Write;
+use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
+
+use axum::Json;
+use axum::extract::State;
+use axum::http::header::CONTENT_TYPE;
+use axum::response::IntoResponse;
+use serde::Serialize;
+
+use super::AppState;
+use crate::fleet::{FleetHandle, Health};
+
+/// Counters kept by the API.
+#[derive(Debug, Default)]
+pub struct Metrics {
+    /// WebSocket clients connected
+    pub ws_clients: AtomicI64,
+    /// WebSocket messages sent
+    pub ws_frames_sent: AtomicU64,
+    /// WebSocket clients closed for stalling
+    pub ws_clients_stalled: AtomicU64,
+    /// events skipped by lagging WebSocket clients
+    pub ws_events_skipped: AtomicU64,
+    /// states ingested per second over the last second, as f64 bits
+    pub states_per_s_bits: AtomicU64,
+}
+
+impl Metrics {
+    /// Samples the fleet's state counter once a second into `states_per_s`.
+    pub fn spawn_rate_sampler(self: &std::sync::Arc<Self>, fleet: FleetHandle) {
+        let me = std::sync::Arc::clone(self);
+        tokio::spawn(async move {
+            let mut tick = tokio::time::interval(std::time::Duration::from_secs(1));
+            let mut last: Option<(u64, tokio::time::Instant)> = None;
+            loop {
+                tick.tick().await;
+                if std::sync::Arc::strong_count(&me) == 1 {
+                    return; // the app is gone
+                }
+                let n = fleet.snapshot.borrow().states_received;
+                let now = tokio::time::Instant::now();
+                if let Some((n0, t0)) = last {
+                    let dt = now.duration_since(t0).as_secs_f64().max(1e-3);
+                    let rate = n.saturating_sub(n0) as f64 / dt;
+                    me.states_per_s_bits
+                        .store(rate.to_bits(), Ordering::Relaxed);
+                }
+                last = Some((n, now));
+            }
+        });
+    }
+}
+
+/// Liveness.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct Healthz {
+    /// always `ok`
+    pub status: String,
+    /// robots with health `up`
+    pub robots_up: usize,
+    /// robots in the fleet
+    pub robots: usize,
+}
+
+/// Liveness and robot count.
+#[utoipa::path(get, path = "/api/v1/healthz", tag = "meta",
+    responses((status = 200, description = "alive", body = Healthz)))]
+pub async fn healthz(State(state): State<AppState>) -> Json<Healthz> {
+    let snap = state.fleet.snapshot.borrow().clone();
+    Json(Healthz {
+        status: "ok".into(),
+        robots_up: snap
+            .robots
+            .iter()
+            .filter(|r| r.health == Health::Up)
+            .count(),
+        robots: state.fleet.robots.len(),
+    })
+}
+
+/// Prometheus metrics.
+#[utoipa::path(get, path = "/api/v1/metrics", tag = "meta",
+    responses((status = 200, description = "Prometheus text format", content_type = "text/plain")))]
+pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
+    let snap = state.fleet.snapshot.borrow().clone();
+    let m = &state.metrics;
+    let mut s = String::with_capacity(2048);
+    let count = |h: Health| snap.robots.iter().filter(|r| r.health == h).count();
+    let _ = writeln!(s, "# HELP skimmer_robots Robots by link health.");
+    let _ = writeln!(s, "# TYPE skimmer_robots gauge");
+    let starting = state.fleet.robots.len() - count(Health::Up) - count(Health::Lost);
+    for (name, n) in [
+        ("starting", starting),
+        ("up", count(Health::Up)),
+        ("lost", count(Health::Lost)),
+    ] {
+        let _ = writeln!(s, "skimmer_robots{{health=\"{name}\"}} {n}");
+    }
+    let gauge = |s: &mut String, name: &str, help: &str, kind: &str, v: String| {
+        let _ = writeln!(s, "# HELP {name} {help}");
+        let _ = writeln!(s, "# TYPE {name} {kind}");
+        let _ = writeln!(s, "{name} {v}");
+    };
+    gauge(
+        &mut s,
+        "skimmer_robots_up",
+        "Robots whose states arrive.",
+        "gauge",
+        count(Health::Up).to_string(),
+    );
+    gauge(
+        &mut s,
+        "skimmer_states_received_total",
+        "State batches ingested.",
+        "counter",
+        snap.states_received.to_string(),
+    );
+    gauge(
+        &mut s,
+        "skimmer_states_per_second",
+        "State batches ingested per second, last second.",
+        "gauge",
+        f64::from_bits(m.states_per_s_bits.load(Ordering::Relaxed)).to_string(),
+    );
+    gauge(
+        &mut s,
+        "skimmer_control_steps_total",
+        "Control steps reported by the workers.",
+        "counter",
+        snap.steps.to_string(),
+    );
+    gauge(
+        &mut s,
+        "skimmer_control_deadline_misses_total",
+        "Control-loop deadline misses reported by the workers.",
+        "counter",
+        snap.deadline_misses.to_string(),
+    );
+    let _ = writeln!(s, "# HELP skimmer_missions Missions by status.");
+    let _ = writeln!(s, "# TYPE skimmer_missions gauge");
+    for (st, n) in state.missions.counts() {
+        let _ = writeln!(s, "skimmer_missions{{status=\"{}\"}} {n}", st.as_str());
+    }
+    gauge(
+        &mut s,
+        "skimmer_ws_clients",
+        "WebSocket telemetry clients connected.",
+        "gauge",
+        m.ws_clients.load(Ordering::Relaxed).to_string(),
+    );
+    gauge(
+        &mut s,
+        "skimmer_ws_frames_sent_total",
+        "WebSocket messages sent.",
+        "counter",
+        m.ws_frames_sent.load(Ordering::Relaxed).to_string(),
+    );
+    gauge(
+        &mut s,
+        "skimmer_ws_clients_stalled_total",
+        "WebSocket clients closed for stalling.",
+        "counter",
+        m.ws_clients_stalled.load(Ordering::Relaxed).to_string(),
+    );
+    gauge(
+        &mut s,
+        "skimmer_ws_events_skipped_total",
+        "Events skipped by lagging WebSocket clients.",
+        "counter",
+        m.ws_events_skipped.load(Ordering::Relaxed).to_string(),
+    );
+    ([(CONTENT_TYPE, "text/plain; version=0.0.4")], s)
+}

@@ -1,0 +1,278 @@
+//! `/missions` and `/plan`.
+
+use axum::Json;
+use axum::extract::{Path, Query, State};
+use axum::http::StatusCode;
+use axum::http::header::LOCATION;
+use axum::response::IntoResponse;
+use serde::{Deserialize, Serialize};
+use skimmer_proto::{Fleet, Plan, PlanRequest, PlannerParams, RobotSpec, TrashMap};
+
+use super::auth::WriteAuth;
+use super::error::{ApiError, ApiJson, ErrorBody};
+use super::{AppState, parse_id};
+use crate::mission::{MissionDetail, MissionError, MissionSummary, TrashView};
+use crate::plan::{self, PlanError};
+use crate::store::{MissionStatus, TrackRow};
+
+/// A robot of the mission's fleet: an id of the mothership's fleet, or its spec (the id must be
+/// one of the mothership's robots; the spec's figures are used for planning).
+#[derive(Debug, Clone, Deserialize, utoipa::ToSchema)]
+#[serde(untagged)]
+pub enum FleetEntry {
+    /// a robot id, e.g. `"r1"`
+    Id(String),
+    /// a robot spec
+    Spec(RobotSpec),
+}
+
+/// A mission (or plan) request.
+#[derive(Debug, Clone, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MissionRequest {
+    /// the trash map: the local form (below), or a GeoJSON FeatureCollection (WGS84) as described
+    /// in docs/planner.md
+    #[schema(value_type = TrashMap)]
+    pub map: serde_json::Value,
+    /// robots to use (default: all of the mothership's)
+    #[serde(default)]
+    pub fleet: Option<Vec<FleetEntry>>,
+    /// planner parameters (default: l_min 1.5 m, l_max 8 m)
+    #[serde(default)]
+    pub params: Option<PlannerParams>,
+}
+
+/// A mission accepted.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct MissionCreated {
+    /// mission id
+    pub id: u64,
+    /// lifecycle (`queued`, or `done` for a map without trash)
+    pub status: MissionStatus,
+    /// robots that may fly its runs
+    pub fleet: Vec<String>,
+    /// the plan
+    pub plan: Plan,
+}
+
+/// A mission's tracks.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct TracksView {
+    /// mission id
+    pub mission_id: u64,
+    /// samples in time order (about 2 Hz per robot while it flies a run of the mission)
+    pub tracks: Vec<TrackRow>,
+}
+
+/// `?limit=` of the tracks route.
+#[derive(Debug, Clone, Deserialize, utoipa::IntoParams)]
+#[serde(deny_unknown_fields)]
+pub struct TracksQuery {
+    /// most samples returned (1..=1000000, default 100000)
+    pub limit: Option<u64>,
+}
+
+fn plan_error(e: PlanError) -> ApiError {
+    match e {
+        PlanError::Parse { message, .. } => ApiError::new(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "invalid_body",
+            format!("map: {message}"),
+        ),
+        other => ApiError::invalid(other.to_string()),
+    }
+}
+
+/// Resolves a request into what the planner takes, and the ids of the robots that fly it.
+fn resolve(state: &AppState, req: MissionRequest) -> Result<(PlanRequest, Vec<String>), ApiError> {
+    let text = req.map.to_string();
+    let map = plan::load::map_from_str(&text).map_err(plan_error)?.map;
+    let robots: Vec<RobotSpec> = match req.fleet {
+        None => state.fleet.robots.as_ref().clone(),
+        Some(list) => {
+            if list.is_empty() {
+                return Err(ApiError::invalid(
+                    "fleet: empty; omit it to use every robot",
+                ));
+            }
+            let mut out = Vec::with_capacity(list.len());
+            for (i, e) in list.into_iter().enumerate() {
+                let spec = match e {
+                    FleetEntry::Id(id) => state.fleet.robot(&id).cloned(),
+                    FleetEntry::Spec(s) => state.fleet.robot(&s.id).map(|_| s),
+                };
+                match spec {
+                    Some(s) => out.push(s),
+                    None => {
+                        return Err(ApiError::invalid(format!(
+                            "fleet[{i}]: not one of the mothership's robots"
+                        )));
+                    }
+                }
+            }
+            out
+        }
+    };
+    let ids = robots.iter().map(|r| r.id.clone()).collect();
+    Ok((
+        PlanRequest {
+            map,
+            fleet: Fleet { robots },
+            params: req.params.unwrap_or_default(),
+        },
+        ids,
+    ))
+}
+
+async fn run_planner(req: PlanRequest) -> Result<(PlanRequest, Plan), ApiError> {
+    tokio::task::spawn_blocking(move || plan::plan(&req).map(|p| (req, p)))
+        .await
+        .map_err(ApiError::internal)?
+        .map_err(plan_error)
+}
+
+/// Plans a map without dispatching anything (no state change; open like the reads).
+#[utoipa::path(post, path = "/api/v1/plan", tag = "missions", request_body = MissionRequest,
+    responses(
+        (status = 200, description = "the plan", body = Plan),
+        (status = 400, description = "malformed JSON", body = ErrorBody),
+        (status = 413, description = "body too large", body = ErrorBody),
+        (status = 422, description = "wrong shape or out-of-range input", body = ErrorBody)))]
+pub async fn plan(
+    State(state): State<AppState>,
+    ApiJson(req): ApiJson<MissionRequest>,
+) -> Result<Json<Plan>, ApiError> {
+    let (req, _) = resolve(&state, req)?;
+    Ok(Json(run_planner(req).await?.1))
+}
+
+/// Submits a mission: planned, stored (durable before the answer), its runs queued for the robots.
+#[utoipa::path(post, path = "/api/v1/missions", tag = "missions", request_body = MissionRequest,
+    security(("bearer" = [])),
+    responses(
+        (status = 201, description = "accepted and stored", body = MissionCreated),
+        (status = 400, description = "malformed JSON", body = ErrorBody),
+        (status = 401, description = "no or wrong token", body = ErrorBody),
+        (status = 413, description = "body too large", body = ErrorBody),
+        (status = 422, description = "wrong shape or out-of-range input", body = ErrorBody)))]
+pub async fn create(
+    State(state): State<AppState>,
+    _auth: WriteAuth,
+    ApiJson(req): ApiJson<MissionRequest>,
+) -> Result<impl IntoResponse, ApiError> {
+    let (req, ids) = resolve(&state, req)?;
+    let (req, plan) = run_planner(req).await?;
+    let s = state
+        .missions
+        .submit(req, plan.clone(), ids)
+        .await
+        .map_err(ApiError::internal)?;
+    Ok((
+        StatusCode::CREATED,
+        [(LOCATION, format!("/api/v1/missions/{}", s.id))],
+        Json(MissionCreated {
+            id: s.id,
+            status: s.status,
+            fleet: s.fleet,
+            plan,
+        }),
+    ))
+}
+
+/// Every mission, oldest first.
+#[utoipa::path(get, path = "/api/v1/missions", tag = "missions",
+    responses((status = 200, description = "missions", body = Vec<MissionSummary>)))]
+pub async fn list(State(state): State<AppState>) -> Json<Vec<MissionSummary>> {
+    Json(state.missions.list())
+}
+
+/// One mission: status, per-run progress, trash collected, covered fraction, raster summary.
+#[utoipa::path(get, path = "/api/v1/missions/{id}", tag = "missions",
+    params(("id" = u64, Path, description = "mission id")),
+    responses(
+        (status = 200, description = "the mission", body = MissionDetail),
+        (status = 404, description = "no such mission", body = ErrorBody)))]
+pub async fn get(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<MissionDetail>, ApiError> {
+    let id = parse_id(&id, "mission")?;
+    state
+        .missions
+        .detail(id)
+        .map(Json)
+        .ok_or_else(|| ApiError::not_found(format!("no mission {id}")))
+}
+
+/// The remaining trash per raster cell.
+#[utoipa::path(get, path = "/api/v1/missions/{id}/trash", tag = "missions",
+    params(("id" = u64, Path, description = "mission id")),
+    responses(
+        (status = 200, description = "remaining mass per cell", body = TrashView),
+        (status = 404, description = "no such mission", body = ErrorBody)))]
+pub async fn trash(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<TrashView>, ApiError> {
+    let id = parse_id(&id, "mission")?;
+    state
+        .missions
+        .trash(id)
+        .map(Json)
+        .ok_or_else(|| ApiError::not_found(format!("no mission {id}")))
+}
+
+/// The robots' sampled tracks during the mission, for replay.
+#[utoipa::path(get, path = "/api/v1/missions/{id}/tracks", tag = "missions",
+    params(("id" = u64, Path, description = "mission id"), TracksQuery),
+    responses(
+        (status = 200, description = "tracks", body = TracksView),
+        (status = 400, description = "bad query", body = ErrorBody),
+        (status = 404, description = "no such mission", body = ErrorBody)))]
+pub async fn tracks(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    q: Result<Query<TracksQuery>, axum::extract::rejection::QueryRejection>,
+) -> Result<Json<TracksView>, ApiError> {
+    let id = parse_id(&id, "mission")?;
+    let Query(q) = q.map_err(|e| ApiError::bad_request(e.body_text()))?;
+    let limit = q.limit.unwrap_or(100_000);
+    if !(1..=1_000_000).contains(&limit) {
+        return Err(ApiError::bad_request("limit must be in 1..=1000000"));
+    }
+    match state.missions.tracks(id, limit as usize).await {
+        Ok(tracks) => Ok(Json(TracksView {
+            mission_id: id,
+            tracks,
+        })),
+        Err(MissionError::NotFound(_)) => Err(ApiError::not_found(format!("no mission {id}"))),
+        Err(e) => Err(ApiError::internal(e)),
+    }
+}
+
+/// Cancels a mission: queued runs dropped, robots flying its runs sent home.
+#[utoipa::path(post, path = "/api/v1/missions/{id}/cancel", tag = "missions",
+    params(("id" = u64, Path, description = "mission id")),
+    security(("bearer" = [])),
+    responses(
+        (status = 200, description = "cancelled", body = MissionSummary),
+        (status = 401, description = "no or wrong token", body = ErrorBody),
+        (status = 404, description = "no such mission", body = ErrorBody),
+        (status = 409, description = "already done or cancelled", body = ErrorBody)))]
+pub async fn cancel(
+    State(state): State<AppState>,
+    _auth: WriteAuth,
+    Path(id): Path<String>,
+) -> Result<Json<MissionSummary>, ApiError> {
+    let id = parse_id(&id, "mission")?;
+    match state.missions.cancel(id) {
+        Ok(s) => Ok(Json(s)),
+        Err(MissionError::NotFound(_)) => Err(ApiError::not_found(format!("no mission {id}"))),
+        Err(e @ MissionError::Terminal(..)) => Err(ApiError::new(
+            StatusCode::CONFLICT,
+            "conflict",
+            e.to_string(),
+        )),
+        Err(e) => Err(ApiError::internal(e)),
+    }
+}

@@ -1,0 +1,168 @@
+//! `/robots`.
+
+use axum::Json;
+use axum::extract::{Path, State};
+use axum::http::StatusCode;
+use serde::Serialize;
+use skimmer_proto::RobotSpec;
+
+use super::AppState;
+use super::auth::WriteAuth;
+use super::error::{ApiError, ErrorBody};
+use crate::fleet::{FleetCommand, FleetError, RobotTelemetry};
+use crate::mission::RobotAssignment;
+
+/// A robot: spec, latest state, and what it does for the missions.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct RobotInfo {
+    /// robot id
+    pub id: String,
+    /// its spec
+    pub spec: RobotSpec,
+    /// `starting`, `up` or `lost`; `starting` before its first state
+    pub health: String,
+    /// latest state (absent before the first); fields as in the WebSocket state frame
+    #[schema(value_type = Option<Object>)]
+    pub state: Option<RobotTelemetry>,
+    /// current run and mission
+    pub assignment: RobotAssignment,
+}
+
+/// A command handed to a robot.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct CommandAccepted {
+    /// robot id
+    pub robot_id: String,
+    /// `pause`, `resume` or `return`
+    pub command: String,
+}
+
+fn info(state: &AppState, spec: &RobotSpec) -> RobotInfo {
+    let snap = state.fleet.snapshot.borrow().clone();
+    let t = snap.robots.iter().find(|r| r.robot_id == spec.id).cloned();
+    let health = t.as_ref().map_or("starting".to_string(), |t| {
+        serde_json::to_value(t.health)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_default()
+    });
+    RobotInfo {
+        id: spec.id.clone(),
+        spec: spec.clone(),
+        health,
+        state: t,
+        assignment: state.missions.assignment(&spec.id),
+    }
+}
+
+/// Every robot.
+#[utoipa::path(get, path = "/api/v1/robots", tag = "robots",
+    responses((status = 200, description = "robots", body = Vec<RobotInfo>)))]
+pub async fn list(State(state): State<AppState>) -> Json<Vec<RobotInfo>> {
+    Json(state.fleet.robots.iter().map(|r| info(&state, r)).collect())
+}
+
+/// One robot: latest state, health, current run.
+#[utoipa::path(get, path = "/api/v1/robots/{id}", tag = "robots",
+    params(("id" = String, Path, description = "robot id")),
+    responses(
+        (status = 200, description = "the robot", body = RobotInfo),
+        (status = 404, description = "no such robot", body = ErrorBody)))]
+pub async fn get(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<RobotInfo>, ApiError> {
+    let spec = state
+        .fleet
+        .robot(&id)
+        .ok_or_else(|| ApiError::not_found(format!("no robot {id:?}")))?;
+    Ok(Json(info(&state, spec)))
+}
+
+fn command(
+    state: &AppState,
+    id: String,
+    name: &str,
+    make: fn(String) -> FleetCommand,
+) -> Result<(StatusCode, Json<CommandAccepted>), ApiError> {
+    if state.fleet.robot(&id).is_none() {
+        return Err(ApiError::not_found(format!("no robot {id:?}")));
+    }
+    match state.fleet.send(make(id.clone())) {
+        Ok(()) => {}
+        Err(FleetError::UnknownRobot(_)) => {
+            return Err(ApiError::not_found(format!("no robot {id:?}")));
+        }
+        Err(e) => {
+            return Err(ApiError::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "unavailable",
+                e.to_string(),
+            ));
+        }
+    }
+    match name {
+        "return" => state.missions.hold(&id, true),
+        "resume" => state.missions.hold(&id, false),
+        _ => {}
+    }
+    Ok((
+        StatusCode::ACCEPTED,
+        Json(CommandAccepted {
+            robot_id: id,
+            command: name.into(),
+        }),
+    ))
+}
+
+/// Holds the robot where it is (its run stays its own).
+#[utoipa::path(post, path = "/api/v1/robots/{id}/pause", tag = "robots",
+    params(("id" = String, Path, description = "robot id")), security(("bearer" = [])),
+    responses(
+        (status = 202, description = "sent", body = CommandAccepted),
+        (status = 401, description = "no or wrong token", body = ErrorBody),
+        (status = 404, description = "no such robot", body = ErrorBody)))]
+pub async fn pause(
+    State(state): State<AppState>,
+    _auth: WriteAuth,
+    Path(id): Path<String>,
+) -> Result<(StatusCode, Json<CommandAccepted>), ApiError> {
+    command(&state, id, "pause", |robot_id| FleetCommand::Pause {
+        robot_id,
+    })
+}
+
+/// Resumes a paused robot, and releases one held at home by `return`.
+#[utoipa::path(post, path = "/api/v1/robots/{id}/resume", tag = "robots",
+    params(("id" = String, Path, description = "robot id")), security(("bearer" = [])),
+    responses(
+        (status = 202, description = "sent", body = CommandAccepted),
+        (status = 401, description = "no or wrong token", body = ErrorBody),
+        (status = 404, description = "no such robot", body = ErrorBody)))]
+pub async fn resume(
+    State(state): State<AppState>,
+    _auth: WriteAuth,
+    Path(id): Path<String>,
+) -> Result<(StatusCode, Json<CommandAccepted>), ApiError> {
+    command(&state, id, "resume", |robot_id| FleetCommand::Resume {
+        robot_id,
+    })
+}
+
+/// Sends the robot home and holds it there (no new runs until `resume`); the unswept rest of its
+/// run is queued for another robot.
+#[utoipa::path(post, path = "/api/v1/robots/{id}/return", tag = "robots",
+    params(("id" = String, Path, description = "robot id")), security(("bearer" = [])),
+    responses(
+        (status = 202, description = "sent", body = CommandAccepted),
+        (status = 401, description = "no or wrong token", body = ErrorBody),
+        (status = 404, description = "no such robot", body = ErrorBody)))]
+pub async fn go_home(
+    State(state): State<AppState>,
+    _auth: WriteAuth,
+    Path(id): Path<String>,
+) -> Result<(StatusCode, Json<CommandAccepted>), ApiError> {
+    command(&state, id, "return", |robot_id| FleetCommand::ReturnHome {
+        robot_id,
+    })
+}

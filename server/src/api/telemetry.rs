@@ -1,0 +1,331 @@
+//! WebSocket `/api/v1/telemetry?hz=20&robots=r1,r2`.
+//!
+//! Frames (JSON text messages):
+//! - `{"type": "state", "t": <unix s>, "seq": n, "robots": [<RobotTelemetry>, ...]}` at the
+//!   client's rate (`hz`, 1..=100, default 20): every robot's latest state (or those in
+//!   `robots`);
+//! - `{"type": "event", "t": <unix s>, "source": "robot" | "mission", "event": {"kind": ...}}` as
+//!   events happen (robot events: `run_started`, `waypoint_reached`, `run_finished`,
+//!   `robot_lost`, ...; mission events: `mission_status`, `run_status`, `run_requeued`). A filtered
+//!   client gets the events of its robots and every mission event.
+//!
+//! State frames of a rate are serialised once, by one task per rate, into a `watch` channel
+//! (latest wins): a slow client skips frames and never holds back the others or the fleet.
+//! Events are serialised once into a `broadcast`; a client that lags past its buffer skips them.
+//! A client that cannot be sent to for `ws_send_timeout` (10 s by default) is closed.
+
+use std::collections::{HashMap, HashSet};
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use axum::extract::ws::{Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
+use axum::extract::{RawQuery, State};
+use axum::response::{IntoResponse, Response};
+use futures_util::{SinkExt, StreamExt};
+use serde::Serialize;
+use tokio::sync::{broadcast, watch};
+
+use super::AppState;
+use super::error::{ApiError, ErrorBody};
+use super::metrics::Metrics;
+use crate::fleet::{FleetEvent, FleetHandle, RobotTelemetry};
+use crate::mission::Missions;
+
+/// Default and largest client rate [Hz].
+pub const DEFAULT_HZ: u32 = 20;
+/// Largest client rate [Hz].
+pub const MAX_HZ: u32 = 100;
+
+fn now_s() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
+#[derive(Serialize)]
+struct StateFrame<'a> {
+    r#type: &'static str,
+    t: f64,
+    seq: u64,
+    robots: Vec<&'a RobotTelemetry>,
+}
+
+#[derive(Serialize)]
+struct EventFrame<'a, E: Serialize> {
+    r#type: &'static str,
+    t: f64,
+    source: &'static str,
+    event: &'a E,
+}
+
+/// An event frame and the robot it concerns (for filtered clients).
+pub type EventMsg = (Option<String>, Utf8Bytes);
+
+/// The per-rate state-frame broadcasters and the event broadcaster.
+#[derive(Debug)]
+pub struct Hub {
+    fleet: FleetHandle,
+    rates: Mutex<HashMap<u32, watch::Sender<Utf8Bytes>>>,
+    events: broadcast::Sender<EventMsg>,
+}
+
+fn robot_of(e: &FleetEvent) -> &str {
+    match e {
+        FleetEvent::RobotUp { robot_id }
+        | FleetEvent::RobotLost { robot_id, .. }
+        | FleetEvent::RunStarted { robot_id, .. }
+        | FleetEvent::WaypointReached { robot_id, .. }
+        | FleetEvent::RunFinished { robot_id, .. }
+        | FleetEvent::HopperFull { robot_id, .. }
+        | FleetEvent::Paused { robot_id }
+        | FleetEvent::Resumed { robot_id }
+        | FleetEvent::Aborted { robot_id, .. }
+        | FleetEvent::LinkLost { robot_id }
+        | FleetEvent::LinkRestored { robot_id }
+        | FleetEvent::CommandRejected { robot_id, .. } => robot_id,
+    }
+}
+
+impl Hub {
+    /// The hub; spawns the event serialiser (ends with the fleet's and missions' channels).
+    pub fn new(fleet: FleetHandle, missions: &Missions) -> Arc<Hub> {
+        let (events, _) = broadcast::channel(1024);
+        let hub = Arc::new(Hub {
+            fleet: fleet.clone(),
+            rates: Mutex::new(HashMap::new()),
+            events: events.clone(),
+        });
+        let mut fleet_rx = fleet.events.subscribe();
+        let mut mission_rx = missions.subscribe();
+        tokio::spawn(async move {
+            loop {
+                let msg = tokio::select! {
+                    e = fleet_rx.recv() => match e {
+                        Ok(e) => {
+                            let f = EventFrame { r#type: "event", t: now_s(), source: "robot", event: &e };
+                            serde_json::to_string(&f).ok().map(|s| (Some(robot_of(&e).to_string()), s))
+                        }
+                        Err(broadcast::error::RecvError::Lagged(_)) => None,
+                        Err(broadcast::error::RecvError::Closed) => break,
+                    },
+                    e = mission_rx.recv() => match e {
+                        Ok(e) => {
+                            let f = EventFrame { r#type: "event", t: now_s(), source: "mission", event: &e };
+                            serde_json::to_string(&f).ok().map(|s| (None, s))
+                        }
+                        Err(broadcast::error::RecvError::Lagged(_)) => None,
+                        Err(broadcast::error::RecvError::Closed) => break,
+                    },
+                };
+                if let Some((robot, s)) = msg {
+                    let _ = events.send((robot, Utf8Bytes::from(s)));
+                }
+            }
+        });
+        hub
+    }
+
+    /// State frames at `hz` for every robot: one shared task per rate, stopped when its last
+    /// client leaves.
+    pub fn frames(self: &Arc<Self>, hz: u32) -> watch::Receiver<Utf8Bytes> {
+        let mut rates = self.rates.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(tx) = rates.get(&hz) {
+            return tx.subscribe();
+        }
+        let (tx, rx) = watch::channel(Utf8Bytes::from_static(""));
+        rates.insert(hz, tx.clone());
+        let hub = Arc::clone(self);
+        tokio::spawn(async move {
+            let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / hz as f64));
+            tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+            let mut seq = 0;
+            loop {
+                tick.tick().await;
+                if tx.receiver_count() == 0 {
+                    let mut rates = hub.rates.lock().unwrap_or_else(|e| e.into_inner());
+                    if tx.receiver_count() == 0 {
+                        rates.remove(&hz);
+                        return;
+                    }
+                }
+                seq += 1;
+                let frame = state_frame(&hub.fleet, None, seq);
+                tx.send_replace(frame);
+            }
+        });
+        rx
+    }
+
+    /// State frames at `hz` for some robots: a task of the client's own.
+    fn filtered_frames(&self, hz: u32, robots: HashSet<String>) -> watch::Receiver<Utf8Bytes> {
+        let (tx, rx) = watch::channel(Utf8Bytes::from_static(""));
+        let fleet = self.fleet.clone();
+        tokio::spawn(async move {
+            let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / hz as f64));
+            tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+            let mut seq = 0;
+            while !tx.is_closed() {
+                tick.tick().await;
+                seq += 1;
+                tx.send_replace(state_frame(&fleet, Some(&robots), seq));
+            }
+        });
+        rx
+    }
+}
+
+fn state_frame(fleet: &FleetHandle, only: Option<&HashSet<String>>, seq: u64) -> Utf8Bytes {
+    let snap = fleet.snapshot.borrow().clone();
+    let frame = StateFrame {
+        r#type: "state",
+        t: now_s(),
+        seq,
+        robots: snap
+            .robots
+            .iter()
+            .filter(|r| only.is_none_or(|o| o.contains(&r.robot_id)))
+            .collect(),
+    };
+    Utf8Bytes::from(serde_json::to_string(&frame).unwrap_or_default())
+}
+
+/// Parsed `?hz=&robots=`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TelemetryQuery {
+    /// rate [Hz]
+    pub hz: u32,
+    /// robots, all when `None`
+    pub robots: Option<HashSet<String>>,
+}
+
+/// Parses the query; every problem is a 400 (before any upgrade).
+pub fn parse_query(q: Option<&str>, fleet: &FleetHandle) -> Result<TelemetryQuery, ApiError> {
+    let mut out = TelemetryQuery {
+        hz: DEFAULT_HZ,
+        robots: None,
+    };
+    let mut seen = HashSet::new();
+    for pair in q.unwrap_or("").split('&').filter(|p| !p.is_empty()) {
+        let (k, v) = pair.split_once('=').unwrap_or((pair, ""));
+        if !seen.insert(k.to_string()) {
+            return Err(ApiError::bad_request(format!(
+                "query parameter {k:?} given twice"
+            )));
+        }
+        match k {
+            "hz" => {
+                out.hz = v
+                    .parse::<u32>()
+                    .ok()
+                    .filter(|h| (1..=MAX_HZ).contains(h))
+                    .ok_or_else(|| {
+                        ApiError::bad_request(format!("hz must be an integer in 1..={MAX_HZ}"))
+                    })?;
+            }
+            "robots" => {
+                let v = v.replace("%2C", ",").replace("%2c", ",");
+                let mut set = HashSet::new();
+                for id in v.split(',') {
+                    if fleet.robot(id).is_none() {
+                        return Err(ApiError::bad_request(format!("robots: no robot {id:?}")));
+                    }
+                    set.insert(id.to_string());
+                }
+                out.robots = Some(set);
+            }
+            other => {
+                return Err(ApiError::bad_request(format!(
+                    "unknown query parameter {other:?} (hz, robots)"
+                )));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Telemetry over WebSocket: state frames at `hz`, events as they happen (see the module doc).
+#[utoipa::path(get, path = "/api/v1/telemetry", tag = "telemetry",
+    params(
+        ("hz" = Option<u32>, Query, description = "state frames per second, 1..=100 (default 20)"),
+        ("robots" = Option<String>, Query, description = "comma-separated robot ids (default all)")),
+    responses(
+        (status = 101, description = "WebSocket upgrade; JSON text frames"),
+        (status = 400, description = "bad query, or not a WebSocket upgrade", body = ErrorBody)))]
+pub async fn telemetry(
+    State(state): State<AppState>,
+    RawQuery(q): RawQuery,
+    ws: Result<WebSocketUpgrade, axum::extract::ws::rejection::WebSocketUpgradeRejection>,
+) -> Response {
+    let q = match parse_query(q.as_deref(), &state.fleet) {
+        Ok(q) => q,
+        Err(e) => return e.into_response(),
+    };
+    let ws = match ws {
+        Ok(ws) => ws,
+        Err(e) => {
+            return ApiError::bad_request(format!("a WebSocket upgrade is expected: {e}"))
+                .into_response();
+        }
+    };
+    let frames = match &q.robots {
+        None => state.hub.frames(q.hz),
+        Some(r) => state.hub.filtered_frames(q.hz, r.clone()),
+    };
+    let events = state.hub.events.subscribe();
+    let metrics = Arc::clone(&state.metrics);
+    let timeout = state.ws_send_timeout;
+    ws.max_message_size(64 * 1024)
+        .on_upgrade(move |socket| client(socket, frames, events, q.robots, timeout, metrics))
+}
+
+async fn client(
+    socket: WebSocket,
+    mut frames: watch::Receiver<Utf8Bytes>,
+    mut events: broadcast::Receiver<EventMsg>,
+    robots: Option<HashSet<String>>,
+    timeout: Duration,
+    metrics: Arc<Metrics>,
+) {
+    metrics.ws_clients.fetch_add(1, Ordering::Relaxed);
+    let (mut sink, mut stream) = socket.split();
+    loop {
+        let msg = tokio::select! {
+            r = frames.changed() => {
+                if r.is_err() { break; }
+                let f = frames.borrow_and_update().clone();
+                if f.as_str().is_empty() { continue; }
+                f
+            }
+            e = events.recv() => match e {
+                Ok((robot, f)) => {
+                    if let (Some(only), Some(r)) = (&robots, &robot) && !only.contains(r) {
+                        continue;
+                    }
+                    f
+                }
+                Err(broadcast::error::RecvError::Lagged(n)) => {
+                    metrics.ws_events_skipped.fetch_add(n, Ordering::Relaxed);
+                    continue;
+                }
+                Err(broadcast::error::RecvError::Closed) => break,
+            },
+            m = stream.next() => match m {
+                None | Some(Err(_)) | Some(Ok(Message::Close(_))) => break,
+                Some(Ok(_)) => continue,
+            },
+        };
+        match tokio::time::timeout(timeout, sink.send(Message::Text(msg))).await {
+            Ok(Ok(())) => {
+                metrics.ws_frames_sent.fetch_add(1, Ordering::Relaxed);
+            }
+            Ok(Err(_)) => break,
+            Err(_) => {
+                metrics.ws_clients_stalled.fetch_add(1, Ordering::Relaxed);
+                tracing::info!(?timeout, "telemetry client stalled; closing it");
+                break;
+            }
+        }
+    }
+    metrics.ws_clients.fetch_sub(1, Ordering::Relaxed);
+}

@@ -1,0 +1,127 @@
+//! The mothership's service: store, mission manager and API wired together.
+//!
+//! ```ignore
+//! let (handle, backend, mission_events) = fleet::channels(robots);
+//! // … start the fleet backend with `backend` …
+//! let (router, app) = app::build(config, handle, mission_events).await?;
+//! let listener = tokio::net::TcpListener::bind("127.0.0.1:8080").await?;
+//! app::serve(listener, router, shutdown_signal).await?;
+//! app.shutdown().await;
+//! ```
+
+use std::future::Future;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::Context;
+use tokio::sync::{mpsc, watch};
+use tokio::task::JoinHandle;
+
+use crate::api::{self, AppState, metrics::Metrics, telemetry::Hub};
+use crate::fleet::{FleetEvent, FleetHandle};
+use crate::mission::{MissionConfig, Missions};
+use crate::store::Store;
+
+/// How the service is set up.
+#[derive(Debug, Clone)]
+pub struct AppConfig {
+    /// bearer token for writes (must not be empty; never logged)
+    pub token: String,
+    /// the SQLite database file (created if absent)
+    pub db_path: PathBuf,
+    /// request body limit [bytes] (default 8 MiB)
+    pub body_limit_bytes: usize,
+    /// a WebSocket client that cannot be sent to for this long is closed (default 10 s)
+    pub ws_send_timeout: Duration,
+    /// mission manager tuning
+    pub mission: MissionConfig,
+}
+
+impl AppConfig {
+    /// Defaults with a token and a database file.
+    pub fn new(token: impl Into<String>, db_path: impl Into<PathBuf>) -> AppConfig {
+        AppConfig {
+            token: token.into(),
+            db_path: db_path.into(),
+            body_limit_bytes: api::error::DEFAULT_BODY_LIMIT_BYTES,
+            ws_send_timeout: Duration::from_secs(10),
+            mission: MissionConfig::default(),
+        }
+    }
+}
+
+/// The running service's handles.
+#[derive(Debug)]
+pub struct App {
+    /// shared with the handlers
+    pub state: AppState,
+    /// the store
+    pub store: Store,
+    manager: JoinHandle<()>,
+    stop: watch::Sender<bool>,
+}
+
+impl App {
+    /// Stops the mission manager (its last progress is written) and closes the store.
+    pub async fn shutdown(self) {
+        let _ = self.stop.send(true);
+        let _ = self.manager.await;
+        self.store.close().await;
+    }
+}
+
+/// Opens the store, resumes unfinished missions, starts the mission manager (which consumes
+/// `mission_events`) and builds the router.
+pub async fn build(
+    config: AppConfig,
+    fleet: FleetHandle,
+    mission_events: mpsc::UnboundedReceiver<FleetEvent>,
+) -> anyhow::Result<(axum::Router, App)> {
+    anyhow::ensure!(!config.token.is_empty(), "the API token must not be empty");
+    let store = Store::open(&config.db_path)
+        .with_context(|| format!("opening the store {}", config.db_path.display()))?;
+    let missions = Missions::load(store.clone(), fleet.clone(), config.mission.clone())
+        .await
+        .context("loading missions")?;
+    let (stop, stop_rx) = watch::channel(false);
+    let manager = tokio::spawn(missions.clone().run(mission_events, stop_rx));
+    let metrics = Arc::new(Metrics::default());
+    metrics.spawn_rate_sampler(fleet.clone());
+    let hub = Hub::new(fleet.clone(), &missions);
+    let doc = api::openapi_document();
+    let openapi_json: Arc<str> = serde_json::to_string(&doc)
+        .context("serialising the OpenAPI document")?
+        .into();
+    let state = AppState {
+        missions,
+        fleet,
+        token: config.token.as_str().into(),
+        metrics,
+        hub,
+        openapi_json,
+        ws_send_timeout: config.ws_send_timeout,
+    };
+    let router = api::router(state.clone(), config.body_limit_bytes);
+    Ok((
+        router,
+        App {
+            state,
+            store,
+            manager,
+            stop,
+        },
+    ))
+}
+
+/// Serves `router` on `listener` until `shutdown` completes (then open connections finish).
+pub async fn serve(
+    listener: tokio::net::TcpListener,
+    router: axum::Router,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> anyhow::Result<()> {
+    axum::serve(listener, router)
+        .with_graceful_shutdown(shutdown)
+        .await
+        .context("serving the API")
+}
