@@ -1,0 +1,643 @@
+//! The API in-process on 127.0.0.1:0 against the fake fleet (tests/common/fake_fleet.rs).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers outside #[test] fns
+
+mod common;
+
+use std::collections::BTreeSet;
+use std::time::{Duration, Instant};
+
+use common::fake_fleet::{self, Ctl, Fake};
+use futures_util::StreamExt;
+use serde_json::{Value, json};
+use skimmer_server::app::{self, App, AppConfig};
+use tokio_tungstenite::tungstenite::Message;
+
+const TOKEN: &str = "test-token-123";
+const HOME: [f64; 2] = [-5.0, 0.0];
+
+struct TestApp {
+    base: String,
+    app: Option<App>,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+    server: tokio::task::JoinHandle<anyhow::Result<()>>,
+    http: reqwest::Client,
+}
+
+impl TestApp {
+    async fn start(config: AppConfig, fake: &mut Fake) -> TestApp {
+        let events = fake.mission_events.take().unwrap();
+        let (router, app) = app::build(config, fake.handle.clone(), events)
+            .await
+            .unwrap();
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let addr = listener.local_addr().unwrap();
+        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+        let server = tokio::spawn(app::serve(listener, router, async {
+            let _ = rx.await;
+        }));
+        TestApp {
+            base: format!("http://{addr}/api/v1"),
+            app: Some(app),
+            stop: Some(tx),
+            server,
+            http: reqwest::Client::new(),
+        }
+    }
+
+    async fn stop(mut self) {
+        let _ = self.stop.take().unwrap().send(());
+        let _ = tokio::time::timeout(Duration::from_secs(5), &mut self.server).await;
+        self.server.abort();
+        self.app.take().unwrap().shutdown().await;
+    }
+
+    fn url(&self, p: &str) -> String {
+        format!("{}{p}", self.base)
+    }
+
+    async fn get(&self, p: &str) -> (u16, Value) {
+        let r = self.http.get(self.url(p)).send().await.unwrap();
+        let s = r.status().as_u16();
+        let text = r.text().await.unwrap();
+        (
+            s,
+            serde_json::from_str(&text).unwrap_or(Value::String(text)),
+        )
+    }
+
+    async fn post_raw(&self, p: &str, token: Option<&str>, body: Vec<u8>) -> (u16, Value) {
+        let mut rq = self
+            .http
+            .post(self.url(p))
+            .header("content-type", "application/json")
+            .body(body);
+        if let Some(t) = token {
+            rq = rq.header("authorization", format!("Bearer {t}"));
+        }
+        let r = rq.send().await.unwrap();
+        let s = r.status().as_u16();
+        let text = r.text().await.unwrap();
+        (
+            s,
+            serde_json::from_str(&text).unwrap_or(Value::String(text)),
+        )
+    }
+
+    async fn post(&self, p: &str, body: &Value) -> (u16, Value) {
+        self.post_raw(p, Some(TOKEN), body.to_string().into_bytes())
+            .await
+    }
+
+    fn ws(&self, q: &str) -> String {
+        format!("{}/telemetry{q}", self.base.replace("http://", "ws://"))
+    }
+}
+
+fn tmp_db(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("skimmer-api-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join("m.db")
+}
+
+fn config(name: &str) -> AppConfig {
+    let mut c = AppConfig::new(TOKEN, tmp_db(name));
+    c.mission.dispatch_grace = Duration::from_millis(500);
+    c
+}
+
+/// 20 m × 10 m of 0.05 kg/m² (10 kg), mothership 5 m west.
+fn mission_body() -> Value {
+    json!({"map": {"frame": "local", "mothership": HOME,
+        "regions": [{"polygon": [[0, 0], [20, 0], [20, 10], [0, 10]], "density_kg_per_m2": 0.05}]}})
+}
+
+async fn wait_status(t: &TestApp, id: u64, want: &str, limit: Duration) -> Value {
+    let start = Instant::now();
+    loop {
+        let (s, m) = t.get(&format!("/missions/{id}")).await;
+        assert_eq!(s, 200, "{m}");
+        if m["status"] == want {
+            return m;
+        }
+        assert!(
+            start.elapsed() < limit,
+            "mission not {want} after {limit:?}: {m:#}"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+async fn metric(t: &TestApp, name: &str) -> f64 {
+    let r = t.http.get(t.url("/metrics")).send().await.unwrap();
+    let text = r.text().await.unwrap();
+    text.lines()
+        .find_map(|l| l.strip_prefix(name).and_then(|v| v.trim().parse().ok()))
+        .unwrap_or(f64::NAN)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn mission_reaches_done_and_websocket_follows() {
+    let mut fake = fake_fleet::start(3, HOME, 100.0, true);
+    let t = TestApp::start(config("done"), &mut fake).await;
+    let (mut ws, _) = tokio_tungstenite::connect_async(t.ws("?hz=20"))
+        .await
+        .unwrap();
+    let t0 = Instant::now();
+    let (s, created) = t.post("/missions", &mission_body()).await;
+    assert_eq!(s, 201, "{created}");
+    let id = created["id"].as_u64().unwrap();
+    assert!(created["plan"]["totals"]["run_count"].as_u64().unwrap() >= 1);
+    let m = wait_status(&t, id, "done", Duration::from_secs(30)).await;
+    let took = t0.elapsed();
+    let planned = m["planned_trash_kg"].as_f64().unwrap();
+    let collected = m["trash_collected_kg"].as_f64().unwrap();
+    assert!(collected >= 0.95 * planned, "{collected} of {planned} kg");
+    assert!(m["covered_fraction"].as_f64().unwrap() >= 0.9, "{m:#}");
+    assert!(
+        m["runs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|r| r["status"] == "finished")
+    );
+    let remaining = m["trash"]["remaining_kg"].as_f64().unwrap();
+    assert!(
+        remaining < 0.1 * m["trash"]["initial_kg"].as_f64().unwrap(),
+        "{m:#}"
+    );
+    eprintln!(
+        "mission done in {took:?}: {collected:.2} of {planned:.2} kg, remaining {remaining:.3} kg"
+    );
+
+    // the raster and the tracks
+    let (s, tr) = t.get(&format!("/missions/{id}/trash")).await;
+    assert_eq!(s, 200);
+    let cells = tr["remaining_kg"].as_array().unwrap().len() as u64;
+    assert_eq!(
+        cells,
+        tr["nx"].as_u64().unwrap() * tr["ny"].as_u64().unwrap()
+    );
+    tokio::time::sleep(Duration::from_millis(1200)).await; // tracks are flushed once a second
+    let (s, tk) = t.get(&format!("/missions/{id}/tracks")).await;
+    assert_eq!(s, 200);
+    assert!(!tk["tracks"].as_array().unwrap().is_empty(), "{tk}");
+
+    // the WebSocket saw state frames of all robots and the mission's events
+    let (mut states, mut kinds) = (0, BTreeSet::new());
+    let deadline = Instant::now() + Duration::from_secs(5);
+    let want = ["run_started", "run_finished", "mission_status"];
+    while Instant::now() < deadline && (states < 5 || !want.iter().all(|k| kinds.contains(*k))) {
+        let Ok(Some(Ok(Message::Text(txt)))) =
+            tokio::time::timeout(Duration::from_secs(2), ws.next()).await
+        else {
+            break;
+        };
+        let f: Value = serde_json::from_str(&txt).unwrap();
+        match f["type"].as_str() {
+            Some("state") => {
+                assert_eq!(f["robots"].as_array().unwrap().len(), 3);
+                states += 1;
+            }
+            Some("event") => {
+                kinds.insert(f["event"]["kind"].as_str().unwrap().to_string());
+            }
+            other => panic!("unknown frame type {other:?}"),
+        }
+    }
+    assert!(states >= 5, "{states} state frames");
+    for k in want {
+        assert!(kinds.contains(k), "no {k} event among {kinds:?}");
+    }
+    assert_eq!(metric(&t, "skimmer_missions{status=\"done\"}").await, 1.0);
+    t.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn writes_need_the_token_and_change_nothing_without_it() {
+    let mut fake = fake_fleet::start(3, HOME, 100.0, true);
+    let t = TestApp::start(config("auth"), &mut fake).await;
+    let body = mission_body().to_string().into_bytes();
+    for token in [None, Some("wrong"), Some("test-token-12"), Some("")] {
+        let (s, e) = t.post_raw("/missions", token, body.clone()).await;
+        assert_eq!(s, 401, "{token:?}: {e}");
+        assert_eq!(e["error"]["code"], "unauthorized");
+        assert!(!e.to_string().contains(TOKEN));
+    }
+    for p in [
+        "/missions/1/cancel",
+        "/robots/r1/pause",
+        "/robots/r1/resume",
+        "/robots/r1/return",
+    ] {
+        let (s, _) = t.post_raw(p, None, vec![]).await;
+        assert_eq!(s, 401, "{p}");
+    }
+    let (_, list) = t.get("/missions").await;
+    assert_eq!(list, json!([]));
+    assert_eq!(
+        t.app.as_ref().unwrap().store.counts().await.unwrap()[..2],
+        [0, 0],
+        "no mission or run stored"
+    );
+    // the right token works, and reads are open
+    let (s, _) = t.post_raw("/robots/r1/pause", Some(TOKEN), vec![]).await;
+    assert_eq!(s, 202);
+    let (s, r) = t.get("/robots/r1").await;
+    assert_eq!(s, 200, "{r}");
+    t.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_input_is_a_4xx_json_error_and_changes_nothing() {
+    let mut fake = fake_fleet::start(3, HOME, 100.0, true);
+    let mut c = config("bad");
+    c.body_limit_bytes = 64 * 1024;
+    let t = TestApp::start(c, &mut fake).await;
+    let good = mission_body();
+    let mut unknown = good.clone();
+    unknown["colour"] = json!("red");
+    let mut unknown_inner = good.clone();
+    unknown_inner["map"]["regions"][0]["colour"] = json!("red");
+    let mut wrong_type = good.clone();
+    wrong_type["map"]["regions"][0]["density_kg_per_m2"] = json!("lots");
+    let mut negative = good.clone();
+    negative["map"]["regions"][0]["density_kg_per_m2"] = json!(-1.0);
+    let mut bad_params = good.clone();
+    bad_params["params"] = json!({"l_min_m": 9.0, "l_max_m": 8.0});
+    let mut bad_fleet = good.clone();
+    bad_fleet["fleet"] = json!(["r9"]);
+    let mut zero_cap = good.clone();
+    zero_cap["fleet"] = json!([{"id": "r1", "capacity_kg": 0}]);
+    let big = format!("{{\"map\": \"{}\"}}", "x".repeat(100 * 1024));
+    let cases: Vec<(&str, Vec<u8>, u16, &str)> = vec![
+        ("syntax", b"{\"map\": ".to_vec(), 400, "bad_json"),
+        ("not json", b"hello".to_vec(), 400, "bad_json"),
+        ("empty", vec![], 400, "bad_json"),
+        (
+            "huge number",
+            br#"{"map": {"frame": "local", "mothership": [1e400, 0], "regions": []}}"#.to_vec(),
+            400,
+            "bad_json",
+        ),
+        (
+            "unknown field",
+            unknown.to_string().into_bytes(),
+            422,
+            "invalid_body",
+        ),
+        (
+            "unknown inner field",
+            unknown_inner.to_string().into_bytes(),
+            422,
+            "invalid_body",
+        ),
+        (
+            "wrong type",
+            wrong_type.to_string().into_bytes(),
+            422,
+            "invalid_body",
+        ),
+        ("missing map", b"{}".to_vec(), 422, "invalid_body"),
+        ("array body", b"[]".to_vec(), 422, "invalid_body"),
+        (
+            "negative density",
+            negative.to_string().into_bytes(),
+            422,
+            "invalid_input",
+        ),
+        (
+            "l_min > l_max",
+            bad_params.to_string().into_bytes(),
+            422,
+            "invalid_input",
+        ),
+        (
+            "unknown robot",
+            bad_fleet.to_string().into_bytes(),
+            422,
+            "invalid_input",
+        ),
+        (
+            "zero capacity",
+            zero_cap.to_string().into_bytes(),
+            422,
+            "invalid_input",
+        ),
+        ("too large", big.into_bytes(), 413, "payload_too_large"),
+    ];
+    for path in ["/missions", "/plan"] {
+        for (what, body, status, code) in &cases {
+            let (s, e) = t.post_raw(path, Some(TOKEN), body.clone()).await;
+            assert_eq!(s, *status, "{path} {what}: {e}");
+            assert_eq!(e["error"]["code"], *code, "{path} {what}: {e}");
+            assert!(
+                e["error"]["message"]
+                    .as_str()
+                    .is_some_and(|m| !m.is_empty())
+            );
+        }
+    }
+    for (p, status) in [
+        ("/missions/999", 404),
+        ("/missions/abc", 404),
+        ("/missions/-1/trash", 404),
+        ("/missions/999/tracks", 404),
+        ("/robots/r99", 404),
+        ("/nope", 404),
+    ] {
+        let (s, e) = t.get(p).await;
+        assert_eq!(s, status, "{p}: {e}");
+        assert!(e["error"]["code"].is_string(), "{p}: {e}");
+    }
+    let (s, e) = t.post("/missions/999/cancel", &json!({})).await;
+    assert_eq!((s, e["error"]["code"].as_str()), (404, Some("not_found")));
+    let (s, e) = t.post("/robots/r99/pause", &json!({})).await;
+    assert_eq!((s, e["error"]["code"].as_str()), (404, Some("not_found")));
+    let r = t.http.delete(t.url("/missions")).send().await.unwrap();
+    assert_eq!(r.status().as_u16(), 405);
+    let (_, list) = t.get("/missions").await;
+    assert_eq!(list, json!([]));
+    assert_eq!(
+        t.app.as_ref().unwrap().store.counts().await.unwrap()[..2],
+        [0, 0],
+        "no mission or run stored"
+    );
+    // a good one still goes through, and its bad tracks query is a 400
+    let (s, m) = t.post("/plan", &good).await;
+    assert_eq!(s, 200, "{m}");
+    let (s, m) = t.post("/missions", &good).await;
+    assert_eq!(s, 201, "{m}");
+    let id = m["id"].as_u64().unwrap();
+    for q in ["?limit=0", "?limit=x", "?other=1"] {
+        let (s, e) = t.get(&format!("/missions/{id}/tracks{q}")).await;
+        assert_eq!(s, 400, "{q}: {e}");
+    }
+    t.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn openapi_lists_exactly_the_routes_that_exist() {
+    let mut fake = fake_fleet::start(3, HOME, 100.0, true);
+    let t = TestApp::start(config("openapi"), &mut fake).await;
+    let (s, doc) = t.get("/openapi.json").await;
+    assert_eq!(s, 200);
+    assert!(
+        doc["openapi"].as_str().unwrap().starts_with("3.1"),
+        "{}",
+        doc["openapi"]
+    );
+    let mut documented = BTreeSet::new();
+    for (path, item) in doc["paths"].as_object().unwrap() {
+        for m in ["get", "post", "put", "delete", "patch"] {
+            if item.get(m).is_some() {
+                documented.insert((m.to_string(), path.clone()));
+            }
+        }
+    }
+    let listed: BTreeSet<(String, String)> = skimmer_server::api::ROUTES
+        .iter()
+        .map(|(m, p)| (m.to_string(), p.to_string()))
+        .collect();
+    assert_eq!(documented, listed);
+    // every documented operation is routed (not the router's 404 / 405)
+    for (m, p) in &documented {
+        if p.ends_with("/telemetry") {
+            continue; // needs an upgrade; covered by the WebSocket tests
+        }
+        let url = format!(
+            "http://{}{}",
+            t.base
+                .trim_start_matches("http://")
+                .split('/')
+                .next()
+                .unwrap(),
+            p.replace("{id}", "1")
+        );
+        let r = if m == "get" {
+            t.http.get(&url)
+        } else {
+            t.http.post(&url)
+        }
+        .send()
+        .await
+        .unwrap();
+        let status = r.status().as_u16();
+        let body = r.text().await.unwrap();
+        assert_ne!(status, 405, "{m} {p}");
+        assert!(!body.contains("no such route"), "{m} {p}: {body}");
+    }
+    t.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn missions_survive_a_restart_and_finish() {
+    let db = tmp_db("restart");
+    let mut c = AppConfig::new(TOKEN, &db);
+    c.mission.dispatch_grace = Duration::from_millis(500);
+    // 1: robots fly slowly; stop the app while a run is in flight
+    let mut fake = fake_fleet::start(3, HOME, 10.0, true);
+    let t = TestApp::start(c.clone(), &mut fake).await;
+    let (s, m) = t.post("/missions", &mission_body()).await;
+    assert_eq!(s, 201);
+    let id = m["id"].as_u64().unwrap();
+    let m = wait_status(&t, id, "running", Duration::from_secs(10)).await;
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    t.stop().await;
+    drop(fake);
+    // a second mission accepted by an app whose robots never come up: queued only
+    let mut fake = fake_fleet::start(3, HOME, 10.0, false);
+    let t = TestApp::start(c.clone(), &mut fake).await;
+    let (s, m2) = t.post("/missions", &mission_body()).await;
+    assert_eq!(s, 201);
+    let id2 = m2["id"].as_u64().unwrap();
+    assert_ne!(id, id2);
+    let (_, got) = t.get(&format!("/missions/{id}")).await;
+    assert_eq!(got["status"], "running", "{got:#}");
+    t.stop().await;
+    drop(fake);
+    // 3: fresh robots, same database: both missions finish
+    let mut fake = fake_fleet::start(3, HOME, 100.0, true);
+    let t = TestApp::start(c, &mut fake).await;
+    let d1 = wait_status(&t, id, "done", Duration::from_secs(30)).await;
+    let d2 = wait_status(&t, id2, "done", Duration::from_secs(30)).await;
+    for d in [&d1, &d2] {
+        let planned = d["planned_trash_kg"].as_f64().unwrap();
+        let got = d["trash_collected_kg"].as_f64().unwrap();
+        assert!(
+            got >= 0.95 * planned && got <= 1.05 * planned,
+            "{got} of {planned}: {d:#}"
+        );
+    }
+    let lost = d1["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|r| r["status"] == "lost")
+        .count();
+    eprintln!(
+        "before restart: {}; after: {lost} runs taken back",
+        m["status"]
+    );
+    assert!(lost >= 1, "{d1:#}");
+    t.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_lost_robots_remainder_is_swept_and_counted_once() {
+    let mut fake = fake_fleet::start(1, HOME, 20.0, true);
+    let t = TestApp::start(config("lost"), &mut fake).await;
+    let (s, m) = t.post("/missions", &mission_body()).await;
+    assert_eq!(s, 201);
+    let id = m["id"].as_u64().unwrap();
+    // wait until r1 is sweeping, then kill it
+    let start = Instant::now();
+    loop {
+        let (_, r) = t.get("/robots/r1").await;
+        if r["state"]["mode"] == "sweeping" && r["state"]["waypoint_index"].as_u64() >= Some(3) {
+            break;
+        }
+        assert!(start.elapsed() < Duration::from_secs(10), "{r:#}");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    fake.ctl.send(Ctl::Lose("r1".into())).unwrap();
+    let d = wait_status(&t, id, "done", Duration::from_secs(30)).await;
+    let runs = d["runs"].as_array().unwrap();
+    assert!(runs.iter().any(|r| r["status"] == "lost"), "{d:#}");
+    assert!(
+        runs.iter()
+            .any(|r| r["parent_run"].is_u64() && r["status"] == "finished"),
+        "{d:#}"
+    );
+    let planned = d["planned_trash_kg"].as_f64().unwrap();
+    let got = d["trash_collected_kg"].as_f64().unwrap();
+    assert!(
+        got >= 0.95 * planned && got <= 1.05 * planned,
+        "{got} of {planned}"
+    );
+    assert!(d["covered_fraction"].as_f64().unwrap() >= 0.9, "{d:#}");
+    t.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn cancel_drops_runs_and_sends_robots_home() {
+    let mut fake = fake_fleet::start(3, HOME, 5.0, true);
+    let t = TestApp::start(config("cancel"), &mut fake).await;
+    let (_, m) = t.post("/missions", &mission_body()).await;
+    let id = m["id"].as_u64().unwrap();
+    wait_status(&t, id, "running", Duration::from_secs(10)).await;
+    let (s, c) = t.post(&format!("/missions/{id}/cancel"), &json!({})).await;
+    assert_eq!(s, 200, "{c}");
+    assert_eq!(c["status"], "cancelled");
+    let (s, e) = t.post(&format!("/missions/{id}/cancel"), &json!({})).await;
+    assert_eq!((s, e["error"]["code"].as_str()), (409, Some("conflict")));
+    let start = Instant::now();
+    loop {
+        let (_, rs) = t.get("/robots").await;
+        if rs
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|r| r["state"]["mode"] == "idle")
+        {
+            break;
+        }
+        assert!(start.elapsed() < Duration::from_secs(5), "{rs:#}");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let (_, d) = t.get(&format!("/missions/{id}")).await;
+    assert!(
+        d["runs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|r| r["status"] == "cancelled" || r["status"] == "finished"),
+        "{d:#}"
+    );
+    t.stop().await;
+}
+
+async fn count_frames(url: &str, for_: Duration) -> (usize, Vec<Value>) {
+    let (mut ws, _) = tokio_tungstenite::connect_async(url).await.unwrap();
+    let end = Instant::now() + for_;
+    let mut frames = vec![];
+    while let Ok(Some(Ok(msg))) = tokio::time::timeout_at(end.into(), ws.next()).await {
+        if let Message::Text(t) = msg {
+            let v: Value = serde_json::from_str(&t).unwrap();
+            if v["type"] == "state" {
+                frames.push(v);
+            }
+        }
+    }
+    (frames.len(), frames)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn websocket_rate_filter_and_bad_queries() {
+    let mut fake = fake_fleet::start(3, HOME, 100.0, true);
+    let t = TestApp::start(config("ws"), &mut fake).await;
+    for q in [
+        "?hz=0",
+        "?hz=101",
+        "?hz=abc",
+        "?hz=2.5",
+        "?robots=r9",
+        "?robots=",
+        "?colour=red",
+        "?hz=5&hz=6",
+    ] {
+        match tokio_tungstenite::connect_async(t.ws(q)).await {
+            Err(tokio_tungstenite::tungstenite::Error::Http(r)) => {
+                assert_eq!(r.status().as_u16(), 400, "{q}");
+            }
+            other => panic!("{q}: {:?}", other.map(|_| ())),
+        }
+    }
+    // a plain GET (no upgrade) is a 400 JSON error, not a panic
+    let (s, e) = t.get("/telemetry").await;
+    assert_eq!(s, 400, "{e}");
+    let (n10, _) = count_frames(&t.ws("?hz=10"), Duration::from_secs(2)).await;
+    assert!((14..=24).contains(&n10), "{n10} frames in 2 s at 10 Hz");
+    let (n50, frames) = count_frames(&t.ws("?hz=50&robots=r2,r3"), Duration::from_secs(1)).await;
+    assert!((35..=60).contains(&n50), "{n50} frames in 1 s at 50 Hz");
+    for f in frames {
+        let ids: Vec<&str> = f["robots"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["robot_id"].as_str().unwrap())
+            .collect();
+        assert_eq!(ids, ["r2", "r3"]);
+    }
+    eprintln!("10 Hz: {n10} frames in 2 s; 50 Hz filtered: {n50} in 1 s");
+    t.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_slow_client_skips_frames_never_blocks_others_and_is_closed() {
+    // 300 robots make frames of ~200 kB: a client that does not read fills its buffers quickly
+    let mut fake = fake_fleet::start(300, HOME, 100.0, true);
+    let mut c = config("slow");
+    c.ws_send_timeout = Duration::from_secs(1);
+    let t = TestApp::start(c, &mut fake).await;
+    let (slow, _) = tokio_tungstenite::connect_async(t.ws("?hz=100"))
+        .await
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let (n, _) = count_frames(&t.ws("?hz=20"), Duration::from_secs(2)).await;
+    assert!(n >= 30, "the reading client got {n} frames in 2 s at 20 Hz");
+    let start = Instant::now();
+    while metric(&t, "skimmer_ws_clients_stalled_total").await < 1.0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "the stalled client was not closed"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    eprintln!(
+        "reading client: {n} frames in 2 s; stalled client closed after {:?} more",
+        start.elapsed()
+    );
+    drop(slow);
+    t.stop().await;
+}

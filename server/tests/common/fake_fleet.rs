@@ -1,0 +1,274 @@
+//! A fake fleet backend for tests: robots that fly their runs quickly along the waypoints (no
+//! dynamics), emit the events a real worker would, and publish snapshots every 10 ms.
+
+#![allow(dead_code)]
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use skimmer_proto::RobotSpec;
+use skimmer_server::fleet::{
+    self, FleetBackend, FleetCommand, FleetEvent, FleetHandle, FleetSnapshot, Health,
+    RobotTelemetry, RunDispatch,
+};
+use tokio::sync::mpsc;
+
+/// Test-side controls of the fake.
+#[derive(Debug)]
+pub enum Ctl {
+    /// the robot's worker dies: RobotLost, then it comes back at the mothership after 200 ms
+    Lose(String),
+}
+
+/// A running fake.
+#[derive(Debug)]
+pub struct Fake {
+    pub handle: FleetHandle,
+    pub mission_events: Option<mpsc::UnboundedReceiver<FleetEvent>>,
+    pub ctl: mpsc::UnboundedSender<Ctl>,
+    pub task: tokio::task::JoinHandle<()>,
+}
+
+impl Drop for Fake {
+    fn drop(&mut self) {
+        self.task.abort();
+    }
+}
+
+struct Bot {
+    spec: RobotSpec,
+    pos: [f64; 2],
+    home: [f64; 2],
+    run: Option<RunDispatch>,
+    target: usize,
+    trash: f64,
+    paused: bool,
+    health: Health,
+    down_ticks: u32,
+    mode: &'static str,
+}
+
+/// `n` robots `r1`..`rn` at `home`, moving `speed_mps` [m/s]; `up` false keeps them starting
+/// (never idle) forever.
+pub fn start(n: usize, home: [f64; 2], speed_mps: f64, up: bool) -> Fake {
+    let specs: Vec<RobotSpec> = (1..=n)
+        .map(|i| RobotSpec {
+            id: format!("r{i}"),
+            ..RobotSpec::default()
+        })
+        .collect();
+    let (handle, backend, mission_events) = fleet::channels(specs.clone());
+    let (ctl, ctl_rx) = mpsc::unbounded_channel();
+    let bots = specs
+        .into_iter()
+        .map(|spec| Bot {
+            spec,
+            pos: home,
+            home,
+            run: None,
+            target: 0,
+            trash: 0.0,
+            paused: false,
+            health: if up { Health::Up } else { Health::Starting },
+            down_ticks: 0,
+            mode: "idle",
+        })
+        .collect();
+    let task = tokio::spawn(run(backend, ctl_rx, bots, speed_mps, up));
+    Fake {
+        handle,
+        mission_events: Some(mission_events),
+        ctl,
+        task,
+    }
+}
+
+fn emit(b: &FleetBackend, e: FleetEvent) {
+    let _ = b.events.send(e.clone());
+    let _ = b.mission_events.send(e);
+}
+
+async fn run(
+    mut backend: FleetBackend,
+    mut ctl: mpsc::UnboundedReceiver<Ctl>,
+    mut bots: Vec<Bot>,
+    speed_mps: f64,
+    up: bool,
+) {
+    let dt = 0.01;
+    let mut tick = tokio::time::interval(Duration::from_millis(10));
+    let mut states: u64 = 0;
+    if up {
+        for b in &bots {
+            emit(
+                &backend,
+                FleetEvent::RobotUp {
+                    robot_id: b.spec.id.clone(),
+                },
+            );
+        }
+    }
+    loop {
+        tokio::select! {
+            _ = tick.tick() => {}
+            c = backend.commands.recv() => {
+                let Some(c) = c else { return };
+                let Some(b) = bots.iter_mut().find(|b| b.spec.id == c.robot_id()) else { continue };
+                let id = b.spec.id.clone();
+                match c {
+                    FleetCommand::StartRun { run, .. } => {
+                        if b.run.is_some() || b.health != Health::Up {
+                            emit(&backend, FleetEvent::CommandRejected { robot_id: id, command: 1 });
+                        } else {
+                            b.target = run.first_waypoint as usize;
+                            b.trash = run.trash_on_board_kg;
+                            emit(&backend, FleetEvent::RunStarted { robot_id: id, run_id: run.run_id });
+                            b.run = Some(run);
+                            b.mode = "transiting";
+                        }
+                    }
+                    FleetCommand::Pause { .. } => {
+                        b.paused = true;
+                        emit(&backend, FleetEvent::Paused { robot_id: id });
+                    }
+                    FleetCommand::Resume { .. } => {
+                        b.paused = false;
+                        emit(&backend, FleetEvent::Resumed { robot_id: id });
+                    }
+                    FleetCommand::Abort { .. } | FleetCommand::ReturnHome { .. } => {
+                        if let Some(r) = b.run.take() {
+                            emit(&backend, FleetEvent::Aborted { robot_id: id, run_id: r.run_id, trash_kg: b.trash });
+                        }
+                        b.pos = b.home;
+                        b.trash = 0.0;
+                        b.mode = "idle";
+                    }
+                }
+                continue;
+            }
+            c = ctl.recv() => {
+                if let Some(Ctl::Lose(id)) = c
+                    && let Some(b) = bots.iter_mut().find(|b| b.spec.id == id)
+                {
+                    emit(&backend, FleetEvent::RobotLost {
+                        robot_id: id,
+                        run_id: b.run.as_ref().map(|r| r.run_id),
+                        waypoint_index: b.target as u32,
+                        trash_on_board_kg: b.trash,
+                        detected_after_ms: 10.0,
+                    });
+                    b.run = None;
+                    b.health = Health::Lost;
+                    b.down_ticks = 20;
+                    b.mode = "idle";
+                }
+                continue;
+            }
+        }
+        for b in bots.iter_mut() {
+            if b.health == Health::Lost {
+                b.down_ticks = b.down_ticks.saturating_sub(1);
+                if b.down_ticks == 0 {
+                    b.health = Health::Up;
+                    b.pos = b.home;
+                    b.trash = 0.0;
+                    emit(
+                        &backend,
+                        FleetEvent::RobotUp {
+                            robot_id: b.spec.id.clone(),
+                        },
+                    );
+                }
+                continue;
+            }
+            if b.paused {
+                continue;
+            }
+            let Some(run) = b.run.as_ref() else { continue };
+            let mut budget = speed_mps * dt;
+            let mut finished = false;
+            while budget > 0.0 {
+                if b.target >= run.waypoints.len() {
+                    finished = true;
+                    break;
+                }
+                let t = run.waypoints[b.target];
+                let (dx, dy) = (t[0] - b.pos[0], t[1] - b.pos[1]);
+                let d = (dx * dx + dy * dy).sqrt();
+                let dens = run.density_kg_per_m2[b.target.saturating_sub(1)] as f64;
+                b.mode = if dens > 0.0 { "sweeping" } else { "transiting" };
+                let step = d.min(budget);
+                if d > 0.0 {
+                    b.pos = [b.pos[0] + dx / d * step, b.pos[1] + dy / d * step];
+                }
+                b.trash = (b.trash + dens * b.spec.intake_width_m * step).min(b.spec.capacity_kg);
+                budget -= step;
+                if step >= d {
+                    emit(
+                        &backend,
+                        FleetEvent::WaypointReached {
+                            robot_id: b.spec.id.clone(),
+                            run_id: run.run_id,
+                            waypoint: b.target as u32,
+                        },
+                    );
+                    b.target += 1;
+                    if b.target >= run.waypoints.len() {
+                        finished = true;
+                        break;
+                    }
+                }
+            }
+            if finished {
+                emit(
+                    &backend,
+                    FleetEvent::RunFinished {
+                        robot_id: b.spec.id.clone(),
+                        run_id: run.run_id,
+                        trash_kg: b.trash,
+                    },
+                );
+                b.run = None;
+                b.trash = 0.0;
+                b.mode = "idle";
+            }
+        }
+        states += bots.len() as u64;
+        let robots = bots
+            .iter()
+            .filter(|b| b.health != Health::Starting)
+            .map(|b| RobotTelemetry {
+                robot_id: b.spec.id.clone(),
+                worker_id: format!("fake-{}", b.spec.id),
+                health: b.health,
+                mode: if b.paused { "paused" } else { b.mode },
+                x: b.pos[0],
+                y: b.pos[1],
+                theta: 0.0,
+                v_x: 0.0,
+                v_y: 0.0,
+                omega: 0.0,
+                v_ref: 0.0,
+                omega_ref: 0.0,
+                l_d: 0.0,
+                lookahead: b.pos,
+                u_left: 0.0,
+                u_right: 0.0,
+                trash_on_board_kg: b.trash,
+                capacity_kg: b.spec.capacity_kg,
+                run_id: b.run.as_ref().map(|r| r.run_id),
+                waypoint_index: b.target as u32,
+                waypoint_count: b.run.as_ref().map_or(0, |r| r.waypoints.len() as u32),
+                sim_time_s: 0.0,
+                publish_unix_ns: 0,
+                receive_unix_ns: 0,
+            })
+            .collect();
+        backend.snapshot.send_replace(Arc::new(FleetSnapshot {
+            robots,
+            states_received: states,
+            deadline_misses: 0,
+            steps: states,
+        }));
+    }
+}
