@@ -1,0 +1,502 @@
+// The map: a camera in metres (x east, y north), pan/zoom, and the Canvas 2D drawing of a scene.
+
+export const HULL_L = 6, HULL_W = 2;
+const TRAIL_CAP = 600; // points per robot (≥ 30 s at 20 Hz; only pushed when the robot moved)
+const TRAIL_MIN_STEP = 0.15; // m
+
+export class Trail {
+  constructor() {
+    this.xy = new Float32Array(TRAIL_CAP * 2);
+    this.head = 0;
+    this.len = 0;
+  }
+  push(x, y) {
+    if (this.len) {
+      const j = ((this.head - 1 + TRAIL_CAP) % TRAIL_CAP) * 2;
+      const dx = x - this.xy[j], dy = y - this.xy[j + 1];
+      if (dx * dx + dy * dy < TRAIL_MIN_STEP * TRAIL_MIN_STEP) return;
+      if (dx * dx + dy * dy > 400) this.len = 0; // a jump (replay seek, reset): no line across it
+    }
+    this.xy[this.head * 2] = x;
+    this.xy[this.head * 2 + 1] = y;
+    this.head = (this.head + 1) % TRAIL_CAP;
+    if (this.len < TRAIL_CAP) this.len++;
+  }
+  clear() {
+    this.len = 0;
+  }
+}
+
+function niceStep(raw) {
+  const p = 10 ** Math.floor(Math.log10(raw));
+  const m = raw / p;
+  return (m < 1.5 ? 1 : m < 3.5 ? 2 : m < 7.5 ? 5 : 10) * p;
+}
+
+export function robotColor(i) {
+  return `hsl(${(i * 137.508) % 360} 75% 62%)`;
+}
+
+export class MapView {
+  constructor(canvas, hooks = {}) {
+    this.canvas = canvas;
+    this.ctx = canvas.getContext('2d');
+    this.hooks = hooks; // onClickWorld(x,y,ev), onDraftChange(), onCursor(x,y), onSelectRobot(id)
+    this.cx = 0;
+    this.cy = 0;
+    this.s = 4; // px per metre (CSS px)
+    this.W = 1;
+    this.H = 1;
+    this.dpr = 1;
+    this.drawing = false;
+    this.draft = null; // [[x,y],...] while drawing or once closed
+    this.draftClosed = false;
+    this.cursor = null;
+    this.trashCanvas = null;
+    this.trashKey = null;
+    this.screenPos = new Map(); // robot_id -> [sx, sy] of the last frame (CSS px, canvas-relative)
+    this._wire();
+  }
+
+  // ---- camera
+  toScreen(x, y) {
+    return [(x - this.cx) * this.s + this.W / 2, this.H / 2 - (y - this.cy) * this.s];
+  }
+  toWorld(sx, sy) {
+    return [(sx - this.W / 2) / this.s + this.cx, (this.H / 2 - sy) / this.s + this.cy];
+  }
+  fit(bbox, margin = 40) {
+    if (!bbox) return;
+    this.resize();
+    const [x0, y0, x1, y1] = bbox;
+    this.cx = (x0 + x1) / 2;
+    this.cy = (y0 + y1) / 2;
+    const w = Math.max(10, x1 - x0), h = Math.max(10, y1 - y0);
+    this.s = Math.max(0.02, Math.min(80, Math.min((this.W - 2 * margin) / w, (this.H - 2 * margin) / h)));
+  }
+  resize() {
+    const dpr = window.devicePixelRatio || 1;
+    const w = this.canvas.clientWidth, h = this.canvas.clientHeight;
+    if (w !== this.W || h !== this.H || dpr !== this.dpr) {
+      this.W = w;
+      this.H = h;
+      this.dpr = dpr;
+      this.canvas.width = Math.max(1, Math.round(w * dpr));
+      this.canvas.height = Math.max(1, Math.round(h * dpr));
+    }
+  }
+
+  // ---- input
+  setDrawing(on) {
+    this.drawing = on;
+    if (on) {
+      this.draft = [];
+      this.draftClosed = false;
+    }
+    this.canvas.classList.toggle('drawing', on);
+    this.hooks.onDraftChange?.();
+  }
+  closeDraft() {
+    if (!this.drawing) return;
+    if (this.draft.length >= 3) {
+      this.draftClosed = true;
+      this.drawing = false;
+      this.canvas.classList.remove('drawing');
+      this.hooks.onDraftChange?.();
+    }
+  }
+  cancelDraft() {
+    this.drawing = false;
+    this.draft = null;
+    this.draftClosed = false;
+    this.canvas.classList.remove('drawing');
+    this.hooks.onDraftChange?.();
+  }
+  _wire() {
+    const c = this.canvas;
+    let drag = null;
+    let lastClick = { t: 0, x: 0, y: 0 };
+    const local = (e) => {
+      const r = c.getBoundingClientRect();
+      return [e.clientX - r.left, e.clientY - r.top];
+    };
+    c.addEventListener('pointerdown', (e) => {
+      if (e.button !== 0) return;
+      const [x, y] = local(e);
+      drag = { x, y, cx: this.cx, cy: this.cy, moved: false };
+      c.setPointerCapture(e.pointerId);
+    });
+    c.addEventListener('pointermove', (e) => {
+      const [x, y] = local(e);
+      this.cursor = this.toWorld(x, y);
+      this.hooks.onCursor?.(this.cursor);
+      if (!drag) return;
+      const dx = x - drag.x, dy = y - drag.y;
+      if (!drag.moved && dx * dx + dy * dy < 16) return;
+      drag.moved = true;
+      c.classList.add('panning');
+      this.cx = drag.cx - dx / this.s;
+      this.cy = drag.cy + dy / this.s;
+    });
+    c.addEventListener('pointerup', (e) => {
+      const d = drag;
+      drag = null;
+      c.classList.remove('panning');
+      if (!d || d.moved) return;
+      const [x, y] = local(e);
+      const now = performance.now();
+      const dbl = now - lastClick.t < 350 && Math.hypot(x - lastClick.x, y - lastClick.y) < 6;
+      lastClick = { t: now, x, y };
+      if (this.drawing) {
+        if (!dbl) {
+          this.draft.push(this.toWorld(x, y));
+          this.hooks.onDraftChange?.();
+        }
+        return;
+      }
+      // select the nearest robot within 14 px
+      let best = null, bd = 14 * 14;
+      for (const [id, [sx, sy]] of this.screenPos) {
+        const dd = (sx - x) ** 2 + (sy - y) ** 2;
+        if (dd < bd) {
+          bd = dd;
+          best = id;
+        }
+      }
+      if (best) this.hooks.onSelectRobot?.(best);
+    });
+    c.addEventListener('dblclick', (e) => {
+      if (this.drawing) {
+        e.preventDefault();
+        this.closeDraft();
+      }
+    });
+    c.addEventListener(
+      'wheel',
+      (e) => {
+        e.preventDefault();
+        const [x, y] = local(e);
+        const [wx, wy] = this.toWorld(x, y);
+        const k = Math.exp(-e.deltaY * (e.deltaMode === 1 ? 0.05 : 0.0015));
+        this.s = Math.max(0.02, Math.min(200, this.s * k));
+        // keep the world point under the cursor
+        this.cx = wx - (x - this.W / 2) / this.s;
+        this.cy = wy + (y - this.H / 2) / this.s;
+      },
+      { passive: false },
+    );
+    window.addEventListener('keydown', (e) => {
+      if (!this.drawing) return;
+      if (e.target instanceof HTMLInputElement) return;
+      if (e.key === 'Enter') this.closeDraft();
+      else if (e.key === 'Escape') this.cancelDraft();
+      else if (e.key === 'Backspace' && this.draft.length) {
+        this.draft.pop();
+        this.hooks.onDraftChange?.();
+      }
+    });
+  }
+
+  // ---- trash grid as an offscreen image, one pixel per cell
+  _trashImage(grid, maxDensity) {
+    const key = grid;
+    if (this.trashKey === key) return this.trashCanvas;
+    const { cols, rows, kg, cell_m } = grid;
+    const cv = this.trashCanvas && this.trashCanvas.width === cols && this.trashCanvas.height === rows ? this.trashCanvas : document.createElement('canvas');
+    cv.width = cols;
+    cv.height = rows;
+    const g = cv.getContext('2d');
+    const img = g.createImageData(cols, rows);
+    const area = cell_m * cell_m;
+    for (let j = 0; j < rows; j++) {
+      for (let i = 0; i < cols; i++) {
+        const v = kg[j * cols + i] / area / maxDensity;
+        const p = ((rows - 1 - j) * cols + i) * 4; // row 0 is the southmost: flip
+        img.data[p] = 214;
+        img.data[p + 1] = 140;
+        img.data[p + 2] = 60;
+        img.data[p + 3] = v > 0 ? Math.round(40 + 180 * Math.min(1, v)) : 0;
+      }
+    }
+    g.putImageData(img, 0, 0);
+    this.trashCanvas = cv;
+    this.trashKey = key;
+    return cv;
+  }
+
+  // ---- drawing
+  draw(scene) {
+    this.resize();
+    const ctx = this.ctx, dpr = this.dpr, W = this.W, H = this.H, s = this.s;
+    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+    ctx.fillStyle = '#0f2a3a';
+    ctx.fillRect(0, 0, W, H);
+    this._grid(ctx);
+
+    // world transform for geometry: screen = (x - cx)*s + W/2, (cy - y)*s + H/2
+    const wx = (x) => (x - this.cx) * s + W / 2;
+    const wy = (y) => H / 2 - (y - this.cy) * s;
+    const ring = (pts) => {
+      for (let i = 0; i < pts.length; i++) {
+        const X = wx(pts[i][0]), Y = wy(pts[i][1]);
+        i ? ctx.lineTo(X, Y) : ctx.moveTo(X, Y);
+      }
+      ctx.closePath();
+    };
+
+    // trash: remaining per cell when a mission is selected, else region density
+    const maxD = Math.max(1e-6, scene.maxDensity || 0.05);
+    if (scene.trashGrid) {
+      const g = scene.trashGrid;
+      const img = this._trashImage(g, maxD);
+      ctx.imageSmoothingEnabled = false;
+      ctx.drawImage(img, wx(g.origin[0]), wy(g.origin[1] + g.rows * g.cell_m), g.cols * g.cell_m * s, g.rows * g.cell_m * s);
+    }
+    for (const r of scene.regions || []) {
+      ctx.beginPath();
+      ring(r.polygon);
+      for (const h of r.holes || []) ring(h);
+      if (!scene.trashGrid) {
+        const a = 0.15 + 0.6 * Math.min(1, r.density_kg_per_m2 / maxD);
+        ctx.fillStyle = `rgba(214,140,60,${a.toFixed(3)})`;
+        ctx.fill('evenodd');
+      }
+      ctx.strokeStyle = 'rgba(240,180,100,0.9)';
+      ctx.lineWidth = 1;
+      ctx.stroke();
+    }
+
+    // plans: lanes thick, transits/turns thin and dashed
+    for (const p of scene.plans || []) this._plan(ctx, p, wx, wy);
+
+    // mothership
+    if (scene.mothership) {
+      const [X, Y] = [wx(scene.mothership[0]), wy(scene.mothership[1])];
+      ctx.fillStyle = '#e8eef2';
+      ctx.strokeStyle = '#0f2a3a';
+      ctx.lineWidth = 2;
+      ctx.beginPath();
+      ctx.rect(X - 7, Y - 7, 14, 14);
+      ctx.fill();
+      ctx.stroke();
+      ctx.fillStyle = '#0f2a3a';
+      ctx.font = 'bold 10px system-ui, sans-serif';
+      ctx.textAlign = 'center';
+      ctx.textBaseline = 'middle';
+      ctx.fillText('M', X, Y + 0.5);
+      ctx.textAlign = 'start';
+    }
+
+    const robots = scene.robots || [];
+    // trails: each in 6 chunks of rising opacity (one path per chunk)
+    if (scene.showTrails) {
+      ctx.lineWidth = 1.5;
+      ctx.lineJoin = 'round';
+      const CH = 6;
+      for (const r of robots) {
+        const t = r.trail;
+        if (!t || t.len < 2) continue;
+        const n = t.len, start = (t.head - n + TRAIL_CAP) % TRAIL_CAP;
+        ctx.strokeStyle = r.color;
+        for (let c = 0; c < CH; c++) {
+          const a = Math.floor((c * (n - 1)) / CH), b = Math.floor(((c + 1) * (n - 1)) / CH);
+          if (b <= a) continue;
+          ctx.globalAlpha = 0.08 + (0.7 * (c + 1)) / CH;
+          ctx.beginPath();
+          for (let k = a; k <= b; k++) {
+            const i = ((start + k) % TRAIL_CAP) * 2;
+            const X = wx(t.xy[i]), Y = wy(t.xy[i + 1]);
+            k === a ? ctx.moveTo(X, Y) : ctx.lineTo(X, Y);
+          }
+          ctx.stroke();
+        }
+      }
+      ctx.globalAlpha = 1;
+    }
+
+    // look-ahead circles and points, target waypoints
+    if (scene.showLookahead) {
+      ctx.lineWidth = 1;
+      for (const r of robots) {
+        if (r.lost || !r.lookahead) continue;
+        const sel = r.robot_id === scene.selected;
+        if (!sel && s * r.l_d < 4) continue;
+        ctx.strokeStyle = sel ? 'rgba(255,255,255,0.8)' : 'rgba(255,255,255,0.25)';
+        ctx.beginPath();
+        ctx.arc(wx(r.x), wy(r.y), Math.max(1, r.l_d * s), 0, 2 * Math.PI);
+        ctx.stroke();
+        ctx.fillStyle = r.color;
+        ctx.beginPath();
+        ctx.arc(wx(r.lookahead[0]), wy(r.lookahead[1]), sel ? 3.5 : 2.5, 0, 2 * Math.PI);
+        ctx.fill();
+      }
+    }
+    for (const r of robots) {
+      if (!r.target) continue;
+      const X = wx(r.target[0]), Y = wy(r.target[1]);
+      const sel = r.robot_id === scene.selected;
+      ctx.strokeStyle = r.color;
+      ctx.lineWidth = sel ? 2 : 1.2;
+      ctx.beginPath();
+      ctx.moveTo(X - 5, Y);
+      ctx.lineTo(X, Y - 5);
+      ctx.lineTo(X + 5, Y);
+      ctx.lineTo(X, Y + 5);
+      ctx.closePath();
+      ctx.stroke();
+      if (sel) {
+        ctx.setLineDash([3, 3]);
+        ctx.beginPath();
+        ctx.moveTo(wx(r.x), wy(r.y));
+        ctx.lineTo(X, Y);
+        ctx.stroke();
+        ctx.setLineDash([]);
+      }
+    }
+
+    // hulls: 6 m × 2 m with a pointed bow; never smaller than ~12 px long so they stay visible
+    const k = Math.max(s, 12 / HULL_L);
+    const L = HULL_L / 2, B = HULL_W / 2, bow = L - 1.2;
+    this.screenPos.clear();
+    ctx.font = '11px system-ui, sans-serif';
+    ctx.textBaseline = 'bottom';
+    for (const r of robots) {
+      const X = wx(r.x), Y = wy(r.y);
+      this.screenPos.set(r.robot_id, [X, Y]);
+      if (X < -50 || Y < -50 || X > W + 50 || Y > H + 50) continue;
+      const c = Math.cos(r.theta) * k, sn = Math.sin(r.theta) * k;
+      // body (u, v) -> screen: X + u c - v sn, Y - (u sn + v c)
+      const P = (u, v) => [X + u * c - v * sn, Y - (u * sn + v * c)];
+      ctx.beginPath();
+      let q = P(-L, -B);
+      ctx.moveTo(q[0], q[1]);
+      q = P(bow, -B);
+      ctx.lineTo(q[0], q[1]);
+      q = P(L, 0);
+      ctx.lineTo(q[0], q[1]);
+      q = P(bow, B);
+      ctx.lineTo(q[0], q[1]);
+      q = P(-L, B);
+      ctx.lineTo(q[0], q[1]);
+      ctx.closePath();
+      ctx.fillStyle = r.lost ? '#777' : r.color;
+      ctx.fill();
+      const sel = r.robot_id === scene.selected;
+      ctx.lineWidth = sel ? 2.5 : 1;
+      ctx.strokeStyle = sel ? '#fff' : r.lost ? '#ef5350' : '#0b1920';
+      ctx.stroke();
+      if (sel || s > 3 || robots.length <= 12) {
+        ctx.fillStyle = r.lost ? '#ef9a9a' : '#dce8ee';
+        ctx.fillText(r.robot_id, X + 8, Y - 6);
+      }
+    }
+
+    // draft polygon
+    if (this.draft && this.draft.length) {
+      ctx.strokeStyle = '#7fe3ff';
+      ctx.fillStyle = 'rgba(127,227,255,0.15)';
+      ctx.lineWidth = 2;
+      ctx.beginPath();
+      this.draft.forEach(([x, y], i) => (i ? ctx.lineTo(wx(x), wy(y)) : ctx.moveTo(wx(x), wy(y))));
+      if (this.drawing && this.cursor) ctx.lineTo(wx(this.cursor[0]), wy(this.cursor[1]));
+      if (this.draftClosed) ctx.closePath();
+      ctx.fill();
+      ctx.stroke();
+      ctx.fillStyle = '#7fe3ff';
+      for (const [x, y] of this.draft) ctx.fillRect(wx(x) - 3, wy(y) - 3, 6, 6);
+    }
+
+    this._scaleBar(ctx);
+  }
+
+  _plan(ctx, p, wx, wy) {
+    const alpha = p.draft ? 0.95 : 0.6;
+    for (const rp of p.plan.robots || []) {
+      const color = p.colorOf(rp.robot_id);
+      for (const run of rp.runs || []) {
+        const w = run.waypoints || [];
+        if (w.length < 2) continue;
+        const lanes = new Set(run.lanes || []);
+        // thin path (transits and turns)
+        ctx.globalAlpha = alpha * 0.55;
+        ctx.strokeStyle = color;
+        ctx.lineWidth = 1;
+        ctx.setLineDash([4, 4]);
+        ctx.beginPath();
+        for (let i = 0; i + 1 < w.length; i++) {
+          if (lanes.has(i)) continue;
+          ctx.moveTo(wx(w[i][0]), wy(w[i][1]));
+          ctx.lineTo(wx(w[i + 1][0]), wy(w[i + 1][1]));
+        }
+        ctx.stroke();
+        ctx.setLineDash([]);
+        // swept lanes
+        ctx.globalAlpha = alpha;
+        ctx.lineWidth = Math.max(1.5, Math.min(6, 2 * this.s * 0.5));
+        ctx.beginPath();
+        for (const i of lanes) {
+          if (i + 1 >= w.length) continue;
+          ctx.moveTo(wx(w[i][0]), wy(w[i][1]));
+          ctx.lineTo(wx(w[i + 1][0]), wy(w[i + 1][1]));
+        }
+        ctx.stroke();
+      }
+    }
+    ctx.globalAlpha = 1;
+  }
+
+  _grid(ctx) {
+    const step = niceStep(90 / this.s);
+    const [x0, y1] = this.toWorld(0, 0), [x1, y0] = this.toWorld(this.W, this.H);
+    ctx.strokeStyle = 'rgba(120,170,195,0.13)';
+    ctx.lineWidth = 1;
+    ctx.beginPath();
+    for (let x = Math.ceil(x0 / step) * step; x <= x1; x += step) {
+      const X = Math.round((x - this.cx) * this.s + this.W / 2) + 0.5;
+      ctx.moveTo(X, 0);
+      ctx.lineTo(X, this.H);
+    }
+    for (let y = Math.ceil(y0 / step) * step; y <= y1; y += step) {
+      const Y = Math.round(this.H / 2 - (y - this.cy) * this.s) + 0.5;
+      ctx.moveTo(0, Y);
+      ctx.lineTo(this.W, Y);
+    }
+    ctx.stroke();
+    // axis through the origin a little stronger
+    ctx.strokeStyle = 'rgba(120,170,195,0.3)';
+    ctx.beginPath();
+    const [ox, oy] = this.toScreen(0, 0);
+    ctx.moveTo(ox, 0);
+    ctx.lineTo(ox, this.H);
+    ctx.moveTo(0, oy);
+    ctx.lineTo(this.W, oy);
+    ctx.stroke();
+    ctx.fillStyle = 'rgba(160,200,220,0.55)';
+    ctx.font = '10px system-ui, sans-serif';
+    ctx.textBaseline = 'top';
+    for (let x = Math.ceil(x0 / step) * step; x <= x1; x += step) ctx.fillText(`${+x.toFixed(3)}`, (x - this.cx) * this.s + this.W / 2 + 2, this.H - 14);
+    ctx.textBaseline = 'bottom';
+    for (let y = Math.ceil(y0 / step) * step; y <= y1; y += step) ctx.fillText(`${+y.toFixed(3)}`, 2, this.H / 2 - (y - this.cy) * this.s - 1);
+  }
+
+  _scaleBar(ctx) {
+    const m = niceStep(120 / this.s);
+    const px = m * this.s;
+    const x = 16, y = this.H - 28;
+    ctx.fillStyle = 'rgba(13,27,36,0.75)';
+    ctx.fillRect(x - 6, y - 16, px + 60, 26);
+    ctx.strokeStyle = '#dce8ee';
+    ctx.lineWidth = 2;
+    ctx.beginPath();
+    ctx.moveTo(x, y - 4);
+    ctx.lineTo(x, y + 2);
+    ctx.lineTo(x + px, y + 2);
+    ctx.lineTo(x + px, y - 4);
+    ctx.stroke();
+    ctx.fillStyle = '#dce8ee';
+    ctx.font = '11px system-ui, sans-serif';
+    ctx.textBaseline = 'bottom';
+    ctx.fillText(m >= 1000 ? `${m / 1000} km` : `${m} m`, x + px + 6, y + 5);
+    ctx.fillText('N ↑', x, y - 4);
+  }
+}
