@@ -309,9 +309,9 @@ function renderMissions() {
 $('mission-list').addEventListener('click', (e) => {
   const row = e.target.closest('.mission-row');
   if (!row) return;
-  selectMission(row.dataset.missionId === selectedMission ? null : row.dataset.missionId);
+  selectMission(row.dataset.missionId === selectedMission ? null : row.dataset.missionId, { fit: true });
 });
-async function selectMission(id) {
+async function selectMission(id, { fit = false } = {}) {
   selectedMission = id;
   trashGrid = null;
   renderMissions();
@@ -321,7 +321,7 @@ async function selectMission(id) {
       await loadTrash(id);
       renderMissions();
       const d = missionDetails.get(id);
-      if (d?.map?.regions) view.fit(bboxOf({ regions: d.map.regions, plan: d.plan, ms: d.map.mothership }), 60);
+      if (fit && d?.map?.regions) view.fit(bboxOf({ regions: d.map.regions, plan: d.plan, ms: d.map.mothership, withRobots: true }), 60);
     } catch (e) {
       showError(e);
     }

@@ -275,7 +275,10 @@ function step(dt) {
       const [tx, ty] = wps[target];
       r.lookahead = lookaheadPoint(r, wps, target);
       const dist = steerTo(r, r.lookahead[0], r.lookahead[1], 2.0, dt);
-      if (Math.hypot(tx - r.x, ty - r.y) < 1.2) {
+      // reached: close to it, or past the line through it perpendicular to the segment
+      const [fx, fy] = wps[Math.max(0, target - 1)];
+      const passed = (tx - fx) * (r.x - tx) + (ty - fy) * (r.y - ty) > 0;
+      if (Math.hypot(tx - r.x, ty - r.y) < 1.5 || (passed && Math.hypot(tx - r.x, ty - r.y) < 6)) {
         emit({ kind: 'waypoint_reached', robot_id: r.robot_id, run_id: run.rs.run_id, waypoint: target });
         if (target >= wps.length - 1) { r.mode = 'unloading'; r._unload = 8; r._returnHome = false; }
         else {
@@ -301,9 +304,14 @@ function step(dt) {
     // trash collection while sweeping
     if (r._run && r.mode === 'sweeping' && r._v > 0.2) {
       const g = r._run.mission.grid;
-      const i = Math.floor((r.x - g.x0) / CELL), j = Math.floor((r.y - g.y0) / CELL);
-      if (i >= 0 && j >= 0 && i < g.cols && j < g.rows) {
-        const k = j * g.cols + i;
+      // the intake is 2 m wide: the cells under its two ends and its centre
+      const nx = -Math.sin(r.theta) * 0.95, ny = Math.cos(r.theta) * 0.95;
+      const cells = new Set();
+      for (const f of [-1, 0, 1]) {
+        const i = Math.floor((r.x + f * nx - g.x0) / CELL), j = Math.floor((r.y + f * ny - g.y0) / CELL);
+        if (i >= 0 && j >= 0 && i < g.cols && j < g.rows) cells.add(j * g.cols + i);
+      }
+      for (const k of cells) {
         const take = Math.min(g.kg[k], r.capacity_kg - r.trash_on_board_kg);
         g.kg[k] -= take; r.trash_on_board_kg += take; r._run.rs.trash_kg += take;
         if (r.trash_on_board_kg >= r.capacity_kg - 1e-6 && !r._returnHome) {

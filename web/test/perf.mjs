@@ -1,0 +1,26 @@
+#!/usr/bin/env node
+// Frame-time measurement: opens the dashboard, selects a robot (so its charts draw too), lets it run
+// for SECONDS and prints skimmerDebug.frameStats() as JSON.
+//
+//   node web/test/perf.mjs BASE_URL [SECONDS=20]
+import { chromium } from 'playwright-core';
+
+const [base, secs = '20'] = process.argv.slice(2);
+const browser = await chromium.launch({
+  executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
+  headless: true,
+  args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync'],
+});
+const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
+await page.goto(base);
+await page.waitForSelector('#ws-status[data-state="open"]', { timeout: 20000 });
+await page.waitForFunction(() => skimmerDebug.robots().length > 0);
+await page.evaluate(() => skimmerDebug.selectRobot(skimmerDebug.robots()[0].robot_id));
+await page.waitForTimeout(3000);
+await page.evaluate(() => skimmerDebug.resetFrameStats());
+await page.waitForTimeout(1000 * Number(secs));
+const s = await page.evaluate(() => ({ ...skimmerDebug.frameStats(), seconds: 0 }));
+s.seconds = Number(secs);
+s.ws_state_frames_per_s = s.ws_state_frames / s.seconds;
+console.log(JSON.stringify(s, null, 1));
+await browser.close();
