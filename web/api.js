@@ -54,25 +54,28 @@ export async function get(path) {
   return parse(res);
 }
 
-// A write: asks the token when none is stored, and again on 401.
-export async function post(path, body) {
+// A write: asks the token when none is stored, and again on 401. With {auth: false} (an open
+// route such as /plan) no token is asked for, but a stored one is sent, and a 401 still asks.
+export async function post(path, body, { auth = true } = {}) {
   let reason = null;
+  let needToken = auth;
   for (;;) {
     let token = sessionStorage.getItem(TOKEN_KEY);
-    if (!token) {
+    if (!token && needToken) {
       token = await askToken(reason);
       if (!token) throw new ApiError(0, 'cancelled', 'no token given');
       sessionStorage.setItem(TOKEN_KEY, token);
     }
     const res = await fetch(path, {
       method: 'POST',
-      headers: { 'content-type': 'application/json', accept: 'application/json', authorization: `Bearer ${token}` },
+      headers: { 'content-type': 'application/json', accept: 'application/json', ...(token ? { authorization: `Bearer ${token}` } : {}) },
       body: body === undefined ? undefined : JSON.stringify(body),
     });
     if (res.status === 401) {
       sessionStorage.removeItem(TOKEN_KEY);
       const b = await res.json().catch(() => null);
-      reason = `Token refused: ${b?.error?.message || 'unauthorized'}`;
+      reason = token ? `Token refused: ${b?.error?.message || 'unauthorized'}` : null;
+      needToken = true;
       continue;
     }
     return parse(res);

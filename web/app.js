@@ -81,7 +81,7 @@ function onState(frame) {
   wsHandlerMs += performance.now() - t0;
 }
 
-const EVENT_REFRESH = new Set(['run_started', 'run_finished', 'aborted', 'hopper_full']);
+const EVENT_REFRESH = new Set(['run_started', 'run_finished', 'aborted', 'hopper_full', 'robot_lost', 'run_status', 'run_requeued', 'mission_status']);
 function onEvent(ev) {
   wsMsgs++;
   const kind = ev.kind || ev.type || 'event';
@@ -222,7 +222,22 @@ $('robot-resume').onclick = () => robotCommand('resume');
 $('robot-return').onclick = () => robotCommand('return');
 
 // ------------------------------------------------------------------ missions
-const missionId = (m) => m.id ?? m.mission_id;
+const missionId = (m) => String(m.id ?? m.mission_id);
+// The detail has no map: the maps this tab dispatched are kept (sessionStorage) to outline regions.
+const missionMaps = new Map(Object.entries(JSON.parse(sessionStorage.getItem('skimmer.maps') || '{}')));
+function rememberMap(id, map) {
+  if (!map || map.type === 'FeatureCollection') return; // a GeoJSON map's local outline is only a preview
+  missionMaps.set(String(id), map);
+  try {
+    sessionStorage.setItem('skimmer.maps', JSON.stringify(Object.fromEntries(missionMaps)));
+  } catch {
+    /* full: outlines are a nicety */
+  }
+}
+function mothershipOfPlan(plan) {
+  for (const rp of plan?.robots || []) for (const run of rp.runs || []) if (run.waypoints?.length) return run.waypoints[0];
+  return null;
+}
 let missionTimer = 0;
 function refreshMissionsSoon() {
   clearTimeout(missionTimer);
@@ -249,17 +264,16 @@ async function loadMissionDetail(id) {
   missionDetails.set(id, d);
   const plan = d.plan;
   if (plan && Array.isArray(d.runs)) {
-    // runs: [{run_id, robot_id, run_index | index, ...}] joined with plan.robots[].runs by position
-    const perRobot = new Map();
+    // RunView {id, planned_robot, robot_id, index, parent_run, status, waypoint_count, last_waypoint, trash_kg}:
+    // index is into the planned robot's runs; a remainder of a lost run (parent_run) has other waypoints
     for (const rs of d.runs) {
-      const rp = plan.robots?.find((x) => x.robot_id === rs.robot_id);
-      if (!rp || rs.run_id == null) continue;
-      const k = rs.run_index ?? perRobot.get(rs.robot_id) ?? 0;
-      perRobot.set(rs.robot_id, k + 1);
-      const run = rp.runs?.[k];
-      if (run) runWaypoints.set(rs.run_id, run.waypoints);
+      if (rs.parent_run != null) continue;
+      const run = plan.robots?.find((x) => x.robot_id === rs.planned_robot)?.runs?.[rs.index];
+      if (run && run.waypoints.length === rs.waypoint_count) runWaypoints.set(rs.id, run.waypoints);
     }
   }
+  d.map = missionMaps.get(String(id)) || null;
+  d.mothership = d.map?.mothership || mothershipOfPlan(plan);
   return d;
 }
 async function loadTrash(id) {
@@ -277,16 +291,24 @@ function normaliseTrash(t, id) {
   const origin = t.origin ?? (t.x0 != null ? [t.x0, t.y0] : null);
   const cell = t.cell_m ?? t.cell_size_m ?? t.cell;
   const cols = t.cols ?? t.nx ?? t.width, rows = t.rows ?? t.ny ?? t.height;
-  const kg = t.kg ?? t.remaining_kg ?? t.cells_kg ?? t.data;
+  const kg = Array.isArray(t.remaining_kg) ? t.remaining_kg : t.kg ?? t.cells_kg;
   if (!origin || !cell || !cols || !rows || !Array.isArray(kg) || kg.length < cols * rows) return null;
-  return { origin, cell_m: cell, cols, rows, kg, missionId: id };
+  // shading scale: the densest cell seen for this mission (the first raster is the fullest)
+  let maxKg = trashGrid && trashGrid.missionId === id ? trashGrid.maxKg : 0;
+  for (const v of kg) if (v > maxKg) maxKg = v;
+  return { origin, cell_m: cell, cols, rows, kg, missionId: id, maxKg, maxDensity: maxKg / (cell * cell) };
 }
 
+// ETA: the server's eta_s when it gives one, else the plan's makespan counted from the acceptance
+// time (an estimate: the detail's plan is needed, so it shows for the missions whose detail is loaded).
 function progressOf(m) {
-  const cov = m.covered_fraction ?? m.progress?.covered_fraction;
-  const kg = m.trash_collected_kg ?? m.progress?.trash_collected_kg;
-  const eta = m.eta_s ?? m.progress?.eta_s;
-  return { cov, kg, eta };
+  const cov = m.covered_fraction;
+  const kg = m.trash_collected_kg;
+  let eta = m.eta_s ?? null;
+  const d = missionDetails.get(missionId(m));
+  if (eta == null && m.status === 'running' && d?.plan?.totals && m.created_unix_ms)
+    eta = Math.max(0, d.plan.totals.makespan_s - (Date.now() - m.created_unix_ms) / 1000);
+  return { cov, kg, eta, runs_finished: m.runs_finished, run_count: m.run_count };
 }
 function renderMissions() {
   const list = $('mission-list');
@@ -300,7 +322,7 @@ function renderMissions() {
         const { cov, kg, eta } = progressOf(m);
         return `<div class="mission-row${id === selectedMission ? ' selected' : ''}" data-mission-id="${esc(id)}" data-status="${esc(m.status)}" data-testid="mission-row">
           <strong>${esc(id)}</strong><span class="status" data-status="${esc(m.status)}">${esc(m.status)}</span>
-          <span>${cov != null ? (cov * 100).toFixed(0) + '% covered' : ''} · ${fmt(kg, 0)} kg${eta != null && m.status === 'running' ? ` · ETA ${fmtTime(eta)}` : ''}</span>
+          <span>${cov != null ? (cov * 100).toFixed(0) + '% covered' : ''} · ${fmt(kg, 0)} kg${m.run_count != null ? ` · runs ${m.runs_finished ?? 0}/${m.run_count}` : ''}${eta != null && m.status === 'running' ? ` · ETA ≈${fmtTime(eta)}` : ''}</span>
           <div class="progress"><div style="width:${((cov ?? 0) * 100).toFixed(1)}%"></div></div></div>`;
       })
       .join('');
@@ -321,7 +343,7 @@ async function selectMission(id, { fit = false } = {}) {
       await loadTrash(id);
       renderMissions();
       const d = missionDetails.get(id);
-      if (fit && d?.map?.regions) view.fit(bboxOf({ regions: d.map.regions, plan: d.plan, ms: d.map.mothership, withRobots: true }), 60);
+      if (fit && d) view.fit(bboxOf({ regions: d.map?.regions || [], plan: d.plan, ms: d.mothership, withRobots: true }), 60);
     } catch (e) {
       showError(e);
     }
@@ -339,20 +361,27 @@ function renderMissionView() {
   $('mv-summary').textContent =
     `covered ${cov != null ? (cov * 100).toFixed(1) + '%' : '–'} · collected ${fmt(kg)} kg` +
     (tot ? ` of ${fmt(tot.planned_trash_kg)} planned · ${tot.run_count} runs · ${tot.lane_count} lanes · makespan ${fmtTime(tot.makespan_s)}` : '') +
-    (eta != null && d.status === 'running' ? ` · ETA ${fmtTime(eta)}` : '');
+    (eta != null && d.status === 'running' ? ` · ETA ≈${fmtTime(eta)}` : '');
   $('mission-cancel').disabled = !(d.status === 'running' || d.status === 'queued');
   $('replay-btn').disabled = d.status !== 'done' && d.status !== 'cancelled';
   const rows = [];
   const runsStatus = Array.isArray(d.runs) ? d.runs : [];
+  const row = (robot, label, st, run) => {
+    const color = robots.get(robot)?.color || '#aaa';
+    const flown = st.robot_id && st.robot_id !== robot ? ` → ${esc(st.robot_id)}` : '';
+    return (
+      `<tr data-robot-id="${esc(robot)}" data-run-status="${esc(st.status ?? '')}"><td><span class="swatch" style="display:inline-block;background:${color}"></span> ${esc(robot)}${flown}</td>` +
+      `<td>${label}${st.id != null ? ` <span class="muted">#${st.id}</span>` : ''}</td><td>${esc(st.status ?? '–')}</td>` +
+      `<td>${st.last_waypoint != null ? `${st.last_waypoint}/${st.waypoint_count}` : '–'}</td>` +
+      `<td>${fmt(st.trash_kg, 0)}${run ? ` / ${fmt(run.trash_kg, 0)}` : ''}</td><td>${run ? fmtTime(run.est_time_s) : ''}</td></tr>`
+    );
+  };
   for (const rp of d.plan?.robots || []) {
     (rp.runs || []).forEach((run, k) => {
-      const st = runsStatus.filter((x) => x.robot_id === rp.robot_id)[k] || {};
-      const color = robots.get(rp.robot_id)?.color || '#aaa';
-      rows.push(
-        `<tr data-robot-id="${esc(rp.robot_id)}"><td><span class="swatch" style="display:inline-block;background:${color}"></span> ${esc(rp.robot_id)}</td><td>${k + 1}${st.run_id != null ? ` <span class="muted">#${st.run_id}</span>` : ''}</td>` +
-          `<td>${esc(st.status ?? '–')}</td><td>${st.waypoint_index != null ? `${st.waypoint_index}/${run.waypoints.length}` : '–'}</td>` +
-          `<td>${fmt(st.trash_kg, 0)} / ${fmt(run.trash_kg, 0)}</td><td>${fmtTime(run.est_time_s)}</td></tr>`,
-      );
+      const st = runsStatus.find((x) => x.planned_robot === rp.robot_id && x.index === k && x.parent_run == null) || {};
+      rows.push(row(rp.robot_id, k + 1, st, run));
+      for (const rem of runsStatus.filter((x) => x.parent_run != null && x.planned_robot === rp.robot_id && x.index === k))
+        rows.push(row(rp.robot_id, `${k + 1} (rest of #${rem.parent_run})`, rem, null));
     });
   }
   $('mv-runs').tBodies[0].innerHTML = rows.join('') || '<tr><td colspan="6" class="muted">no runs</td></tr>';
@@ -419,11 +448,10 @@ function draftChanged() {
 function requestBody() {
   const body = { map: draft.map };
   if ($('use-live-fleet').checked) {
+    // fleet: an array of robot ids or RobotSpecs (the ids must be the mothership's robots)
     const up = robotOrder.map((id) => robots.get(id).d).filter((d) => d && d.health !== 'lost');
     if (up.length)
-      body.fleet = {
-        robots: up.map((d) => ({ id: d.robot_id, capacity_kg: Number($('capacity').value), intake_width_m: Number($('intake-width').value), v_d: Number($('v-d').value) })),
-      };
+      body.fleet = up.map((d) => ({ id: d.robot_id, capacity_kg: Number($('capacity').value), intake_width_m: Number($('intake-width').value), v_d: Number($('v-d').value) }));
   }
   body.params = { l_min_m: Number($('l-min').value), l_max_m: Number($('l-max').value) };
   return body;
@@ -432,7 +460,7 @@ $('plan-btn').onclick = async () => {
   if (!draft) return;
   $('plan-btn').disabled = true;
   try {
-    draftPlan = await post('/api/v1/plan', requestBody());
+    draftPlan = await post('/api/v1/plan', requestBody(), { auth: false });
     const t = draftPlan.totals || {};
     $('plan-summary').textContent =
       `plan: ${t.run_count} runs · ${t.lane_count} lanes · ${fmt(t.planned_trash_kg)} of ${fmt(t.trash_kg)} kg · area ${fmt(t.area_m2, 0)} m² · ` +
@@ -449,7 +477,8 @@ $('dispatch-btn').onclick = async () => {
   $('dispatch-btn').disabled = true;
   try {
     const res = await post('/api/v1/missions', requestBody());
-    const id = res?.id ?? res?.mission_id ?? res?.mission?.id;
+    const id = res?.id ?? res?.mission_id;
+    if (id != null) rememberMap(id, draft.map);
     toast(`mission ${id} dispatched`, 'info');
     view.cancelDraft();
     draft = null;
@@ -540,12 +569,14 @@ function normaliseTracks(body) {
   const out = new Map();
   const add = (id, samples) => {
     const s = samples
-      .map((p) => (Array.isArray(p) ? { t: p[0], x: p[1], y: p[2], theta: p[3] } : { t: p.t ?? p.t_s ?? p.sim_time_s, x: p.x, y: p.y, theta: p.theta ?? 0 }))
+      .map((p) => (Array.isArray(p) ? { t: p[0], x: p[1], y: p[2], theta: p[3] } : { t: p.t_unix_ms != null ? p.t_unix_ms / 1000 : p.t, x: p.x, y: p.y, theta: p.theta ?? 0 }))
       .filter((p) => Number.isFinite(p.t))
       .sort((a, b) => a.t - b.t);
     if (!s.length) return;
     out.set(String(id), { t: Float64Array.from(s, (p) => p.t), x: Float32Array.from(s, (p) => p.x), y: Float32Array.from(s, (p) => p.y), th: Float32Array.from(s, (p) => p.theta) });
   };
+  // the API: {mission_id, tracks: [{robot_id, mission_id, t_unix_ms, x, y, theta, mode}, ...]} in time order
+  if (Array.isArray(body?.tracks) && (body.tracks.length === 0 || body.tracks[0].x !== undefined)) body = body.tracks;
   const robotsArr = Array.isArray(body) ? null : body?.robots || body?.tracks;
   if (Array.isArray(robotsArr)) for (const r of robotsArr) add(r.robot_id, r.samples || r.poses || r.track || []);
   else if (robotsArr && typeof robotsArr === 'object') for (const [id, s] of Object.entries(robotsArr)) add(id, s);
@@ -664,7 +695,7 @@ function buildScene() {
   const sel = selectedMission && missionDetails.get(replay ? replay.missionId : selectedMission);
   if (sel) {
     scene.regions = sel.map?.regions || [];
-    scene.mothership = sel.map?.mothership;
+    scene.mothership = sel.mothership;
     if (sel.plan) scene.plans.push({ plan: sel.plan, colorOf });
     if (!replay && trashGrid && trashGrid.missionId === selectedMission) scene.trashGrid = trashGrid;
   } else if (!draft) {
@@ -674,7 +705,7 @@ function buildScene() {
       if (!d) continue;
       scene.regions.push(...(d.map?.regions || []));
       if (d.plan) scene.plans.push({ plan: d.plan, colorOf });
-      scene.mothership ||= d.map?.mothership;
+      scene.mothership ||= d.mothership;
     }
   }
   if (draft) {
@@ -686,6 +717,7 @@ function buildScene() {
   if (view.draft && view.draftClosed) scene.regions = [...scene.regions, { polygon: view.draft, holes: [], density_kg_per_m2: Number($('density').value) }];
   scene.mothership ||= mothershipInput();
   for (const r of scene.regions) scene.maxDensity = Math.max(scene.maxDensity, r.density_kg_per_m2 || 0);
+  if (scene.trashGrid) scene.maxDensity = Math.max(scene.maxDensity, scene.trashGrid.maxDensity);
   return scene;
 }
 
@@ -790,8 +822,9 @@ window.skimmerDebug = {
 // ------------------------------------------------------------------ start
 async function start() {
   try {
+    // [{id, spec, health, state: RobotTelemetry | null, assignment}]
     const list = await get('/api/v1/robots');
-    onState({ robots: Array.isArray(list) ? list : list?.robots || [] });
+    onState({ robots: (Array.isArray(list) ? list : []).map((i) => i.state ?? (i.x !== undefined ? i : null)).filter(Boolean) });
   } catch (e) {
     console.warn('robots', e);
   }

@@ -90,7 +90,11 @@ function plan(body) {
     if (!Array.isArray(r.polygon) || r.polygon.length < 3) throw httpError(422, 'invalid_map', `region ${i}: a polygon needs at least 3 vertices`);
     if (!(r.density_kg_per_m2 >= 0)) throw httpError(422, 'invalid_map', `region ${i}: density must be ≥ 0`);
   }
-  const fleet = body.fleet?.robots ?? robots.filter((r) => r.health !== 'lost').map((r) => ({ id: r.robot_id }));
+  // as the real API: "fleet" is an array of robot ids or RobotSpecs, default every robot
+  if (body.fleet !== undefined && !Array.isArray(body.fleet)) throw httpError(422, 'invalid_body', 'fleet: expected an array of robot ids or specs');
+  if (Array.isArray(body.fleet) && body.fleet.length === 0) throw httpError(422, 'invalid_body', 'fleet: empty; omit it to use every robot');
+  const fleet = (body.fleet ?? robots.map((r) => r.robot_id)).map((f) => (typeof f === 'string' ? { id: f } : f));
+  fleet.forEach((f, i) => { if (!robots.some((r) => r.robot_id === f.id)) throw httpError(422, 'invalid_body', `fleet[${i}]: not one of the mothership's robots`); });
   const specs = fleet.map((f) => ({ id: f.id, capacity_kg: f.capacity_kg ?? 500, intake_width_m: f.intake_width_m ?? 2, v_d: f.v_d ?? 2 }));
   if (specs.length === 0) throw httpError(422, 'no_robots', 'no robot is available');
   const w = specs[0].intake_width_m;
@@ -178,43 +182,43 @@ function makeGrid(map) {
 function createMission(body) {
   const { map, plan: p } = plan(body);
   const m = {
-    id: `m${missions.length + 1}`, status: 'running', created_unix_ms: Date.now(), started_sim_s: simTime, finished_sim_s: null,
+    id: missions.length + 1, status: 'queued', fleet: p.robots.map((r) => r.robot_id), created_unix_ms: Date.now(), started_sim_s: simTime, finished_sim_s: null,
     map, plan: p, grid: makeGrid(map), tracks: new Map(), runs: [],
   };
-  let runIndex = 0;
   for (const rp of p.robots) {
     const r = robots.find((x) => x.robot_id === rp.robot_id);
-    for (const run of rp.runs) {
-      const rs = { run_id: nextRunId++, robot_id: rp.robot_id, index: runIndex++, status: 'queued', waypoint_index: 0, waypoint_count: run.waypoints.length, trash_kg: 0, run };
+    for (const [index, run] of rp.runs.entries()) {
+      const rs = { id: nextRunId++, planned_robot: rp.robot_id, robot_id: null, index, parent_run: null, status: 'queued', waypoint_count: run.waypoints.length, last_waypoint: 0, trash_kg: 0, run };
       m.runs.push(rs);
       if (r) r._queue.push({ mission: m, rs });
     }
   }
   missions.push(m);
-  emit({ kind: 'mission_started', mission_id: m.id });
+  if (!m.runs.length) m.status = 'done';
   return m;
 }
 function missionView(m, full = true) {
   const collected = m.runs.reduce((a, r) => a + r.trash_kg, 0);
   const cleared = m.grid.kg.reduce((a, kg, i) => a + (kg < 1e-9 ? 1 : 0), 0) - (m.grid.cols * m.grid.rows - m.grid.cellsWithTrash);
   const covered = m.grid.cellsWithTrash ? cleared / m.grid.cellsWithTrash : 0;
-  const elapsed = (m.finished_sim_s ?? simTime) - m.started_sim_s;
+  // MissionSummary / MissionDetail of the real API (server/src/mission.rs)
   const v = {
-    id: m.id, status: m.status, created_unix_ms: m.created_unix_ms,
+    id: m.id, created_unix_ms: m.created_unix_ms, status: m.status, fleet: m.fleet,
+    run_count: m.runs.length, runs_finished: m.runs.filter((r) => r.status === 'finished').length,
     trash_collected_kg: collected, planned_trash_kg: m.plan.totals.planned_trash_kg, covered_fraction: covered,
-    runs_done: m.runs.filter((r) => r.status === 'done').length, run_count: m.runs.length,
-    elapsed_s: elapsed, eta_s: m.status === 'running' ? Math.max(0, m.plan.totals.makespan_s - elapsed) : null,
   };
   if (full) {
-    v.map = m.map; v.plan = m.plan;
     v.runs = m.runs.map(({ run, ...rest }) => rest);
+    const g = m.grid;
+    v.trash = { cell_m: CELL, nx: g.cols, ny: g.rows, initial_kg: g.initial, remaining_kg: g.kg.reduce((a, b) => a + b, 0), trash_cells: g.cellsWithTrash, swept_cells: Math.max(0, cleared) };
+    v.plan = m.plan;
   }
   return v;
 }
 function finishCheck(m) {
-  if (m.status === 'running' && m.runs.every((r) => r.status === 'done' || r.status === 'aborted')) {
+  if (m.status === 'running' && m.runs.every((r) => r.status === 'finished' || r.status === 'lost' || r.status === 'cancelled')) {
     m.status = 'done'; m.finished_sim_s = simTime;
-    emit({ kind: 'mission_finished', mission_id: m.id, status: 'done' });
+    emit({ kind: 'mission_status', mission_id: m.id, status: 'done' }, 'mission');
   }
 }
 
@@ -223,11 +227,13 @@ function startNext(r) {
   const job = r._queue.shift();
   if (!job) { r.mode = 'idle'; r.run_id = null; r.waypoint_count = 0; r._run = null; return; }
   const { mission, rs } = job;
-  if (mission.status !== 'running') return startNext(r);
-  rs.status = 'running';
+  if (mission.status === 'done' || mission.status === 'cancelled') return startNext(r);
+  if (mission.status === 'queued') { mission.status = 'running'; emit({ kind: 'mission_status', mission_id: mission.id, status: 'running' }, 'mission'); }
+  rs.status = 'active'; rs.robot_id = r.robot_id;
+  emit({ kind: 'run_status', mission_id: mission.id, run_id: rs.id, robot_id: r.robot_id, status: 'active' }, 'mission');
   r._run = { mission, rs, wps: rs.run.waypoints, sweepStart: rs.run.sweep_start, sweepEnd: rs.run.sweep_end, lanes: new Set(rs.run.lanes) };
-  r.run_id = rs.run_id; r.waypoint_index = 1; r.waypoint_count = rs.run.waypoints.length; r.mode = 'transiting';
-  emit({ kind: 'run_started', robot_id: r.robot_id, run_id: rs.run_id });
+  r.run_id = rs.id; r.waypoint_index = 1; r.waypoint_count = rs.run.waypoints.length; r.mode = 'transiting';
+  emit({ kind: 'run_started', robot_id: r.robot_id, run_id: rs.id });
 }
 function wrap(a) { while (a > Math.PI) a -= 2 * Math.PI; while (a < -Math.PI) a += 2 * Math.PI; return a; }
 function steerTo(r, tx, ty, vmax, dt) {
@@ -265,8 +271,9 @@ function step(dt) {
     else if (r.mode === 'unloading') {
       r.v_ref = 0; r.omega_ref = 0; r._unload -= dt;
       if (r._unload <= 0) {
-        const { mission, rs } = r._run; rs.status = 'done';
-        emit({ kind: 'run_finished', robot_id: r.robot_id, run_id: rs.run_id, trash_kg: r.trash_on_board_kg });
+        const { mission, rs } = r._run; rs.status = 'finished';
+        emit({ kind: 'run_status', mission_id: mission.id, run_id: rs.id, robot_id: r.robot_id, status: 'finished' }, 'mission');
+        emit({ kind: 'run_finished', robot_id: r.robot_id, run_id: rs.id, trash_kg: r.trash_on_board_kg });
         r.trash_on_board_kg = 0; r._run = null; r.mode = 'idle'; finishCheck(mission); startNext(r);
       }
     } else if (r._run) {
@@ -279,10 +286,10 @@ function step(dt) {
       const [fx, fy] = wps[Math.max(0, target - 1)];
       const passed = (tx - fx) * (r.x - tx) + (ty - fy) * (r.y - ty) > 0;
       if (Math.hypot(tx - r.x, ty - r.y) < 1.5 || (passed && Math.hypot(tx - r.x, ty - r.y) < 6)) {
-        emit({ kind: 'waypoint_reached', robot_id: r.robot_id, run_id: run.rs.run_id, waypoint: target });
+        emit({ kind: 'waypoint_reached', robot_id: r.robot_id, run_id: run.rs.id, waypoint: target });
         if (target >= wps.length - 1) { r.mode = 'unloading'; r._unload = 8; r._returnHome = false; }
         else {
-          r.waypoint_index = target + 1; run.rs.waypoint_index = r.waypoint_index;
+          r.waypoint_index = target + 1; run.rs.last_waypoint = target;
           r.mode = r.waypoint_index <= run.sweepStart ? 'transiting' : r.waypoint_index <= run.sweepEnd ? 'sweeping' : 'returning';
         }
       }
@@ -323,7 +330,8 @@ function step(dt) {
     if (r._run && Math.round(simTime / dt) % 10 === 0) {
       const m = r._run.mission;
       if (!m.tracks.has(r.robot_id)) m.tracks.set(r.robot_id, []);
-      m.tracks.get(r.robot_id).push([+(simTime - m.started_sim_s).toFixed(2), +r.x.toFixed(2), +r.y.toFixed(2), +r.theta.toFixed(3)]);
+      // virtual unix time: the mock's clock runs --speed times faster than the wall
+      m.tracks.get(r.robot_id).push({ robot_id: r.robot_id, mission_id: m.id, t_unix_ms: Math.round(m.created_unix_ms + 1000 * (simTime - m.started_sim_s)), x: +r.x.toFixed(2), y: +r.y.toFixed(2), theta: +r.theta.toFixed(3), mode: r.mode });
     }
   }
 }
@@ -360,11 +368,11 @@ function wsUpgrade(req, socket) {
   const url = new URL(req.url, 'http://x');
   const hz = Math.max(1, Math.min(100, Number(url.searchParams.get('hz') ?? 20)));
   const only = url.searchParams.get('robots')?.split(',').filter(Boolean);
-  const c = { socket, only };
+  const c = { socket, only, seq: 0 };
   clients.add(c);
   const timer = setInterval(() => {
     const list = only ? robots.filter((r) => only.includes(r.robot_id)) : robots;
-    send(c, { type: 'state', t: simTime, robots: list.map(publicRobot) });
+    send(c, { type: 'state', t: Date.now() / 1000, seq: ++c.seq, robots: list.map(publicRobot) });
   }, 1000 / hz);
   let buf = Buffer.alloc(0);
   socket.on('data', (d) => {
@@ -384,9 +392,9 @@ function wsUpgrade(req, socket) {
   socket.on('close', bye); socket.on('error', bye);
 }
 function send(c, obj) { if (!c.socket.destroyed) c.socket.write(wsFrame(JSON.stringify(obj))); }
-function emit(event) {
-  const rid = event.robot_id;
-  for (const c of clients) if (!rid || !c.only || c.only.includes(rid)) send(c, { type: 'event', event });
+function emit(event, source = 'robot') {
+  const rid = source === 'robot' ? event.robot_id : null;
+  for (const c of clients) if (!rid || !c.only || c.only.includes(rid)) send(c, { type: 'event', t: Date.now() / 1000, source, event });
 }
 
 // ---------------------------------------------------------------- HTTP
@@ -397,31 +405,32 @@ function readBody(req) {
   return new Promise((ok, fail) => { let s = ''; req.on('data', (d) => (s += d)); req.on('end', () => { try { ok(s ? JSON.parse(s) : {}); } catch { fail(httpError(400, 'bad_json', 'the body is not valid JSON')); } }); });
 }
 function auth(req) { if (req.headers.authorization !== `Bearer ${TOKEN}`) throw httpError(401, 'unauthorized', 'missing or wrong bearer token'); }
-function findMission(id) { const m = missions.find((x) => x.id === id); if (!m) throw httpError(404, 'not_found', `no mission ${id}`); return m; }
+function findMission(id) { const m = missions.find((x) => String(x.id) === id); if (!m) throw httpError(404, 'not_found', `no mission ${id}`); return m; }
 function findRobot(id) { const r = robots.find((x) => x.robot_id === id); if (!r) throw httpError(404, 'not_found', `no robot ${id}`); return r; }
 
 async function route(req, res) {
   const url = new URL(req.url, 'http://x');
   const p = url.pathname, M = req.method;
   let m;
-  if (M === 'GET' && p === '/api/v1/robots') return json(res, 200, robots.map(publicRobot));
-  if (M === 'POST' && p === '/api/v1/plan') { auth(req); return json(res, 200, plan(await readBody(req)).plan); }
-  if (M === 'POST' && p === '/api/v1/missions') { auth(req); const mi = createMission(await readBody(req)); return json(res, 201, { id: mi.id, plan: mi.plan }); }
+  if (M === 'GET' && p === '/api/v1/robots') return json(res, 200, robots.map((r) => ({ id: r.robot_id, spec: { id: r.robot_id, capacity_kg: r.capacity_kg, intake_width_m: 2, v_d: 2 }, health: r.health, state: publicRobot(r), assignment: { run_id: r.run_id, mission_id: r._run?.mission.id ?? null } })));
+  // /plan changes nothing and is open like the reads (as in the real API)
+  if (M === 'POST' && p === '/api/v1/plan') return json(res, 200, plan(await readBody(req)).plan);
+  if (M === 'POST' && p === '/api/v1/missions') { auth(req); const mi = createMission(await readBody(req)); return json(res, 201, { id: mi.id, status: mi.status, fleet: mi.fleet, plan: mi.plan }); }
   if (M === 'GET' && p === '/api/v1/missions') return json(res, 200, missions.map((x) => missionView(x, false)));
   if (M === 'GET' && (m = p.match(/^\/api\/v1\/missions\/([^/]+)$/))) return json(res, 200, missionView(findMission(m[1])));
   if (M === 'GET' && (m = p.match(/^\/api\/v1\/missions\/([^/]+)\/trash$/))) {
     const g = findMission(m[1]).grid;
-    return json(res, 200, { origin: [g.x0, g.y0], cell_m: CELL, cols: g.cols, rows: g.rows, kg: Array.from(g.kg, (v) => +v.toFixed(4)) });
+    return json(res, 200, { mission_id: Number(m[1]), origin: [g.x0, g.y0], cell_m: CELL, nx: g.cols, ny: g.rows, initial_kg: g.initial, trash_cells: g.cellsWithTrash, remaining_kg: Array.from(g.kg, (v) => +v.toFixed(3)) });
   }
   if (M === 'GET' && (m = p.match(/^\/api\/v1\/missions\/([^/]+)\/tracks$/))) {
     const mi = findMission(m[1]);
-    return json(res, 200, { mission_id: mi.id, robots: [...mi.tracks].map(([robot_id, s]) => ({ robot_id, samples: s.map(([t, x, y, theta]) => ({ t, x, y, theta })) })) });
+    return json(res, 200, { mission_id: mi.id, tracks: [...mi.tracks.values()].flat().sort((a, b) => a.t_unix_ms - b.t_unix_ms) });
   }
   if (M === 'POST' && (m = p.match(/^\/api\/v1\/missions\/([^/]+)\/cancel$/))) {
     auth(req); const mi = findMission(m[1]);
     if (mi.status !== 'running' && mi.status !== 'queued') throw httpError(409, 'conflict', `mission ${mi.id} is ${mi.status}`);
     mi.status = 'cancelled'; mi.finished_sim_s = simTime;
-    for (const r of robots) { r._queue = r._queue.filter((j) => j.mission !== mi); if (r._run?.mission === mi) { r._run.rs.status = 'aborted'; r._returnHome = true; r.mode = 'returning'; emit({ kind: 'aborted', robot_id: r.robot_id, run_id: r.run_id, trash_kg: r.trash_on_board_kg }); } }
+    for (const r of robots) { r._queue = r._queue.filter((j) => j.mission !== mi); if (r._run?.mission === mi) { r._run.rs.status = 'cancelled'; r._returnHome = true; r.mode = 'returning'; emit({ kind: 'aborted', robot_id: r.robot_id, run_id: r.run_id, trash_kg: r.trash_on_board_kg }); } }
     for (const rs of mi.runs) if (rs.status === 'queued') rs.status = 'cancelled';
     return json(res, 200, missionView(mi, false));
   }

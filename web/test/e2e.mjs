@@ -53,10 +53,18 @@ try {
   await page.waitForSelector('#plan-btn:not([disabled])', { timeout: 5000 });
   const before = new Set((await page.evaluate(() => skimmerDebug.missions())).map((m) => String(m.id)));
 
+  // the token dialog comes with the first write that needs it (the mothership's /plan is open,
+  // /missions is not): answer it whenever it opens
+  let tokenAsked = 0;
+  const answerToken = async () => {
+    if (await page.$('#token-dialog[open]')) {
+      tokenAsked++;
+      await page.fill('#token-input', token);
+      await page.click('#token-ok');
+    }
+  };
+  const tokenTimer = setInterval(() => answerToken().catch(() => {}), 200);
   await page.click('#plan-btn');
-  await page.waitForSelector('#token-dialog[open]', { timeout: 5000 });
-  await page.fill('#token-input', token);
-  await page.click('#token-ok');
   await page.waitForFunction(() => document.getElementById('plan-summary').textContent.startsWith('plan:'), null, { timeout: 30000 });
   log('planned:', await page.textContent('#plan-summary'));
   await shot(page, '01-plan.png');
@@ -68,7 +76,9 @@ try {
     { timeout: 20000 },
   );
   const mid = String((await mission.jsonValue()).id);
-  log(`dispatched mission ${mid}`);
+  clearInterval(tokenTimer);
+  if (!tokenAsked) throw new Error('the token dialog never opened');
+  log(`dispatched mission ${mid} (token dialog answered ${tokenAsked}×)`);
   await page.waitForSelector(`#mission-list .mission-row[data-mission-id="${mid}"]`, { timeout: 10000 });
   const viewA = await page.evaluate(() => skimmerDebug.view());
   const drawnA = await page.evaluate(() => skimmerDebug.robots());

@@ -2,10 +2,10 @@
 // Frame-time measurement: opens the dashboard, selects a robot (so its charts draw too), lets it run
 // for SECONDS and prints skimmerDebug.frameStats() as JSON.
 //
-//   node web/test/perf.mjs BASE_URL [SECONDS=20]
+//   node web/test/perf.mjs BASE_URL [SECONDS=20] [SCREENSHOT.png]
 import { chromium } from 'playwright-core';
 
-const [base, secs = '20'] = process.argv.slice(2);
+const [base, secs = '20', png] = process.argv.slice(2);
 const browser = await chromium.launch({
   executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
   headless: true,
@@ -23,4 +23,5 @@ const s = await page.evaluate(() => ({ ...skimmerDebug.frameStats(), seconds: 0 
 s.seconds = Number(secs);
 s.ws_state_frames_per_s = s.ws_state_frames / s.seconds;
 console.log(JSON.stringify(s, null, 1));
+if (png) await page.screenshot({ path: png });
 await browser.close();
