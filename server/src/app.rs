@@ -102,7 +102,7 @@ pub async fn build(
         openapi_json,
         ws_send_timeout: config.ws_send_timeout,
     };
-    let router = api::router(state.clone(), config.body_limit_bytes);
+    let router = api::router(state.clone(), config.body_limit_bytes).merge(crate::web::router());
     Ok((
         router,
         App {

@@ -1,4 +1,4 @@
-//! The `mothership` command line: `mothership plan ...` (the server flags come later).
+//! The `mothership` command line: the server (no subcommand) and `mothership plan`.
 
 use std::io::Write;
 use std::process::ExitCode;
@@ -9,13 +9,63 @@ use skimmer_proto::{Fleet, PlanRequest, PlannerParams};
 
 use crate::plan;
 
-/// The mothership of the skimmer fleet.
+/// The mothership of the skimmer fleet: plans coverage missions over a trash map, hands them to
+/// its skimmer robots (one `sim-worker` process each, over iceoryx2 shared memory), and serves
+/// REST, WebSocket telemetry and a dashboard. Without a subcommand it runs the server.
 #[derive(Debug, Parser)]
-#[command(name = "mothership", version, about)]
+#[command(
+    name = "mothership",
+    version,
+    about,
+    args_conflicts_with_subcommands = true
+)]
 pub struct Cli {
-    /// what to do; without a subcommand the server runs (not implemented yet)
+    /// `plan`: plan a map and print it, without a server
     #[command(subcommand)]
     pub command: Option<Command>,
+    /// server options
+    #[command(flatten)]
+    pub serve: ServeArgs,
+}
+
+/// The server's options.
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// robots to spawn (r1…rN), each in its own sim-worker process
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=4096))]
+    pub robots: u16,
+    /// robots hosted by one worker process (1: one process per robot)
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=256))]
+    pub robots_per_worker: u16,
+    /// TCP port (0: any free port; the address is printed)
+    #[arg(long, default_value_t = 8080)]
+    pub port: u16,
+    /// address to listen on; loopback unless you say otherwise
+    #[arg(long, default_value = "127.0.0.1")]
+    pub bind: std::net::IpAddr,
+    /// SQLite database (created if absent; missions survive restarts)
+    #[arg(long, default_value = "mothership.db")]
+    pub db: std::path::PathBuf,
+    /// simulation speed of the workers: 1 real time, 10 ten times faster, 0 as fast as the
+    /// mothership keeps up
+    #[arg(long, default_value_t = 1.0)]
+    pub time_scale: f64,
+    /// submit the example trash map (examples/maps/demo.json) once the fleet is up
+    #[arg(long)]
+    pub demo: bool,
+    /// the sim-worker executable (default: beside this one)
+    #[arg(long)]
+    pub worker_bin: Option<std::path::PathBuf>,
+    /// bearer token for writes (default: $MOTHERSHIP_TOKEN, else generated and printed once)
+    #[arg(long)]
+    pub token: Option<String>,
+    /// iceoryx2 instance name, isolating this fleet's shared memory (default:
+    /// $SKIMMER_IOX_INSTANCE, else "mothership")
+    #[arg(long)]
+    pub instance: Option<String>,
+    /// an extra argument for every worker, e.g. --worker-arg=--link-return-after-s=60 (repeatable)
+    #[arg(long = "worker-arg", allow_hyphen_values = true)]
+    pub worker_args: Vec<String>,
 }
 
 /// Subcommands.
@@ -51,10 +101,13 @@ pub struct PlanArgs {
 /// Runs the parsed command line; errors are printed on one line.
 pub fn main(cli: Cli) -> ExitCode {
     match cli.command {
-        None => {
-            eprintln!("error: the server is not implemented yet; use `mothership plan`");
-            ExitCode::from(2)
-        }
+        None => match serve(cli.serve) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
         Some(Command::Plan(args)) => match run_plan(&args) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
@@ -63,6 +116,80 @@ pub fn main(cli: Cli) -> ExitCode {
             }
         },
     }
+}
+
+/// The server: resolve the options, bind, run until SIGINT/SIGTERM.
+pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Warn);
+    anyhow::ensure!(
+        args.time_scale.is_finite() && args.time_scale >= 0.0,
+        "--time-scale: must be a finite number ≥ 0, got {}",
+        args.time_scale
+    );
+    let worker_bin = match args.worker_bin {
+        Some(p) => p,
+        None => std::env::current_exe()
+            .context("locating this executable")?
+            .with_file_name("sim-worker"),
+    };
+    let (token, generated) = match args
+        .token
+        .or_else(|| std::env::var("MOTHERSHIP_TOKEN").ok())
+    {
+        Some(t) if !t.is_empty() => (t, false),
+        _ => (crate::run::random_token()?, true),
+    };
+    let instance = args
+        .instance
+        .or_else(|| std::env::var("SKIMMER_IOX_INSTANCE").ok())
+        .unwrap_or_else(|| "mothership".into());
+    let config = crate::run::ServerConfig {
+        robots: usize::from(args.robots),
+        robots_per_worker: usize::from(args.robots_per_worker),
+        token: token.clone(),
+        db_path: args.db,
+        time_scale: args.time_scale,
+        worker_bin,
+        instance,
+        mothership: [0.0, 0.0],
+        demo: args.demo,
+        worker_args: args.worker_args,
+    };
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the async runtime")?;
+    runtime.block_on(async move {
+        let addr = std::net::SocketAddr::new(args.bind, args.port);
+        let listener = tokio::net::TcpListener::bind(addr)
+            .await
+            .with_context(|| format!("binding {addr}"))?;
+        let local = listener.local_addr().context("listener address")?;
+        let scope = if local.ip().is_loopback() {
+            "loopback only; --bind to listen elsewhere"
+        } else {
+            "NOT loopback: reachable from the network"
+        };
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "mothership listening on http://{local}/ ({scope})")?;
+        if generated {
+            // printed once, here, and never logged
+            writeln!(
+                out,
+                "write token: {token}  (send it as `Authorization: Bearer {token}`)"
+            )?;
+        }
+        out.flush()?;
+        drop(out);
+        crate::run::run(config, listener, crate::run::shutdown_signal()).await
+    })
 }
 
 /// `mothership plan`: load, plan, print, plot.

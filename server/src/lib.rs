@@ -8,4 +8,6 @@ pub mod cli;
 pub mod fleet;
 pub mod mission;
 pub mod plan;
+pub mod run;
 pub mod store;
+pub mod web;

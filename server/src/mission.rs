@@ -402,7 +402,12 @@ fn now_ms() -> i64 {
 
 /// Per segment `i → i+1` of `run`: the density of the region under the lane for `i` in
 /// `run.lanes`, 0 elsewhere; as long as the waypoints.
-pub fn run_densities(map: &TrashMap, run: &skimmer_proto::Run) -> Vec<f32> {
+///
+/// The densities are scaled so that sweeping every lane with a `swath_m` intake collects the
+/// planner's `run.trash_kg` exactly: lane length × swath overstates the trash where a lane's
+/// swath sticks out of its region or overlaps the next lane, and a robot must not collect more
+/// than the map holds.
+pub fn run_densities(map: &TrashMap, run: &skimmer_proto::Run, swath_m: f64) -> Vec<f32> {
     let mut d = vec![0f32; run.waypoints.len()];
     for &i in &run.lanes {
         if i + 1 >= run.waypoints.len() {
@@ -416,6 +421,13 @@ pub fn run_densities(map: &TrashMap, run: &skimmer_proto::Run) -> Vec<f32> {
             .find(|r| in_ring(mid, &r.polygon) && !r.holes.iter().any(|h| in_ring(mid, h)))
             .or_else(|| run.regions.first().and_then(|&k| map.regions.get(k)));
         d[i] = region.map_or(0.0, |r| r.density_kg_per_m2 as f32);
+    }
+    let nominal_kg: f64 = (0..d.len().saturating_sub(1))
+        .map(|i| dist(run.waypoints[i], run.waypoints[i + 1]) * swath_m * f64::from(d[i]))
+        .sum();
+    if nominal_kg > 0.0 && run.trash_kg > 0.0 {
+        let k = (run.trash_kg / nominal_kg) as f32;
+        d.iter_mut().for_each(|x| *x *= k);
     }
     d
 }
@@ -604,6 +616,13 @@ impl Missions {
         plan: Plan,
         fleet: Vec<String>,
     ) -> Result<MissionSummary, MissionError> {
+        // the planner lays every lane for the narrowest intake of the fleet
+        let swath_m = request
+            .fleet
+            .robots
+            .iter()
+            .map(|r| r.intake_width_m)
+            .fold(f64::INFINITY, f64::min);
         let (row, runs) = {
             let mut st = self.lock();
             let id = st.next_mission_id;
@@ -620,7 +639,7 @@ impl Missions {
                         index: k as u32,
                         parent_run: None,
                         waypoints: run.waypoints.clone(),
-                        densities: run_densities(&request.map, run),
+                        densities: run_densities(&request.map, run, swath_m),
                         status: RunStatus::Queued,
                         assigned_robot: None,
                         last_waypoint: 0,

@@ -83,6 +83,8 @@ struct Run {
     intake_width_m: f64,
     guidance: GuidanceParams,
     hopper_full_sent: bool,
+    /// furthest progress along the target's incoming segment so far [m]
+    progress_m: f64,
 }
 
 impl Run {
@@ -93,6 +95,23 @@ impl Run {
     /// Density of the segment ending at the target [kg/m²].
     fn target_density(&self) -> f64 {
         f64::from(self.density[self.target - 1])
+    }
+
+    /// Progress of `p` along the target's incoming segment, clamped to [0, its length] [m].
+    fn progress_on_target(&self, p: [f64; 2]) -> f64 {
+        let (a, b) = (self.waypoints[self.target - 1], self.waypoints[self.target]);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let len = (dx * dx + dy * dy).sqrt();
+        if len == 0.0 {
+            return 0.0;
+        }
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len).clamp(0.0, len)
+    }
+
+    /// Length of the target's incoming segment [m].
+    fn target_segment_m(&self) -> f64 {
+        let (a, b) = (self.waypoints[self.target - 1], self.waypoints[self.target]);
+        (b[0] - a[0]).hypot(b[1] - a[1])
     }
 
     fn mode(&self) -> RobotMode {
@@ -388,6 +407,7 @@ impl SkimmerAgent {
             intake_width_m: c.intake_width_m,
             guidance,
             hopper_full_sent: false,
+            progress_m: 0.0,
             waypoints,
             density,
         });
@@ -548,13 +568,18 @@ impl SkimmerAgent {
             }
             _ => 0.0,
         };
-        let before = self.position();
         let rec = self.robot.step();
         self.steps += 1;
         let after = self.position();
-        if collecting > 0.0 {
-            let d = ((after[0] - before[0]).powi(2) + (after[1] - before[1]).powi(2)).sqrt();
-            self.collect(collecting * d, out);
+        if collecting > 0.0
+            && let Some(r) = &mut self.run
+        {
+            // what lies under the intake is swept as the robot advances along the lane: new
+            // progress only, so weaving or backing up never counts the same swath twice
+            let s = r.progress_on_target(after);
+            let ds = (s - r.progress_m).max(0.0);
+            r.progress_m = r.progress_m.max(s);
+            self.collect(collecting * ds, out);
         }
         if rec.arrived.is_some() {
             self.arrived(rec.mode, out);
@@ -607,10 +632,19 @@ impl SkimmerAgent {
         match self.plan {
             Plan::FollowRun => {
                 let Some(run) = &mut self.run else { return };
+                // arrival is declared l_min short of the waypoint (eq 23); the turn that
+                // follows carries the intake over the lane's last metres
+                let rest_kg = (run.target_segment_m() - run.progress_m).max(0.0)
+                    * run.intake_width_m
+                    * run.target_density();
                 let reached = run.target;
                 let last = reached == run.last();
                 if !last {
                     run.target += 1;
+                    run.progress_m = 0.0;
+                }
+                if rest_kg > 0.0 {
+                    self.collect(rest_kg, out);
                 }
                 out(self.event(EventKind::WaypointReached, reached as u32, self.trash_kg));
                 if last {

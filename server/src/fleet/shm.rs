@@ -132,7 +132,7 @@ impl Drop for ShmFleet {
 #[derive(Debug, thiserror::Error)]
 pub enum FleetStartError {
     /// iceoryx2 could not be set up
-    #[error("shared memory: {0}")]
+    #[error("shared memory")]
     Shm(#[from] shm::ShmError),
     /// the worker executable is missing
     #[error("worker executable {0} not found (build sim-worker, or pass --worker-bin)")]
@@ -324,7 +324,17 @@ fn run(
     let mut slots: Vec<Slot> = Vec::new();
     let mut robots: Vec<RobotTelemetry> = Vec::new();
     for (wi, spec) in config.workers.iter().enumerate() {
-        ports.push(ServerPorts::open(&node, &spec.worker_id)?);
+        ports.push(ServerPorts::open(&node, &spec.worker_id).map_err(|e| {
+            if e.0.contains("ExceedsMaxSupportedPublishers") {
+                shm::ShmError(format!(
+                    "another mothership already runs iceoryx2 instance {:?} (stop it, or pick \
+                     another with --instance): {e}",
+                    config.instance
+                ))
+            } else {
+                e
+            }
+        })?);
         let attached = alive_nodes.contains(&shm::names::node(&spec.worker_id));
         let child = if attached {
             tracing::info!(worker = %spec.worker_id, "re-attached to a running worker");

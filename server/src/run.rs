@@ -1,0 +1,197 @@
+//! The mothership process: fleet backend, service, demo, signals — what `mothership` runs.
+
+use crate::app::{self, AppConfig};
+use crate::fleet::{self, Health, shm as fleet_shm};
+use crate::plan;
+use anyhow::Context;
+use skimmer_proto::{Fleet, PlanRequest, PlannerParams, RobotSpec};
+use std::future::Future;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// The example trash map `--demo` submits (three regions around the mothership at the origin).
+pub const DEMO_MAP: &str = include_str!("../../examples/maps/demo.json");
+
+/// Everything `mothership` needs to run.
+#[derive(Debug, Clone)]
+pub struct ServerConfig {
+    /// robots to spawn, `r1`…`rN`, one worker process each (unless `robots_per_worker` > 1)
+    pub robots: usize,
+    /// robots hosted by one worker process
+    pub robots_per_worker: usize,
+    /// API write token
+    pub token: String,
+    /// SQLite database
+    pub db_path: PathBuf,
+    /// worker `--time-scale`
+    pub time_scale: f64,
+    /// the `sim-worker` executable
+    pub worker_bin: PathBuf,
+    /// iceoryx2 instance name
+    pub instance: String,
+    /// where the robots wait: the mothership's position [m]
+    pub mothership: [f64; 2],
+    /// submit the demo map when the fleet is up
+    pub demo: bool,
+    /// extra arguments passed to every worker
+    pub worker_args: Vec<String>,
+}
+
+/// The mothership's robots: `r1`…`rN` with the default spec.
+pub fn default_robots(n: usize) -> Vec<RobotSpec> {
+    (1..=n)
+        .map(|i| RobotSpec {
+            id: format!("r{i}"),
+            ..RobotSpec::default()
+        })
+        .collect()
+}
+
+fn fleet_config(config: &ServerConfig, robots: &[RobotSpec]) -> fleet_shm::ShmFleetConfig {
+    let mut cfg = fleet_shm::ShmFleetConfig::one_robot_per_worker(
+        &config.instance,
+        config.worker_bin.clone(),
+        robots,
+        config.mothership,
+        config.time_scale,
+    );
+    if config.robots_per_worker > 1 {
+        let per = config.robots_per_worker;
+        cfg.workers = robots
+            .chunks(per)
+            .enumerate()
+            .map(|(w, chunk)| fleet_shm::WorkerSpec {
+                worker_id: format!("w{}", w + 1),
+                robots: chunk.to_vec(),
+                starts: vec![[
+                    config.mothership[0] + 4.0 * (w * per) as f64,
+                    config.mothership[1],
+                    std::f64::consts::FRAC_PI_2,
+                ]],
+            })
+            .collect();
+    }
+    cfg.worker_args = config.worker_args.clone();
+    cfg
+}
+
+/// Runs the mothership on `listener` until `shutdown` completes: spawns and supervises the
+/// workers, serves the API and the dashboard, then stops the workers.
+pub async fn run(
+    config: ServerConfig,
+    listener: tokio::net::TcpListener,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> anyhow::Result<()> {
+    let addr: SocketAddr = listener.local_addr().context("listener address")?;
+    let robots = default_robots(config.robots);
+    let (handle, backend, mission_events) = fleet::channels(robots.clone());
+    let fleet_cfg = fleet_config(&config, &robots);
+    let fleet = tokio::task::spawn_blocking(move || fleet_shm::spawn(fleet_cfg, backend))
+        .await
+        .context("fleet start")??;
+    let (router, app) = app::build(
+        AppConfig::new(config.token.clone(), config.db_path.clone()),
+        handle.clone(),
+        mission_events,
+    )
+    .await?;
+    let url = format!("http://{addr}/");
+    tracing::info!(%url, robots = config.robots, "mothership up");
+    if config.demo {
+        let missions = app.state.missions.clone();
+        let mut snapshot = handle.snapshot.clone();
+        let ids: Vec<String> = robots.iter().map(|r| r.id.clone()).collect();
+        let url = url.clone();
+        tokio::spawn(async move {
+            // wait for every robot to report, then submit the demo map
+            let deadline = tokio::time::Instant::now() + Duration::from_secs(60);
+            loop {
+                let all_up = {
+                    let s = snapshot.borrow_and_update();
+                    !s.robots.is_empty() && s.robots.iter().all(|r| r.health == Health::Up)
+                };
+                if all_up {
+                    break;
+                }
+                if tokio::time::timeout_at(deadline, snapshot.changed())
+                    .await
+                    .is_err()
+                {
+                    tracing::error!("demo: the robots did not come up within 60 s");
+                    return;
+                }
+            }
+            match submit_demo(&missions, robots, ids).await {
+                Ok(id) => println!("demo mission {id} submitted: watch it at {url}"),
+                Err(e) => tracing::error!("demo: {e:#}"),
+            }
+        });
+    }
+    let served = app::serve(listener, router, shutdown).await;
+    app.shutdown().await;
+    tokio::task::spawn_blocking(move || fleet.stop())
+        .await
+        .context("fleet stop")?;
+    served
+}
+
+async fn submit_demo(
+    missions: &crate::mission::Missions,
+    robots: Vec<RobotSpec>,
+    ids: Vec<String>,
+) -> anyhow::Result<u64> {
+    let map = plan::load::map_from_str(DEMO_MAP)
+        .context("the demo map")?
+        .map;
+    let req = PlanRequest {
+        map,
+        fleet: Fleet { robots },
+        params: PlannerParams::default(),
+    };
+    let (req, p) = tokio::task::spawn_blocking(move || plan::plan(&req).map(|p| (req, p)))
+        .await
+        .context("planner task")?
+        .context("planning the demo map")?;
+    let s = missions
+        .submit(req, p, ids)
+        .await
+        .context("storing the demo mission")?;
+    Ok(s.id)
+}
+
+/// A new random API token (32 hex digits from the OS's random source).
+pub fn random_token() -> anyhow::Result<String> {
+    use std::io::Read;
+    let mut b = [0u8; 16];
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut f| f.read_exact(&mut b))
+        .context("reading /dev/urandom for a token")?;
+    Ok(b.iter().map(|x| format!("{x:02x}")).collect())
+}
+
+/// Resolves on SIGINT or SIGTERM.
+pub async fn shutdown_signal() {
+    let ctrl_c = tokio::signal::ctrl_c();
+    #[cfg(unix)]
+    {
+        let mut term =
+            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+                Ok(s) => s,
+                Err(e) => {
+                    tracing::warn!("no SIGTERM handler: {e}");
+                    let _ = ctrl_c.await;
+                    return;
+                }
+            };
+        tokio::select! {
+            _ = ctrl_c => {},
+            _ = term.recv() => {},
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = ctrl_c.await;
+    }
+    tracing::info!("shutting down");
+}
