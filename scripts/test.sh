@@ -11,3 +11,5 @@ echo "== cargo build (the binaries the end-to-end tests run)"
 cargo build --workspace --bins --locked
 echo "== cargo test"
 cargo test --workspace --locked
+echo "== browser end-to-end test (Chromium, playwright-core)"
+scripts/browser-e2e.sh

@@ -138,3 +138,51 @@ async fn openapi_and_metrics_are_served_by_the_real_server() {
         .unwrap();
     assert!(page.contains("<html"), "{page}");
 }
+
+/// Regression: at time scale 20 the 100 ms heartbeat was 2 s of simulated silence, and the
+/// workers declared their link lost (1.5 s) between every two heartbeats.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn regression_no_link_loss_between_heartbeats_at_time_scale_20() {
+    let m = Mothership::start(Options {
+        robots: 2,
+        time_scale: 20.0,
+        ..Options::default()
+    })
+    .unwrap();
+    m.wait_robots_up(Duration::from_secs(30)).await.unwrap();
+    let ws_url = format!("ws://127.0.0.1:{}/api/v1/telemetry?hz=10", m.port());
+    let (mut ws, _) = tokio_tungstenite::connect_async(&ws_url).await.unwrap();
+    let map = json!({"frame": "local", "mothership": [0.0, 0.0],
+        "regions": [{"polygon": [[8, 8], [28, 8], [28, 14], [8, 14]], "density_kg_per_m2": 0.1}]});
+    let (status, created) = m
+        .post("/api/v1/missions", &json!({"map": map}))
+        .await
+        .unwrap();
+    assert_eq!(status, 201, "{created}");
+    let id = created["id"].as_u64().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let mut link_events = Vec::new();
+    loop {
+        let v = m.get(&format!("/api/v1/missions/{id}")).await.unwrap();
+        if v["status"] == "done" {
+            break;
+        }
+        assert!(Instant::now() < deadline, "mission not done: {v}");
+        // drain what the WebSocket has
+        while let Ok(Some(Ok(msg))) =
+            tokio::time::timeout(Duration::from_millis(50), ws.next()).await
+        {
+            if let Ok(text) = msg.to_text()
+                && let Ok(v) = serde_json::from_str::<Value>(text)
+                && v["type"] == "event"
+                && matches!(
+                    v["event"]["kind"].as_str(),
+                    Some("link_lost" | "link_restored")
+                )
+            {
+                link_events.push(v["event"].clone());
+            }
+        }
+    }
+    assert!(link_events.is_empty(), "{link_events:?}");
+}

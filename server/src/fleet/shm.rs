@@ -5,7 +5,8 @@
 //! worker notifies it or the housekeeping interval fires. It turns state batches into the
 //! [`FleetSnapshot`] watch (published at most every [`SNAPSHOT_PERIOD`]), worker events into
 //! [`FleetEvent`]s, and [`FleetCommand`]s from tokio into shared-memory commands; it sends each
-//! worker a heartbeat every [`HEARTBEAT_PERIOD`] (and sooner at time scale 0, as flow-control
+//! worker a heartbeat every [`HEARTBEAT_PERIOD`] (more often above time scale 1, see [`periods`],
+//! and sooner at time scale 0, as flow-control
 //! acknowledgement), and notices a dead or silent worker within [`LOST_AFTER`] — its process
 //! exited, iceoryx2 reports its node dead, or its state stream went silent — then cleans up its
 //! stale resources and restarts it at the robot's last pose.
@@ -23,10 +24,24 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// How often each worker hears from the mothership (its link-loss timer is 1.5 s).
+/// How often each worker hears from the mothership at time scale ≤ 1 (its link-loss timer is
+/// 1.5 s).
 pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
-/// Housekeeping interval: commands, heartbeats, liveness checks.
+/// Housekeeping interval at time scale ≤ 1: commands, heartbeats, liveness checks.
 pub const TICK: Duration = Duration::from_millis(10);
+/// Simulated time between heartbeats at time scales above 1: a worker counts its link's silence
+/// in simulated time, so the mothership must speak up more often in wall time as the simulation
+/// runs faster (else a worker at 20× would see 2 s of silence between two 100 ms heartbeats).
+pub const HEARTBEAT_SIM_PERIOD_S: f64 = 0.25;
+
+/// Heartbeat period and housekeeping tick (wall time) for a worker time scale.
+pub fn periods(time_scale: f64) -> (Duration, Duration) {
+    if time_scale <= 1.0 {
+        return (HEARTBEAT_PERIOD, TICK);
+    }
+    let hb = Duration::from_secs_f64((HEARTBEAT_SIM_PERIOD_S / time_scale).clamp(0.001, 0.1));
+    (hb, hb.min(TICK))
+}
 /// A worker silent for this long (wall time) is lost.
 pub const LOST_AFTER: Duration = Duration::from_millis(400);
 /// Grace period after (re)starting a worker before silence counts against it.
@@ -318,6 +333,7 @@ fn run(
     }
     let (alive_nodes, _) = node_states(&cfg);
 
+    let (heartbeat_period, tick_period) = periods(config.time_scale);
     let mut workers = Vec::with_capacity(config.workers.len());
     // the ports stay apart from the bookkeeping: the WaitSet's guards borrow their listeners
     let mut ports = Vec::with_capacity(config.workers.len());
@@ -370,7 +386,7 @@ fn run(
             acked_seq: 0,
             heartbeat_seq: 0,
             command_seq: 0,
-            last_heartbeat: Instant::now() - HEARTBEAT_PERIOD,
+            last_heartbeat: Instant::now() - heartbeat_period,
             deadline_misses: 0,
             steps: 0,
             lost: false,
@@ -399,7 +415,7 @@ fn run(
         );
     }
     let tick = waitset
-        .attach_interval(TICK)
+        .attach_interval(tick_period)
         .map_err(|e| shm::ShmError(format!("attach interval: {e:?}")))?;
     let ids: Vec<WaitSetAttachmentId<ipc::Service>> =
         guards.iter().map(WaitSetAttachmentId::from_guard).collect();
@@ -427,7 +443,7 @@ fn run(
                 }
                 CallbackProgression::Continue
             },
-            TICK,
+            tick_period,
         );
         if let Err(e) = result {
             tracing::warn!("waitset: {e:?}");
@@ -506,7 +522,7 @@ fn run(
         if housekeeping || woken.is_empty() {
             let mut check_nodes = false;
             for (w, p) in workers.iter_mut().zip(&ports) {
-                if now.duration_since(w.last_heartbeat) >= HEARTBEAT_PERIOD {
+                if now.duration_since(w.last_heartbeat) >= heartbeat_period {
                     send_heartbeat(w, p);
                 }
                 let exited = match w.child.as_mut().map(Child::try_wait) {
