@@ -57,8 +57,34 @@ fn bad_input_is_one_line_and_non_zero() {
 }
 
 #[test]
-fn no_subcommand_says_the_server_is_not_there_yet() {
-    let out = mothership(&[]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("use `mothership plan`"));
+fn server_options_are_explained_and_checked() {
+    let out = mothership(&["--help"]);
+    assert!(out.status.success());
+    let help = String::from_utf8_lossy(&out.stdout);
+    for flag in [
+        "--robots",
+        "--port",
+        "--bind",
+        "--db",
+        "--time-scale",
+        "--demo",
+        "--worker-bin",
+        "--token",
+    ] {
+        assert!(help.contains(flag), "--help lacks {flag}");
+    }
+    // bad values are refused before anything starts
+    for bad in [
+        &["--robots", "0"][..],
+        &["--time-scale", "-1"],
+        &["--bind", "not-an-ip"],
+        &["--bogus"],
+    ] {
+        let out = mothership(bad);
+        assert!(!out.status.success(), "{bad:?} accepted");
+        assert!(
+            !String::from_utf8_lossy(&out.stderr).is_empty(),
+            "{bad:?}: no message"
+        );
+    }
 }
