@@ -100,14 +100,28 @@ async fn mission_over_http_followed_over_websocket() {
         assert_eq!(r["status"], "finished", "{r}");
     }
 
-    // every robot back at the mothership (the origin), idle and empty
-    let robots = m.get("/api/v1/robots").await.unwrap();
-    for r in robots.as_array().unwrap() {
-        let s = &r["state"];
-        assert_eq!(s["mode"], "idle", "{r}");
-        let d = s["x"].as_f64().unwrap().hypot(s["y"].as_f64().unwrap());
-        assert!(d < 3.0, "{} is {d} m from the mothership", r["id"]);
-        assert_eq!(s["trash_on_board_kg"].as_f64().unwrap(), 0.0);
+    // every robot back at the mothership (the origin), idle and empty (the snapshot may trail
+    // the last run_finished event by a few milliseconds)
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let robots = m.get("/api/v1/robots").await.unwrap();
+        let settled = robots.as_array().unwrap().iter().all(|r| {
+            let s = &r["state"];
+            s["mode"] == "idle" && s["trash_on_board_kg"].as_f64() == Some(0.0)
+        });
+        if settled {
+            for r in robots.as_array().unwrap() {
+                let s = &r["state"];
+                let d = s["x"].as_f64().unwrap().hypot(s["y"].as_f64().unwrap());
+                assert!(d < 3.0, "{} is {d} m from the mothership", r["id"]);
+            }
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "robots not idle and empty: {robots}"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
     }
 }
 
