@@ -191,7 +191,8 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
     let mut misses: u64 = 0;
     let mut batch_seq: u64 = 0;
     let mut acked: u64 = 0;
-    let mut last_heartbeat: Option<Instant> = None;
+    // when the last heartbeat came: wall clock, and the worker's step count then
+    let mut last_heartbeat: Option<(Instant, u64)> = None;
     let due = |k: u64| period.map(|p| t0 + p.mul_f64(k as f64));
 
     'main: loop {
@@ -215,16 +216,17 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
             .receive()
             .map_err(|e| anyhow!("heartbeat receive: {e:?}"))?
         {
-            last_heartbeat = Some(Instant::now());
+            last_heartbeat = Some((Instant::now(), steps));
             acked = acked.max(h.acked_state_seq);
         }
-        // sim time at a time scale, wall time at 0 (sim time then stalls with the acks)
-        let silence_s = last_heartbeat.map(|t| {
-            let wall = t.elapsed().as_secs_f64();
+        // at a time scale: the worker's own simulated time since the heartbeat (its steps), so
+        // a worker that falls behind the clock still waits 1.5 s of its time; at 0: wall time
+        // (sim time then stalls with the acks)
+        let silence_s = last_heartbeat.map(|(t, at_step)| {
             if cfg.time_scale > 0.0 {
-                wall * cfg.time_scale
+                (steps - at_step) as f64 * dt
             } else {
-                wall
+                t.elapsed().as_secs_f64()
             }
         });
         for a in &mut agents {
