@@ -904,6 +904,12 @@ impl Missions {
                     None => break,
                 },
                 _ = tick.tick() => {
+                    // the fleet sends a robot's events before the snapshot that shows their
+                    // effect: take them all first, so that a robot seen idle after its last run
+                    // is never mistaken for one that dropped it
+                    while let Ok(ev) = events.try_recv() {
+                        self.on_event(ev);
+                    }
                     n += 1;
                     self.sample(n.is_multiple_of(track_every), &mut tracks);
                     if n.is_multiple_of(persist_every) {

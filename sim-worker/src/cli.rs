@@ -64,6 +64,9 @@ pub struct RunArgs {
     /// time spent unloading at the mothership [s of sim time]
     #[arg(long, value_name = "S", default_value_t = AgentParams::default().unload_time_s)]
     pub unload_time_s: f64,
+    /// wall-clock silence the link must also have before it counts as lost [s]
+    #[arg(long, value_name = "S", default_value_t = crate::worker::LINK_MIN_WALL_S)]
+    pub link_min_wall_s: f64,
 }
 
 /// The experiments.
@@ -154,6 +157,14 @@ pub fn run(cli: Cli) -> Result<()> {
                     ..AgentParams::default()
                 },
             )?;
+            anyhow::ensure!(
+                a.link_min_wall_s.is_finite() && a.link_min_wall_s >= 0.0,
+                "--link-min-wall-s: must be a finite number ≥ 0"
+            );
+            let cfg = crate::worker::WorkerConfig {
+                link_min_wall_s: a.link_min_wall_s,
+                ..cfg
+            };
             crate::worker::run(&cfg)
         }
         Command::Bench(a) => {

@@ -37,7 +37,14 @@ pub struct WorkerConfig {
     pub agent: AgentParams,
     /// control parameters
     pub robot: RobotParams,
+    /// wall-clock silence the link must also have before it counts as lost [s]: at high time
+    /// scales 1.5 s of simulated silence is only tens of ms of wall time, which a scheduler
+    /// hiccup on a loaded machine can produce
+    pub link_min_wall_s: f64,
 }
+
+/// Default of [`WorkerConfig::link_min_wall_s`] [s].
+pub const LINK_MIN_WALL_S: f64 = 0.5;
 
 impl WorkerConfig {
     /// From the command line's values: `robots` None is the one-robot form (`--robot-id`).
@@ -89,6 +96,7 @@ impl WorkerConfig {
             starts,
             agent,
             robot: RobotParams::default(),
+            link_min_wall_s: LINK_MIN_WALL_S,
         })
     }
 }
@@ -223,10 +231,13 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
         // a worker that falls behind the clock still waits 1.5 s of its time; at 0: wall time
         // (sim time then stalls with the acks)
         let silence_s = last_heartbeat.map(|(t, at_step)| {
-            if cfg.time_scale > 0.0 {
+            let wall = t.elapsed().as_secs_f64();
+            if wall < cfg.link_min_wall_s {
+                0.0
+            } else if cfg.time_scale > 0.0 {
                 (steps - at_step) as f64 * dt
             } else {
-                t.elapsed().as_secs_f64()
+                wall
             }
         });
         for a in &mut agents {

@@ -328,6 +328,9 @@ fn link_loss_holds_returns_and_recovers() {
         "50",
         "--link-return-after-s",
         "5",
+        // 1.5 s of sim time is 30 ms of wall time at 50×: no wall-clock floor for this test
+        "--link-min-wall-s",
+        "0",
     ]);
     m.command(|c| zigzag(c, 0, 14, 100.0));
     m.pump_until("sweeping", LIMIT, |m| {
