@@ -123,15 +123,52 @@ struct EventOut<'a> {
     publisher: &'a iceoryx2::port::publisher::Publisher<ipc::Service, RobotEvent, ()>,
     seq: u64,
     sent: u64,
+    /// the latest run-lifecycle events, replayed to a new mothership
+    recent: std::collections::VecDeque<RobotEvent>,
 }
+
+/// Run-lifecycle events kept for a new mothership (a crashed one may have lost them before
+/// storing them). Replaying them is harmless: the mothership applies each at most once.
+const REPLAYED_EVENTS: usize = 256;
 
 impl EventOut<'_> {
     fn publish(&mut self, mut e: RobotEvent) {
         self.seq += 1;
         e.seq = self.seq;
+        if matches!(
+            EventKind::from_u32(e.kind),
+            Some(
+                EventKind::RunStarted
+                    | EventKind::WaypointReached
+                    | EventKind::RunFinished
+                    | EventKind::HopperFull
+                    | EventKind::Aborted
+            )
+        ) {
+            if self.recent.len() == REPLAYED_EVENTS {
+                self.recent.pop_front();
+            }
+            self.recent.push_back(e);
+        }
+        self.send(e);
+    }
+
+    fn send(&mut self, e: RobotEvent) {
         match self.publisher.send_copy(e) {
             Ok(_) => self.sent += 1,
             Err(err) => tracing::warn!(?err, kind = e.kind, "event not sent"),
+        }
+    }
+
+    /// Sends the kept lifecycle events again, with their original sequence numbers.
+    fn replay(&mut self) {
+        let recent: Vec<RobotEvent> = self.recent.iter().copied().collect();
+        tracing::info!(
+            events = recent.len(),
+            "new mothership: replaying run events"
+        );
+        for e in recent {
+            self.send(e);
         }
     }
 }
@@ -173,6 +210,7 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
         publisher: &ports.events,
         seq: 0,
         sent: 0,
+        recent: std::collections::VecDeque::with_capacity(REPLAYED_EVENTS),
     };
     let pid = std::process::id();
     events.publish(RobotEvent {
@@ -192,6 +230,7 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
     let mut batch_seq: u64 = 0;
     let mut acked: u64 = 0;
     let mut last_heartbeat: Option<Instant> = None;
+    let mut heartbeat_seq: u64 = 0;
     let due = |k: u64| period.map(|p| t0 + p.mul_f64(k as f64));
 
     'main: loop {
@@ -216,7 +255,18 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
             .map_err(|e| anyhow!("heartbeat receive: {e:?}"))?
         {
             last_heartbeat = Some(Instant::now());
-            acked = acked.max(h.acked_state_seq);
+            if h.seq <= heartbeat_seq {
+                // a new mothership (restarted, re-attaching to us: its heartbeats count from 1
+                // again). It has seen none of our batches, so open a fresh flow-control window
+                // (at time scale 0 neither side would send again otherwise), and replay the run
+                // events its predecessor may have died before storing.
+                acked = batch_seq;
+                events.replay();
+                notify(&ports)?;
+            } else {
+                acked = acked.max(h.acked_state_seq);
+            }
+            heartbeat_seq = h.seq;
         }
         // sim time at a time scale, wall time at 0 (sim time then stalls with the acks)
         let silence_s = last_heartbeat.map(|t| {
