@@ -410,6 +410,7 @@ fn run(
     let mut dirty = true;
     let mut woken: Vec<usize> = Vec::with_capacity(workers.len());
     let time_scale_zero = config.time_scale == 0.0;
+    let mut last_iteration = Instant::now();
     let emit = |backend: &FleetBackend, ev: FleetEvent| {
         let _ = backend.events.send(ev.clone());
         let _ = backend.mission_events.send(ev);
@@ -434,6 +435,21 @@ fn run(
         }
         let now = Instant::now();
         let now_ns = shm::unix_ns();
+        // A mothership that was itself not running (SIGSTOP, a stalled host) heard nothing in
+        // that gap: the silence is its own, not the workers'. Count it from now, or healthy
+        // workers would be declared lost and restarted (exits and dead nodes still count).
+        if now.duration_since(last_iteration) > LOST_AFTER / 2 {
+            tracing::warn!(
+                gap_ms = now.duration_since(last_iteration).as_millis() as u64,
+                "the fleet thread did not run for a while; worker silence counted from now"
+            );
+            for w in &mut workers {
+                if let Some(t) = w.last_state.as_mut() {
+                    *t = now;
+                }
+            }
+        }
+        last_iteration = now;
 
         // 1. states and events from the workers that woke us
         for &wi in &woken {
