@@ -6,11 +6,13 @@
 //! shared-memory files.
 
 use anyhow::{Context, Result, bail};
+use futures_util::StreamExt;
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// The write token every test mothership is started with.
@@ -56,6 +58,10 @@ pub struct Options {
     pub time_scale: f64,
     /// extra mothership arguments
     pub extra: Vec<String>,
+    /// append the mothership's stderr (and its workers') to this file instead of inheriting it
+    pub stderr: Option<PathBuf>,
+    /// `RUST_LOG` for the mothership (default: the test's own, else `warn`)
+    pub rust_log: Option<String>,
 }
 
 impl Default for Options {
@@ -65,6 +71,8 @@ impl Default for Options {
             robots_per_worker: 1,
             time_scale: 0.0,
             extra: Vec::new(),
+            stderr: None,
+            rust_log: None,
         }
     }
 }
@@ -81,6 +89,8 @@ pub struct Mothership {
     pub db: PathBuf,
     /// its working directory (removed on drop)
     pub dir: PathBuf,
+    /// the line the mothership printed when it started listening
+    pub listening_line: String,
     options: Options,
     http: reqwest::Client,
 }
@@ -98,6 +108,7 @@ impl Mothership {
             instance,
             db,
             dir,
+            listening_line: String::new(),
             options,
             http: reqwest::Client::builder()
                 .timeout(Duration::from_secs(30))
@@ -130,11 +141,26 @@ impl Mothership {
             .current_dir(&self.dir)
             .env(
                 "RUST_LOG",
-                std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into()),
+                self.options
+                    .rust_log
+                    .clone()
+                    .unwrap_or_else(|| std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into())),
             )
             .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit());
+            .stdout(Stdio::piped());
+        match &self.options.stderr {
+            Some(path) => {
+                let f = std::fs::OpenOptions::new()
+                    .create(true)
+                    .append(true)
+                    .open(path)
+                    .with_context(|| format!("opening {}", path.display()))?;
+                cmd.stderr(f);
+            }
+            None => {
+                cmd.stderr(Stdio::inherit());
+            }
+        }
         let mut child = cmd
             .spawn()
             .with_context(|| format!("starting {}", bin.display()))?;
@@ -152,15 +178,16 @@ impl Mothership {
                         .next()
                         .unwrap_or("")
                         .trim_end_matches('/');
-                    let _ = tx.send(url.to_string());
+                    let _ = tx.send((url.to_string(), line.clone()));
                     sent = true;
                 }
             }
         });
-        let base = rx
+        let (base, line) = rx
             .recv_timeout(Duration::from_secs(60))
             .context("the mothership did not say where it listens within 60 s")?;
         self.base = base;
+        self.listening_line = line;
         self.child = Some(child);
         Ok(())
     }
@@ -300,6 +327,112 @@ impl Drop for Mothership {
         std::thread::sleep(Duration::from_millis(50));
         skimmer_proto::shm::remove_instance_files(&self.instance);
         let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// A WebSocket `/api/v1/telemetry` client recording every frame with its arrival time, in a
+/// background task (so nothing is missed while the test does other things).
+#[derive(Debug)]
+pub struct Telemetry {
+    frames: Arc<Mutex<Vec<(Instant, Value)>>>,
+    task: tokio::task::JoinHandle<()>,
+}
+
+impl Telemetry {
+    /// Connects to `m`'s telemetry at `hz` frames per second.
+    pub async fn connect(m: &Mothership, hz: u32) -> Result<Self> {
+        let url = format!("ws://127.0.0.1:{}/api/v1/telemetry?hz={hz}", m.port());
+        let (mut ws, _) = tokio_tungstenite::connect_async(&url)
+            .await
+            .with_context(|| format!("connecting {url}"))?;
+        let frames = Arc::new(Mutex::new(Vec::new()));
+        let f = frames.clone();
+        let task = tokio::spawn(async move {
+            while let Some(Ok(msg)) = ws.next().await {
+                let now = Instant::now();
+                let Ok(text) = msg.to_text() else { continue };
+                if let Ok(v) = serde_json::from_str::<Value>(text) {
+                    f.lock().unwrap_or_else(|e| e.into_inner()).push((now, v));
+                }
+            }
+        });
+        Ok(Self { frames, task })
+    }
+
+    /// Every frame so far, with its arrival time.
+    pub fn frames(&self) -> Vec<(Instant, Value)> {
+        self.frames
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+
+    /// Every event (the frames' `event` objects) so far, with arrival times.
+    pub fn events(&self) -> Vec<(Instant, Value)> {
+        self.frames()
+            .into_iter()
+            .filter(|(_, v)| v["type"] == "event")
+            .map(|(t, v)| (t, v["event"].clone()))
+            .collect()
+    }
+
+    /// The latest state of `robot` seen, if any.
+    pub fn last_state(&self, robot: &str) -> Option<Value> {
+        let frames = self.frames.lock().unwrap_or_else(|e| e.into_inner());
+        frames.iter().rev().find_map(|(_, v)| {
+            (v["type"] == "state")
+                .then(|| {
+                    v["robots"]
+                        .as_array()?
+                        .iter()
+                        .find(|r| r["robot_id"] == robot)
+                        .cloned()
+                })
+                .flatten()
+        })
+    }
+
+    /// Waits for the first event (from frame index `from` of [`Telemetry::frames`] on) matching
+    /// `pred`.
+    pub async fn wait_event(
+        &self,
+        from: usize,
+        pred: impl Fn(&Value) -> bool,
+        timeout: Duration,
+    ) -> Result<(Instant, Value)> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            {
+                let frames = self.frames.lock().unwrap_or_else(|e| e.into_inner());
+                if let Some((t, v)) = frames
+                    .iter()
+                    .skip(from)
+                    .find(|(_, v)| v["type"] == "event" && pred(&v["event"]))
+                {
+                    return Ok((*t, v["event"].clone()));
+                }
+            }
+            if Instant::now() > deadline {
+                bail!("no matching event within {timeout:?}");
+            }
+            tokio::time::sleep(Duration::from_millis(2)).await;
+        }
+    }
+
+    /// Number of frames so far.
+    pub fn len(&self) -> usize {
+        self.frames.lock().unwrap_or_else(|e| e.into_inner()).len()
+    }
+
+    /// No frames yet.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+impl Drop for Telemetry {
+    fn drop(&mut self) {
+        self.task.abort();
     }
 }
 
