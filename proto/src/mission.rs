@@ -24,10 +24,32 @@ pub struct TrashMap {
     /// always `local`
     pub frame: Frame,
     /// where runs start and end (unloading point), `[x, y]` [m]
-    #[schema(value_type = Vec<f64>)]
+    #[schema(value_type = Vec<f64>, min_items = 2, max_items = 2)]
     pub mothership: Waypoint,
     /// the trash regions
     pub regions: Vec<Region>,
+}
+
+/// A point `[x, y]` [m] (the OpenAPI form of [`Waypoint`]: exactly two numbers).
+#[derive(Debug)]
+pub struct PointSchema;
+
+impl utoipa::PartialSchema for PointSchema {
+    fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+        use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, Type};
+        ArrayBuilder::new()
+            .items(ObjectBuilder::new().schema_type(Type::Number))
+            .min_items(Some(2))
+            .max_items(Some(2))
+            .description(Some("`[x, y]` [m]"))
+            .into()
+    }
+}
+
+impl utoipa::ToSchema for PointSchema {
+    fn name() -> std::borrow::Cow<'static, str> {
+        "Point".into()
+    }
 }
 
 /// One trash region: a simple polygon minus simple holes, with a uniform surface density.
@@ -35,11 +57,11 @@ pub struct TrashMap {
 #[serde(deny_unknown_fields)]
 pub struct Region {
     /// outer ring, `[x, y]` [m], either orientation, closing point optional
-    #[schema(value_type = Vec<Vec<f64>>)]
+    #[schema(value_type = Vec<PointSchema>)]
     pub polygon: Vec<Waypoint>,
     /// rings that hold no trash and must not be crossed by lanes (islands, moored boats) [m]
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    #[schema(value_type = Vec<Vec<Vec<f64>>>)]
+    #[schema(value_type = Vec<Vec<PointSchema>>)]
     pub holes: Vec<Vec<Waypoint>>,
     /// floating trash per unit surface [kg/m²]
     pub density_kg_per_m2: f64,

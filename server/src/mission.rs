@@ -367,8 +367,9 @@ pub struct TrashView {
     /// the summary
     #[serde(flatten)]
     pub summary: TrashSummary,
-    /// remaining mass per cell, row-major from the south-west (`iy * nx + ix`), rounded to 1 g [kg]
-    pub remaining_kg: Vec<f32>,
+    /// remaining mass per cell, row-major from the south-west (`iy * nx + ix`), rounded to 1 g
+    /// [kg] (`cells_kg`: `remaining_kg` is the summary's total, flattened beside it)
+    pub cells_kg: Vec<f32>,
 }
 
 /// What a robot is doing for the missions.
@@ -768,7 +769,7 @@ impl Missions {
             mission_id: id,
             origin: m.raster.origin,
             summary: Self::trash_summary(&m.raster),
-            remaining_kg: m
+            cells_kg: m
                 .raster
                 .mass_kg
                 .iter()

@@ -176,7 +176,7 @@ async fn mission_reaches_done_and_websocket_follows() {
     // the raster and the tracks
     let (s, tr) = t.get(&format!("/missions/{id}/trash")).await;
     assert_eq!(s, 200);
-    let cells = tr["remaining_kg"].as_array().unwrap().len() as u64;
+    let cells = tr["cells_kg"].as_array().unwrap().len() as u64;
     assert_eq!(
         cells,
         tr["nx"].as_u64().unwrap() * tr["ny"].as_u64().unwrap()

@@ -1,7 +1,7 @@
 //! `/missions` and `/plan`.
 
 use axum::Json;
-use axum::extract::{Path, Query, State};
+use axum::extract::{Query, State};
 use axum::http::StatusCode;
 use axum::http::header::LOCATION;
 use axum::response::IntoResponse;
@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use skimmer_proto::{Fleet, Plan, PlanRequest, PlannerParams, RobotSpec, TrashMap};
 
 use super::auth::WriteAuth;
-use super::error::{ApiError, ApiJson, ErrorBody};
+use super::error::{ApiError, ApiJson, ErrorBody, IdPath};
 use super::{AppState, parse_id};
 use crate::mission::{MissionDetail, MissionError, MissionSummary, TrashView};
 use crate::plan::{self, PlanError};
@@ -67,8 +67,10 @@ pub struct TracksView {
 /// `?limit=` of the tracks route.
 #[derive(Debug, Clone, Deserialize, utoipa::IntoParams)]
 #[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 pub struct TracksQuery {
     /// most samples returned (1..=1000000, default 100000)
+    #[param(minimum = 1, maximum = 1_000_000)]
     pub limit: Option<u64>,
 }
 
@@ -194,7 +196,7 @@ pub async fn list(State(state): State<AppState>) -> Json<Vec<MissionSummary>> {
         (status = 404, description = "no such mission", body = ErrorBody)))]
 pub async fn get(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    IdPath(id): IdPath,
 ) -> Result<Json<MissionDetail>, ApiError> {
     let id = parse_id(&id, "mission")?;
     state
@@ -212,7 +214,7 @@ pub async fn get(
         (status = 404, description = "no such mission", body = ErrorBody)))]
 pub async fn trash(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    IdPath(id): IdPath,
 ) -> Result<Json<TrashView>, ApiError> {
     let id = parse_id(&id, "mission")?;
     state
@@ -231,7 +233,7 @@ pub async fn trash(
         (status = 404, description = "no such mission", body = ErrorBody)))]
 pub async fn tracks(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    IdPath(id): IdPath,
     q: Result<Query<TracksQuery>, axum::extract::rejection::QueryRejection>,
 ) -> Result<Json<TracksView>, ApiError> {
     let id = parse_id(&id, "mission")?;
@@ -262,7 +264,7 @@ pub async fn tracks(
 pub async fn cancel(
     State(state): State<AppState>,
     _auth: WriteAuth,
-    Path(id): Path<String>,
+    IdPath(id): IdPath,
 ) -> Result<Json<MissionSummary>, ApiError> {
     let id = parse_id(&id, "mission")?;
     match state.missions.cancel(id) {

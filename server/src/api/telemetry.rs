@@ -247,7 +247,7 @@ pub fn parse_query(q: Option<&str>, fleet: &FleetHandle) -> Result<TelemetryQuer
 /// Telemetry over WebSocket: state frames at `hz`, events as they happen (see the module doc).
 #[utoipa::path(get, path = "/api/v1/telemetry", tag = "telemetry",
     params(
-        ("hz" = Option<u32>, Query, description = "state frames per second, 1..=100 (default 20)"),
+        ("hz" = Option<u32>, Query, minimum = 1, maximum = 100, description = "state frames per second, 1..=100 (default 20)"),
         ("robots" = Option<String>, Query, description = "comma-separated robot ids (default all)")),
     responses(
         (status = 101, description = "WebSocket upgrade; JSON text frames"),
