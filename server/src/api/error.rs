@@ -189,3 +189,22 @@ where
         parse_json(&bytes).map(|v| OptionalJson(Some(v)))
     }
 }
+
+/// The `{id}` of a route as a string; an id that is not valid UTF-8 (or otherwise not a path
+/// segment axum can decode) is an unknown one: a 404 JSON error, not axum's plain-text 400.
+#[derive(Debug, Clone)]
+pub struct IdPath(pub String);
+
+impl<S: Send + Sync> axum::extract::FromRequestParts<S> for IdPath {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(
+        parts: &mut axum::http::request::Parts,
+        state: &S,
+    ) -> Result<Self, Self::Rejection> {
+        axum::extract::Path::<String>::from_request_parts(parts, state)
+            .await
+            .map(|axum::extract::Path(id)| IdPath(id))
+            .map_err(|_| ApiError::not_found("no such id (malformed)"))
+    }
+}

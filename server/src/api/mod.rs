@@ -115,7 +115,13 @@ pub fn router(state: AppState, body_limit_bytes: usize) -> Router {
         .layer(CatchPanicLayer::custom(|_| {
             axum::response::IntoResponse::into_response(ApiError::internal("handler panicked"))
         }))
-        .layer(TraceLayer::new_for_http())
+        // the span names the path only: a query string may carry what a client should not have
+        // put there (a token), and logs must not repeat it
+        .layer(
+            TraceLayer::new_for_http().make_span_with(|req: &axum::http::Request<_>| {
+                tracing::debug_span!("request", method = %req.method(), path = %req.uri().path())
+            }),
+        )
         .layer(SetSensitiveRequestHeadersLayer::new([AUTHORIZATION]))
 }
 

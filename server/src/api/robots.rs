@@ -1,14 +1,14 @@
 //! `/robots`.
 
 use axum::Json;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::StatusCode;
 use serde::Serialize;
 use skimmer_proto::RobotSpec;
 
 use super::AppState;
 use super::auth::WriteAuth;
-use super::error::{ApiError, ErrorBody};
+use super::error::{ApiError, ErrorBody, IdPath};
 use crate::fleet::{FleetCommand, FleetError, RobotTelemetry};
 use crate::mission::RobotAssignment;
 
@@ -70,7 +70,7 @@ pub async fn list(State(state): State<AppState>) -> Json<Vec<RobotInfo>> {
         (status = 404, description = "no such robot", body = ErrorBody)))]
 pub async fn get(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    IdPath(id): IdPath,
 ) -> Result<Json<RobotInfo>, ApiError> {
     let spec = state
         .fleet
@@ -125,7 +125,7 @@ fn command(
 pub async fn pause(
     State(state): State<AppState>,
     _auth: WriteAuth,
-    Path(id): Path<String>,
+    IdPath(id): IdPath,
 ) -> Result<(StatusCode, Json<CommandAccepted>), ApiError> {
     command(&state, id, "pause", |robot_id| FleetCommand::Pause {
         robot_id,
@@ -142,7 +142,7 @@ pub async fn pause(
 pub async fn resume(
     State(state): State<AppState>,
     _auth: WriteAuth,
-    Path(id): Path<String>,
+    IdPath(id): IdPath,
 ) -> Result<(StatusCode, Json<CommandAccepted>), ApiError> {
     command(&state, id, "resume", |robot_id| FleetCommand::Resume {
         robot_id,
@@ -160,7 +160,7 @@ pub async fn resume(
 pub async fn go_home(
     State(state): State<AppState>,
     _auth: WriteAuth,
-    Path(id): Path<String>,
+    IdPath(id): IdPath,
 ) -> Result<(StatusCode, Json<CommandAccepted>), ApiError> {
     command(&state, id, "return", |robot_id| FleetCommand::ReturnHome {
         robot_id,
