@@ -11,3 +11,5 @@ echo "== cargo build (the binaries the end-to-end tests run)"
 cargo build --workspace --bins --locked
 echo "== cargo test"
 cargo test --workspace --locked
+echo "== schemathesis: fuzz the API from its OpenAPI document (venv in .venv/)"
+scripts/fuzz-api.sh
