@@ -132,8 +132,21 @@ fn handle(bytes: &[u8]) {
                 fleet: Fleet { robots },
                 params: req.params.unwrap_or_default(),
             };
-            if let Err(e) = plan::plan(&pr) {
-                assert!(!e.to_string().is_empty());
+            match plan::plan(&pr) {
+                // an accepted map has finite figures (JSON has no NaN: they would be null)
+                Ok(p) => {
+                    let t = &p.totals;
+                    for v in [
+                        t.area_m2,
+                        t.trash_kg,
+                        t.planned_trash_kg,
+                        t.total_length_m,
+                        t.makespan_s,
+                    ] {
+                        assert!(v.is_finite(), "{t:?}");
+                    }
+                }
+                Err(e) => assert!(!e.to_string().is_empty()),
             }
         }
     }
@@ -181,6 +194,31 @@ proptest! {
             Ok(p) => prop_assert!(p.totals.planned_trash_kg.is_finite()),
             Err(e) => prop_assert!(!e.to_string().is_empty()),
         }
+    }
+}
+
+#[test]
+fn coordinates_beyond_1e8_m_are_rejected() {
+    for (poly, ms) in [
+        (
+            json!([[0, 0], [1e300, 0], [1e300, 1e300], [0, 1e300]]),
+            json!([0, 0]),
+        ),
+        (
+            json!([[0, 0], [10, 0], [10, 10], [0, 10]]),
+            json!([-1.7e308, 0]),
+        ),
+    ] {
+        let m = json!({"frame": "local", "mothership": ms,
+            "regions": [{"polygon": poly, "density_kg_per_m2": 0.1}]});
+        let loaded = plan::load::map_from_str(&m.to_string()).unwrap();
+        let pr = PlanRequest {
+            map: loaded.map,
+            fleet: Fleet::default(),
+            params: PlannerParams::default(),
+        };
+        let e = plan::plan(&pr).unwrap_err().to_string();
+        assert!(e.contains("1e8 m"), "{e}");
     }
 }
 

@@ -10,6 +10,12 @@ pub enum Problem {
         /// index of the point in its ring
         index: usize,
     },
+    /// a coordinate farther than [`crate::plan::validate::MAX_COORD_M`] from the origin
+    #[error("point {index} is more than 1e8 m from the origin")]
+    TooFar {
+        /// index of the point
+        index: usize,
+    },
     /// a ring with fewer than 3 distinct points
     #[error("has {0} distinct points, at least 3 are needed")]
     TooFewPoints(usize),

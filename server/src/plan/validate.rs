@@ -23,12 +23,22 @@ pub struct CleanRegion {
     pub density_kg_per_m2: f64,
 }
 
+/// Largest coordinate accepted [m] (a local frame of 100 000 km): beyond it areas and lengths
+/// overflow to infinity (a map at ±1.8e308 was accepted with NaN totals; found by schemathesis).
+pub const MAX_COORD_M: f64 = 1e8;
+
 fn ring(at: &str, r: &[P]) -> Result<Vec<P>, PlanError> {
     if let Some(index) = r
         .iter()
         .position(|p| !p[0].is_finite() || !p[1].is_finite())
     {
         return Err(PlanError::invalid(at, Problem::NonFinite { index }));
+    }
+    if let Some(index) = r
+        .iter()
+        .position(|p| p[0].abs() > MAX_COORD_M || p[1].abs() > MAX_COORD_M)
+    {
+        return Err(PlanError::invalid(at, Problem::TooFar { index }));
     }
     let c = clean_ring(r);
     let mut distinct = c.clone();
@@ -58,6 +68,12 @@ pub fn map(m: &TrashMap, label: &dyn Fn(usize) -> String) -> Result<Vec<CleanReg
         return Err(PlanError::invalid(
             "mothership",
             Problem::NonFinite { index: 0 },
+        ));
+    }
+    if m.mothership.iter().any(|v| v.abs() > MAX_COORD_M) {
+        return Err(PlanError::invalid(
+            "mothership",
+            Problem::TooFar { index: 0 },
         ));
     }
     let mut out = Vec::with_capacity(m.regions.len());
