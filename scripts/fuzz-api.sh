@@ -32,7 +32,7 @@ done
 [ -n "$URL" ] || { echo "the mothership did not start"; cat "$TMP/err.txt"; exit 1; }
 .venv/bin/schemathesis --config-file scripts/schemathesis.toml run "$URL/api/v1/openapi.json" \
     --url "$URL" -H "Authorization: Bearer fuzz-token" --checks all \
-    --max-examples "$EXAMPLES" --seed 6 --workers 2 --request-timeout 20
+    --max-examples "$EXAMPLES" --seed 6 --workers 1 --request-timeout 20
 if grep -q "panicked" "$TMP/err.txt"; then
     echo "the mothership panicked:"; grep -A5 panicked "$TMP/err.txt"; exit 1
 fi
