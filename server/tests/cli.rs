@@ -57,8 +57,15 @@ fn bad_input_is_one_line_and_non_zero() {
 }
 
 #[test]
-fn no_subcommand_says_the_server_is_not_there_yet() {
-    let out = mothership(&[]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("use `mothership plan`"));
+fn no_subcommand_is_the_server_and_its_bad_options_fail_before_it_starts() {
+    // (the server itself is started by the end-to-end tests; a bad option must stop it before it
+    // binds a port or spawns a worker)
+    let out = mothership(&["--port", "0", "--time-scale", "inf"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--time-scale: must be a finite number"),
+        "{err}"
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).is_empty());
 }
