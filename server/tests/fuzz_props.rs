@@ -223,6 +223,26 @@ fn coordinates_beyond_1e8_m_are_rejected() {
 }
 
 #[test]
+fn a_tiny_hold_is_a_clean_error_not_millions_of_runs() {
+    let loaded = plan::load::map_from_str(&good()["map"].to_string()).unwrap();
+    let pr = PlanRequest {
+        map: loaded.map,
+        fleet: Fleet {
+            robots: vec![RobotSpec {
+                id: "r1".into(),
+                capacity_kg: 1e-6,
+                ..RobotSpec::default()
+            }],
+        },
+        params: PlannerParams::default(),
+    };
+    let t = std::time::Instant::now();
+    let e = plan::plan(&pr).unwrap_err().to_string();
+    assert!(e.contains("runs"), "{e}");
+    assert!(t.elapsed().as_secs() < 5);
+}
+
+#[test]
 fn the_good_request_plans() {
     let b = good().to_string();
     let req = parse_json::<MissionRequest>(b.as_bytes()).unwrap();

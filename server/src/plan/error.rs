@@ -76,6 +76,18 @@ pub enum PlanError {
         /// swath used [m]
         intake_width_m: f64,
     },
+    /// the run count guard ([`crate::plan::MAX_RUNS`])
+    #[error(
+        "the map needs at least {runs} runs with a hold of {capacity_kg} kg, more than the limit of {limit}"
+    )]
+    TooManyRuns {
+        /// runs needed at least
+        runs: f64,
+        /// limit
+        limit: u64,
+        /// the smallest hold [kg]
+        capacity_kg: f64,
+    },
     /// the input is not valid JSON of the expected shape
     #[error("{what}: {message}")]
     Parse {

@@ -29,6 +29,9 @@ use split::{Piece, SweepCell};
 
 /// Limit on the number of lanes of one plan.
 pub const MAX_LANES: u64 = 1_000_000;
+/// Limit on the number of runs of one plan (trash ÷ the smallest hold): a hold of 1 mg on a
+/// 40 kg map would need 4·10⁷ runs and exhaust the memory (found by fuzz_props).
+pub const MAX_RUNS: u64 = 10_000;
 
 /// A plan with the figures that explain it.
 #[derive(Debug, Clone)]
@@ -147,6 +150,14 @@ pub fn plan_detailed(
             cells.push((ri, c, phi));
         }
     }
+    let min_runs = (trash_kg / cap).ceil();
+    if min_runs > MAX_RUNS as f64 {
+        return Err(PlanError::TooManyRuns {
+            runs: min_runs,
+            limit: MAX_RUNS,
+            capacity_kg: cap,
+        });
+    }
     let mut uncovered_m2 = 0.0;
     let sweep_cells: Vec<SweepCell> = cells
         .iter()
@@ -250,6 +261,23 @@ pub fn plan_detailed(
         }
     }
     totals.makespan_s = robot_plans.iter().map(|r| r.time_s).fold(0.0, f64::max);
+    // extreme but finite inputs (a look-ahead of 1e308 m, say) can overflow the time model: a
+    // plan with an infinite figure is refused, not served as JSON null (found by fuzz_props)
+    let figures = [
+        totals.area_m2,
+        totals.trash_kg,
+        totals.planned_trash_kg,
+        totals.total_length_m,
+        totals.makespan_s,
+    ];
+    if figures.iter().any(|v| !v.is_finite()) {
+        return Err(PlanError::invalid(
+            "params",
+            Problem::Other(format!(
+                "the plan's figures overflow (area, trash, length, makespan: {figures:?}); use realistic values"
+            )),
+        ));
+    }
     Ok(Planned {
         plan: Plan {
             robots: robot_plans,
