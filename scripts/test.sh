@@ -11,5 +11,8 @@ echo "== cargo build (the binaries the end-to-end tests run)"
 cargo build --workspace --bins --locked
 echo "== cargo test"
 cargo test --workspace --locked
+echo "== schemathesis: fuzz the API from its OpenAPI document (venv in .venv/)"
+scripts/fuzz-api.sh
 echo "== browser end-to-end test (Chromium, playwright-core)"
 scripts/browser-e2e.sh
+

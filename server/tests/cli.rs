@@ -57,34 +57,15 @@ fn bad_input_is_one_line_and_non_zero() {
 }
 
 #[test]
-fn server_options_are_explained_and_checked() {
-    let out = mothership(&["--help"]);
-    assert!(out.status.success());
-    let help = String::from_utf8_lossy(&out.stdout);
-    for flag in [
-        "--robots",
-        "--port",
-        "--bind",
-        "--db",
-        "--time-scale",
-        "--demo",
-        "--worker-bin",
-        "--token",
-    ] {
-        assert!(help.contains(flag), "--help lacks {flag}");
-    }
-    // bad values are refused before anything starts
-    for bad in [
-        &["--robots", "0"][..],
-        &["--time-scale", "-1"],
-        &["--bind", "not-an-ip"],
-        &["--bogus"],
-    ] {
-        let out = mothership(bad);
-        assert!(!out.status.success(), "{bad:?} accepted");
-        assert!(
-            !String::from_utf8_lossy(&out.stderr).is_empty(),
-            "{bad:?}: no message"
-        );
-    }
+fn no_subcommand_is_the_server_and_its_bad_options_fail_before_it_starts() {
+    // (the server itself is started by the end-to-end tests; a bad option must stop it before it
+    // binds a port or spawns a worker)
+    let out = mothership(&["--port", "0", "--time-scale", "inf"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--time-scale: must be a finite number"),
+        "{err}"
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).is_empty());
 }

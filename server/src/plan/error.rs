@@ -10,6 +10,12 @@ pub enum Problem {
         /// index of the point in its ring
         index: usize,
     },
+    /// a coordinate farther than [`crate::plan::validate::MAX_COORD_M`] from the origin
+    #[error("point {index} is more than 1e8 m from the origin")]
+    TooFar {
+        /// index of the point
+        index: usize,
+    },
     /// a ring with fewer than 3 distinct points
     #[error("has {0} distinct points, at least 3 are needed")]
     TooFewPoints(usize),
@@ -69,6 +75,18 @@ pub enum PlanError {
         limit: u64,
         /// swath used [m]
         intake_width_m: f64,
+    },
+    /// the run count guard ([`crate::plan::MAX_RUNS`])
+    #[error(
+        "the map needs at least {runs} runs with a hold of {capacity_kg} kg, more than the limit of {limit}"
+    )]
+    TooManyRuns {
+        /// runs needed at least
+        runs: f64,
+        /// limit
+        limit: u64,
+        /// the smallest hold [kg]
+        capacity_kg: f64,
     },
     /// the input is not valid JSON of the expected shape
     #[error("{what}: {message}")]
