@@ -119,10 +119,12 @@ impl Mothership {
                 self.events.iter().map(|e| e.kind).collect::<Vec<_>>(),
                 self.modes
             );
-            self.ports()
+            // an error here is EINTR (another test's child exiting sends us SIGCHLD): the
+            // receive below and the time limit above cover it
+            let _ = self
+                .ports()
                 .to_server
-                .timed_wait(|_| {}, Duration::from_millis(5))
-                .unwrap();
+                .timed_wait(|_| {}, Duration::from_millis(5));
             let mut fresh = false;
             while let Some(b) = self.ports().state.receive().unwrap() {
                 fresh = true;
