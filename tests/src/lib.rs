@@ -5,6 +5,8 @@
 //! 127.0.0.1), so tests run in parallel; dropping it kills its processes and removes their
 //! shared-memory files.
 
+pub mod loadtest;
+
 use anyhow::{Context, Result, bail};
 use serde_json::Value;
 use std::io::{BufRead, BufReader};

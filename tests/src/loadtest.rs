@@ -1,0 +1,746 @@
+//! The fleet load test (issue 7): a real mothership with N robots in P worker processes, missions
+//! that keep them busy, C WebSocket clients at H Hz; measures deadline misses, latencies, ingest
+//! rate, CPU and memory, and checks them against targets. The `loadtest` binary is a thin
+//! command line over [`run`]; the smoke test calls [`run`] in-process with tiny numbers.
+
+use crate::{Mothership, Options};
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use futures_util::StreamExt;
+use serde::{Deserialize, Serialize};
+use serde_json::{Value, json};
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Headless fleet load test: starts a mothership (release binaries beside this one) with
+/// `--robots` robots in `--procs` worker processes, submits missions that keep every robot busy,
+/// attaches `--clients` WebSocket clients at `--hz`, measures for `--duration` seconds, prints a
+/// report and exits non-zero when a target is missed.
+#[derive(Debug, Clone, Parser, Serialize)]
+#[command(name = "loadtest", version)]
+pub struct LoadConfig {
+    /// robots in the fleet (r1…rN)
+    #[arg(long, default_value_t = 200)]
+    pub robots: usize,
+    /// worker processes; each hosts ceil(robots/procs) robots (`--robots-per-worker`)
+    #[arg(long, default_value_t = 4)]
+    pub procs: usize,
+    /// WebSocket telemetry clients
+    #[arg(long, default_value_t = 5)]
+    pub clients: usize,
+    /// state-frame rate of every client [Hz] (1..=100)
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub hz: u32,
+    /// measurement window [s] after the warm-up; with --until-done, the longest wait for the
+    /// missions
+    #[arg(long, default_value_t = 60.0)]
+    pub duration: f64,
+    /// warm-up after the missions are dispatched, not measured [s]
+    #[arg(long, default_value_t = 5.0)]
+    pub warmup: f64,
+    /// worker time scale: 1 real time, 0 as fast as the mothership acknowledges
+    #[arg(long, default_value_t = 1.0)]
+    pub time_scale: f64,
+    /// measure until every mission is done (headless throughput) instead of for --duration;
+    /// reports the sim-time to wall-time ratio and checks it against --min-sim-ratio
+    #[arg(long)]
+    pub until_done: bool,
+    /// robots per mission: the fleet is split into missions of this many robots, each over its
+    /// own square trash map
+    #[arg(long, default_value_t = 25)]
+    pub mission_robots: usize,
+    /// side of each mission's square trash map [m] (1000: 1 km²)
+    #[arg(long, default_value_t = 400.0)]
+    pub map_side_m: f64,
+    /// trash density of the maps [kg/m²]
+    #[arg(long, default_value_t = 0.05)]
+    pub density: f64,
+    /// hopper capacity given to every robot in the missions [kg] (smaller: more runs)
+    #[arg(long, default_value_t = 100.0)]
+    pub capacity_kg: f64,
+    /// target: largest share of 5 ms control steps that are late [%]
+    #[arg(long, default_value_t = 0.1)]
+    pub max_miss_pct: f64,
+    /// target: worker → server latency p99 [ms]
+    #[arg(long, default_value_t = 1.0)]
+    pub max_server_p99_ms: f64,
+    /// target: worker → WebSocket client latency p99 may exceed one frame period by this [ms]
+    #[arg(long, default_value_t = 10.0)]
+    pub ws_slack_ms: f64,
+    /// target with --until-done: smallest sim-time to wall-time ratio
+    #[arg(long, default_value_t = 500.0)]
+    pub min_sim_ratio: f64,
+    /// longest wait for every robot to come up [s]
+    #[arg(long, default_value_t = 120.0)]
+    pub up_timeout: f64,
+    /// print the report as JSON on stdout
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl Default for LoadConfig {
+    fn default() -> Self {
+        Self::parse_from(["loadtest"])
+    }
+}
+
+/// p50, p99 and max of a latency [ms], with the sample count.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct Latency {
+    /// samples
+    pub n: usize,
+    /// median [ms]
+    pub p50_ms: f64,
+    /// 99th percentile [ms]
+    pub p99_ms: f64,
+    /// largest [ms]
+    pub max_ms: f64,
+}
+
+impl Latency {
+    fn of(mut ns: Vec<u64>) -> Self {
+        if ns.is_empty() {
+            return Self::default();
+        }
+        ns.sort_unstable();
+        let q = |p: f64| ns[((ns.len() - 1) as f64 * p).round() as usize] as f64 / 1e6;
+        Self {
+            n: ns.len(),
+            p50_ms: q(0.5),
+            p99_ms: q(0.99),
+            max_ms: q(1.0),
+        }
+    }
+}
+
+/// CPU and memory of a set of processes over the window.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct ProcUse {
+    /// processes
+    pub processes: usize,
+    /// CPU over the window, summed over the processes [% of one core]
+    pub cpu_pct: f64,
+    /// resident memory at the end, summed [MiB]
+    pub rss_mib: f64,
+    /// peak resident memory, summed [MiB]
+    pub peak_rss_mib: f64,
+}
+
+/// What a load test measured.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct Report {
+    /// robots
+    pub robots: usize,
+    /// worker processes
+    pub procs: usize,
+    /// robots per worker process
+    pub robots_per_worker: usize,
+    /// WebSocket clients
+    pub clients: usize,
+    /// client rate [Hz]
+    pub hz: u32,
+    /// worker time scale
+    pub time_scale: f64,
+    /// measured wall time [s]
+    pub window_s: f64,
+    /// control steps in the window (summed over the workers)
+    pub steps: u64,
+    /// of which late
+    pub deadline_misses: u64,
+    /// late share [%]
+    pub deadline_miss_pct: f64,
+    /// worker publish → server receipt
+    pub worker_to_server: Latency,
+    /// worker publish → WebSocket client receipt
+    pub worker_to_ws: Latency,
+    /// state batches ingested per second
+    pub batches_per_s: f64,
+    /// robot states ingested per second (batches × robots per batch)
+    pub states_per_s: f64,
+    /// state frames received per second, over all clients
+    pub ws_frames_per_s: f64,
+    /// mean sim time advanced per wall second (robot sim seconds / wall seconds)
+    pub sim_to_wall: f64,
+    /// missions submitted
+    pub missions: usize,
+    /// missions done at the end
+    pub missions_done: usize,
+    /// runs finished at the end
+    pub runs_finished: usize,
+    /// the mothership process
+    pub server: ProcUse,
+    /// the worker processes
+    pub workers: ProcUse,
+    /// this harness
+    pub harness: ProcUse,
+    /// the machine's 1-minute load average at the start and the end
+    pub load_avg: [f64; 2],
+    /// errors seen (lost robots, closed WebSockets, failed requests, ...)
+    pub errors: Vec<String>,
+    /// targets missed
+    pub failures: Vec<String>,
+}
+
+impl Report {
+    /// Checks the targets of `cfg`; fills and returns [`Report::failures`].
+    pub fn check(&mut self, cfg: &LoadConfig) -> &[String] {
+        let mut f = Vec::new();
+        if self.steps == 0 {
+            f.push("no control steps measured".to_string());
+        }
+        if self.deadline_miss_pct >= cfg.max_miss_pct && cfg.time_scale > 0.0 {
+            f.push(format!(
+                "deadline misses {:.4} % ≥ {} %",
+                self.deadline_miss_pct, cfg.max_miss_pct
+            ));
+        }
+        if self.worker_to_server.n == 0 {
+            f.push("no worker → server latency samples".into());
+        } else if self.worker_to_server.p99_ms >= cfg.max_server_p99_ms && cfg.time_scale > 0.0 {
+            f.push(format!(
+                "worker → server p99 {:.3} ms ≥ {} ms",
+                self.worker_to_server.p99_ms, cfg.max_server_p99_ms
+            ));
+        }
+        let ws_limit = 1000.0 / f64::from(cfg.hz) + cfg.ws_slack_ms;
+        if cfg.clients > 0 {
+            if self.worker_to_ws.n == 0 {
+                f.push("no worker → WebSocket latency samples".into());
+            } else if self.worker_to_ws.p99_ms >= ws_limit && cfg.time_scale > 0.0 {
+                f.push(format!(
+                    "worker → WebSocket p99 {:.2} ms ≥ {ws_limit} ms",
+                    self.worker_to_ws.p99_ms
+                ));
+            }
+        }
+        if cfg.until_done {
+            if self.missions_done < self.missions {
+                f.push(format!(
+                    "{} of {} missions done",
+                    self.missions_done, self.missions
+                ));
+            }
+            if self.sim_to_wall < cfg.min_sim_ratio {
+                f.push(format!(
+                    "sim/wall {:.0}× < {}×",
+                    self.sim_to_wall, cfg.min_sim_ratio
+                ));
+            }
+        }
+        if !self.errors.is_empty() {
+            f.push(format!("{} errors", self.errors.len()));
+        }
+        self.failures = f;
+        &self.failures
+    }
+
+    /// A human-readable summary.
+    pub fn text(&self) -> String {
+        let l = |x: &Latency| {
+            format!(
+                "p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms ({} samples)",
+                x.p50_ms, x.p99_ms, x.max_ms, x.n
+            )
+        };
+        let p = |x: &ProcUse| {
+            format!(
+                "{:.1} % CPU, RSS {:.1} MiB (peak {:.1}) in {} process(es)",
+                x.cpu_pct, x.rss_mib, x.peak_rss_mib, x.processes
+            )
+        };
+        let mut s = format!(
+            "{} robots in {} worker process(es) ({} each), {} client(s) at {} Hz, time scale {}, \
+             {:.1} s measured, load {:.2} → {:.2}\n",
+            self.robots,
+            self.procs,
+            self.robots_per_worker,
+            self.clients,
+            self.hz,
+            self.time_scale,
+            self.window_s,
+            self.load_avg[0],
+            self.load_avg[1]
+        );
+        s += &format!(
+            "  deadline misses   {} of {} steps ({:.4} %)\n",
+            self.deadline_misses, self.steps, self.deadline_miss_pct
+        );
+        s += &format!("  worker → server   {}\n", l(&self.worker_to_server));
+        s += &format!("  worker → ws       {}\n", l(&self.worker_to_ws));
+        s += &format!(
+            "  ingest            {:.0} batches/s, {:.0} robot states/s; {:.1} ws frames/s\n",
+            self.batches_per_s, self.states_per_s, self.ws_frames_per_s
+        );
+        s += &format!("  sim/wall          {:.1}×\n", self.sim_to_wall);
+        s += &format!(
+            "  missions          {} of {} done, {} runs finished\n",
+            self.missions_done, self.missions, self.runs_finished
+        );
+        s += &format!("  server            {}\n", p(&self.server));
+        s += &format!("  workers           {}\n", p(&self.workers));
+        s += &format!("  harness           {}\n", p(&self.harness));
+        for e in &self.errors {
+            s += &format!("  error: {e}\n");
+        }
+        if self.failures.is_empty() {
+            s += "  targets: all met\n";
+        } else {
+            for f in &self.failures {
+                s += &format!("  MISSED: {f}\n");
+            }
+        }
+        s
+    }
+}
+
+/// The 1-minute load average.
+pub fn load_avg() -> f64 {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(f64::NAN)
+}
+
+/// (utime + stime [ticks], VmRSS [kB], VmHWM [kB]) of `pid`.
+fn proc_sample(pid: u32) -> Option<(u64, u64, u64)> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // fields after the command name, which is in parentheses and may hold spaces
+    let rest = stat.rsplit_once(')')?.1;
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // rest[0] is field 3 (state): utime is field 14, stime 15
+    let ticks = f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?;
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let kb = |key: &str| {
+        status
+            .lines()
+            .find(|l| l.starts_with(key))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|v| v.parse::<u64>().ok())
+            .unwrap_or(0)
+    };
+    Some((ticks, kb("VmRSS:"), kb("VmHWM:")))
+}
+
+fn clk_tck() -> f64 {
+    std::process::Command::new("getconf")
+        .arg("CLK_TCK")
+        .output()
+        .ok()
+        .and_then(|o| String::from_utf8_lossy(&o.stdout).trim().parse().ok())
+        .unwrap_or(100.0)
+}
+
+fn proc_use(pids: &[u32], before: &HashMap<u32, u64>, window_s: f64, tck: f64) -> ProcUse {
+    let mut u = ProcUse {
+        processes: pids.len(),
+        ..ProcUse::default()
+    };
+    for &pid in pids {
+        if let Some((ticks, rss, hwm)) = proc_sample(pid) {
+            let t0 = before.get(&pid).copied().unwrap_or(ticks);
+            u.cpu_pct += ticks.saturating_sub(t0) as f64 / tck / window_s.max(1e-9) * 100.0;
+            u.rss_mib += rss as f64 / 1024.0;
+            u.peak_rss_mib += hwm as f64 / 1024.0;
+        }
+    }
+    u
+}
+
+fn ticks_of(pids: &[u32]) -> HashMap<u32, u64> {
+    pids.iter()
+        .filter_map(|&p| proc_sample(p).map(|s| (p, s.0)))
+        .collect()
+}
+
+/// The counters of `/api/v1/metrics` this test reads.
+#[derive(Debug, Clone, Copy, Default)]
+struct Counters {
+    steps: f64,
+    misses: f64,
+    batches: f64,
+    lost: f64,
+    stalled: f64,
+}
+
+async fn counters(m: &Mothership) -> Result<Counters> {
+    let text = m
+        .http
+        .get(format!("{}/api/v1/metrics", m.base))
+        .send()
+        .await?
+        .text()
+        .await?;
+    let mut c = Counters::default();
+    for line in text.lines().filter(|l| !l.starts_with('#')) {
+        let Some((name, v)) = line.rsplit_once(' ') else {
+            continue;
+        };
+        let v: f64 = v.parse().unwrap_or(0.0);
+        match name {
+            "skimmer_control_steps_total" => c.steps = v,
+            "skimmer_control_deadline_misses_total" => c.misses = v,
+            "skimmer_states_received_total" => c.batches = v,
+            "skimmer_robots{health=\"lost\"}" => c.lost = v,
+            "skimmer_ws_clients_stalled_total" => c.stalled = v,
+            _ => {}
+        }
+    }
+    Ok(c)
+}
+
+/// A state frame, only the fields this test reads.
+#[derive(Deserialize)]
+struct Frame {
+    #[serde(default)]
+    robots: Vec<FrameRobot>,
+}
+
+#[derive(Deserialize)]
+struct FrameRobot {
+    publish_unix_ns: u64,
+    receive_unix_ns: u64,
+}
+
+/// What the WebSocket clients collect.
+#[derive(Debug, Default)]
+struct Collected {
+    /// worker → server [ns], each state once (from client 0)
+    server: Vec<u64>,
+    /// worker → client [ns], every robot of every frame of every client
+    ws: Vec<u64>,
+    frames: u64,
+    errors: Vec<String>,
+}
+
+fn unix_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+async fn ws_client(
+    url: String,
+    index: usize,
+    measuring: Arc<std::sync::atomic::AtomicBool>,
+    stop: Arc<std::sync::atomic::AtomicBool>,
+    out: Arc<Mutex<Collected>>,
+) {
+    use std::sync::atomic::Ordering;
+    let (mut ws, _) = match tokio_tungstenite::connect_async(&url).await {
+        Ok(x) => x,
+        Err(e) => {
+            lock(&out)
+                .errors
+                .push(format!("client {index}: connect: {e}"));
+            return;
+        }
+    };
+    let mut last_pub: Vec<u64> = Vec::new();
+    let mut server = Vec::new();
+    let mut lat = Vec::new();
+    let mut frames = 0u64;
+    while !stop.load(Ordering::Relaxed) {
+        let msg = match tokio::time::timeout(Duration::from_millis(500), ws.next()).await {
+            Err(_) => continue,
+            Ok(None) => {
+                lock(&out).errors.push(format!("client {index}: closed"));
+                break;
+            }
+            Ok(Some(Err(e))) => {
+                lock(&out).errors.push(format!("client {index}: {e}"));
+                break;
+            }
+            Ok(Some(Ok(m))) => m,
+        };
+        let arrived = unix_ns();
+        let Ok(text) = msg.to_text() else { continue };
+        if !text.starts_with("{\"type\":\"state\"") || !measuring.load(Ordering::Relaxed) {
+            continue;
+        }
+        let Ok(f) = serde_json::from_str::<Frame>(text) else {
+            lock(&out)
+                .errors
+                .push(format!("client {index}: unparsable state frame"));
+            continue;
+        };
+        frames += 1;
+        if last_pub.len() < f.robots.len() {
+            last_pub.resize(f.robots.len(), 0);
+        }
+        for (i, r) in f.robots.iter().enumerate() {
+            if r.publish_unix_ns == 0 {
+                continue; // not up yet
+            }
+            lat.push(arrived.saturating_sub(r.publish_unix_ns));
+            if index == 0 && last_pub[i] != r.publish_unix_ns {
+                last_pub[i] = r.publish_unix_ns;
+                server.push(r.receive_unix_ns.saturating_sub(r.publish_unix_ns));
+            }
+        }
+    }
+    let _ = ws.close(None).await;
+    let mut o = lock(&out);
+    o.server.extend(server);
+    o.ws.extend(lat);
+    o.frames += frames;
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The missions: the fleet in groups of `mission_robots`, each over its own square map north of
+/// the mothership.
+fn missions(cfg: &LoadConfig) -> Vec<Value> {
+    let ids: Vec<String> = (1..=cfg.robots).map(|i| format!("r{i}")).collect();
+    let l = cfg.map_side_m;
+    let (x0, y0) = (-l / 2.0, 10.0);
+    ids.chunks(cfg.mission_robots.max(1))
+        .map(|group| {
+            let fleet: Vec<Value> = group
+                .iter()
+                .map(|id| json!({"id": id, "capacity_kg": cfg.capacity_kg}))
+                .collect();
+            json!({
+                "map": {
+                    "frame": "local",
+                    "mothership": [0.0, 0.0],
+                    "regions": [{
+                        "polygon": [[x0, y0], [x0 + l, y0], [x0 + l, y0 + l], [x0, y0 + l]],
+                        "density_kg_per_m2": cfg.density
+                    }]
+                },
+                "fleet": fleet
+            })
+        })
+        .collect()
+}
+
+/// (missions done, runs finished) of the missions `ids`.
+async fn mission_progress(m: &Mothership, ids: &[u64]) -> Result<(usize, usize)> {
+    let v = m.get("/api/v1/missions").await?;
+    let mut done = 0;
+    let mut runs = 0;
+    for s in v.as_array().context("missions list")? {
+        if s["id"].as_u64().is_some_and(|id| ids.contains(&id)) {
+            done += usize::from(s["status"] == "done");
+            runs += s["runs_finished"].as_u64().unwrap_or(0) as usize;
+        }
+    }
+    Ok((done, runs))
+}
+
+/// Progress reporting: an indicatif bar on a terminal, nothing otherwise.
+pub trait Progress {
+    /// a new phase with `len` steps
+    fn phase(&self, msg: &str, len: u64);
+    /// position in the phase
+    fn set(&self, pos: u64);
+}
+
+/// No progress output.
+#[derive(Debug)]
+pub struct Quiet;
+
+impl Progress for Quiet {
+    fn phase(&self, _msg: &str, _len: u64) {}
+    fn set(&self, _pos: u64) {}
+}
+
+/// Runs the load test and checks its targets (the report's `failures`).
+pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    if cfg.robots == 0 || cfg.procs == 0 {
+        bail!("--robots and --procs must be at least 1");
+    }
+    if !cfg.duration.is_finite() || cfg.duration <= 0.0 || !cfg.warmup.is_finite() {
+        bail!("--duration must be > 0");
+    }
+    let per = cfg.robots.div_ceil(cfg.procs);
+    if per > 256 {
+        bail!("{per} robots per process: at most 256 (use more --procs)");
+    }
+    let procs = cfg.robots.div_ceil(per);
+    let load0 = load_avg();
+    progress.phase("starting the fleet", cfg.robots as u64);
+    let m = Mothership::start(Options {
+        robots: cfg.robots,
+        robots_per_worker: per,
+        time_scale: cfg.time_scale,
+        extra: Vec::new(),
+    })?;
+    eprintln!("loadtest: mothership at {}", m.base);
+    let up_deadline = Instant::now() + Duration::from_secs_f64(cfg.up_timeout);
+    loop {
+        let v = m.get("/api/v1/robots").await.unwrap_or(Value::Null);
+        let up = v
+            .as_array()
+            .map_or(0, |a| a.iter().filter(|r| r["health"] == "up").count());
+        progress.set(up as u64);
+        if up == cfg.robots {
+            break;
+        }
+        if Instant::now() > up_deadline {
+            bail!(
+                "{up} of {} robots up after {} s",
+                cfg.robots,
+                cfg.up_timeout
+            );
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+
+    // the clients first, then the missions
+    let measuring = Arc::new(AtomicBool::new(false));
+    let stop = Arc::new(AtomicBool::new(false));
+    let collected = Arc::new(Mutex::new(Collected::default()));
+    let url = format!("ws://127.0.0.1:{}/api/v1/telemetry?hz={}", m.port(), cfg.hz);
+    let clients: Vec<_> = (0..cfg.clients)
+        .map(|i| {
+            tokio::spawn(ws_client(
+                url.clone(),
+                i,
+                measuring.clone(),
+                stop.clone(),
+                collected.clone(),
+            ))
+        })
+        .collect();
+
+    let mut errors = Vec::new();
+    let mut ids = Vec::new();
+    let bodies = missions(cfg);
+    progress.phase("submitting missions", bodies.len() as u64);
+    for (i, body) in bodies.iter().enumerate() {
+        match m.post("/api/v1/missions", body).await {
+            Ok((201, v)) => ids.extend(v["id"].as_u64()),
+            Ok((s, v)) => errors.push(format!("mission {i}: HTTP {s}: {v}")),
+            Err(e) => errors.push(format!("mission {i}: {e:#}")),
+        }
+        progress.set(i as u64 + 1);
+    }
+    if !cfg.until_done && cfg.warmup > 0.0 {
+        progress.phase("warm-up", (cfg.warmup * 10.0) as u64);
+        let t = Instant::now();
+        while t.elapsed().as_secs_f64() < cfg.warmup {
+            tokio::time::sleep(Duration::from_millis(100)).await;
+            progress.set((t.elapsed().as_secs_f64() * 10.0) as u64);
+        }
+    }
+
+    // the window
+    let tck = clk_tck();
+    let server_pids: Vec<u32> = m.pid().into_iter().collect();
+    let worker_pids = m.worker_pids();
+    let me = vec![std::process::id()];
+    let (s0, w0, h0) = (
+        ticks_of(&server_pids),
+        ticks_of(&worker_pids),
+        ticks_of(&me),
+    );
+    let c0 = counters(&m).await?;
+    measuring.store(true, Ordering::Relaxed);
+    let t0 = Instant::now();
+    progress.phase(
+        if cfg.until_done {
+            "missions"
+        } else {
+            "measuring"
+        },
+        if cfg.until_done {
+            ids.len() as u64
+        } else {
+            cfg.duration.ceil() as u64
+        },
+    );
+    let mut done_runs = (0, 0);
+    loop {
+        tokio::time::sleep(Duration::from_millis(250)).await;
+        let el = t0.elapsed().as_secs_f64();
+        if cfg.until_done {
+            match mission_progress(&m, &ids).await {
+                Ok(p) => done_runs = p,
+                Err(e) => errors.push(format!("missions: {e:#}")),
+            }
+            progress.set(done_runs.0 as u64);
+            if done_runs.0 == ids.len() || el >= cfg.duration {
+                break;
+            }
+        } else {
+            progress.set(el as u64);
+            if el >= cfg.duration {
+                break;
+            }
+        }
+    }
+    let window_s = t0.elapsed().as_secs_f64();
+    let c1 = counters(&m).await?;
+    measuring.store(false, Ordering::Relaxed);
+    let server = proc_use(&server_pids, &s0, window_s, tck);
+    let workers = proc_use(&worker_pids, &w0, window_s, tck);
+    let harness = proc_use(&me, &h0, window_s, tck);
+    if !cfg.until_done {
+        match mission_progress(&m, &ids).await {
+            Ok(p) => done_runs = p,
+            Err(e) => errors.push(format!("missions: {e:#}")),
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    for c in clients {
+        let _ = c.await;
+    }
+    let col = std::mem::take(&mut *lock(&collected));
+    errors.extend(col.errors);
+    if c1.lost > 0.0 {
+        errors.push(format!("{} robots lost", c1.lost));
+    }
+    if c1.stalled > c0.stalled {
+        errors.push(format!(
+            "{} WebSocket clients closed for stalling",
+            c1.stalled - c0.stalled
+        ));
+    }
+    let live_workers = m.worker_pids().len();
+    if live_workers != procs {
+        errors.push(format!("{live_workers} of {procs} worker processes alive"));
+    }
+    let steps = (c1.steps - c0.steps).max(0.0) as u64;
+    let misses = (c1.misses - c0.misses).max(0.0) as u64;
+    let batches_per_s = (c1.batches - c0.batches) / window_s;
+    let mut report = Report {
+        robots: cfg.robots,
+        procs,
+        robots_per_worker: per,
+        clients: cfg.clients,
+        hz: cfg.hz,
+        time_scale: cfg.time_scale,
+        window_s,
+        steps,
+        deadline_misses: misses,
+        deadline_miss_pct: if steps > 0 {
+            misses as f64 / steps as f64 * 100.0
+        } else {
+            0.0
+        },
+        worker_to_server: Latency::of(col.server),
+        worker_to_ws: Latency::of(col.ws),
+        batches_per_s,
+        states_per_s: batches_per_s * cfg.robots as f64 / procs as f64,
+        ws_frames_per_s: col.frames as f64 / window_s,
+        // each worker step advances its robots by one 5 ms control period
+        sim_to_wall: steps as f64 * 0.005 / procs as f64 / window_s,
+        missions: ids.len(),
+        missions_done: done_runs.0,
+        runs_finished: done_runs.1,
+        server,
+        workers,
+        harness,
+        load_avg: [load0, load_avg()],
+        errors,
+        failures: Vec::new(),
+    };
+    report.check(cfg);
+    drop(m);
+    Ok(report)
+}
