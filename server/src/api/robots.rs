@@ -39,7 +39,14 @@ pub struct CommandAccepted {
 
 fn info(state: &AppState, spec: &RobotSpec) -> RobotInfo {
     let snap = state.fleet.snapshot.borrow().clone();
-    let t = snap.robots.iter().find(|r| r.robot_id == spec.id).cloned();
+    // the snapshot keeps the fleet's order: try that slot before searching
+    let t = state
+        .fleet
+        .index_of(&spec.id)
+        .and_then(|i| snap.robots.get(i))
+        .filter(|r| r.robot_id == spec.id)
+        .or_else(|| snap.robots.iter().find(|r| r.robot_id == spec.id))
+        .cloned();
     let health = t.as_ref().map_or("starting".to_string(), |t| {
         serde_json::to_value(t.health)
             .ok()

@@ -10,6 +10,7 @@ pub mod shm;
 
 use serde::Serialize;
 use skimmer_proto::RobotSpec;
+use std::collections::HashMap;
 use std::sync::Arc;
 use tokio::sync::{broadcast, mpsc, watch};
 
@@ -271,6 +272,8 @@ pub enum FleetError {
 pub struct FleetHandle {
     /// the robots, their specs, in a stable order
     pub robots: Arc<Vec<RobotSpec>>,
+    /// robot id → index in `robots` (lookups are per state sample and per request: O(1))
+    index: Arc<HashMap<String, usize>>,
     /// the latest state of every robot
     pub snapshot: watch::Receiver<Arc<FleetSnapshot>>,
     /// events for WebSocket clients (best effort: a lagging receiver skips)
@@ -305,6 +308,13 @@ pub fn channels(
     let (cmd_tx, cmd_rx) = mpsc::unbounded_channel();
     (
         FleetHandle {
+            index: Arc::new(
+                robots
+                    .iter()
+                    .enumerate()
+                    .map(|(i, r)| (r.id.clone(), i))
+                    .collect(),
+            ),
             robots: Arc::new(robots),
             snapshot: snap_rx,
             events: ev_tx.clone(),
@@ -323,7 +333,7 @@ pub fn channels(
 impl FleetHandle {
     /// Hands a command to the fleet; it reaches the robot within a control period or two.
     pub fn send(&self, cmd: FleetCommand) -> Result<(), FleetError> {
-        if !self.robots.iter().any(|r| r.id == cmd.robot_id()) {
+        if self.robot(cmd.robot_id()).is_none() {
             return Err(FleetError::UnknownRobot(cmd.robot_id().to_string()));
         }
         if let FleetCommand::StartRun { run, .. } = &cmd
@@ -341,6 +351,12 @@ impl FleetHandle {
 
     /// The spec of robot `id`.
     pub fn robot(&self, id: &str) -> Option<&RobotSpec> {
-        self.robots.iter().find(|r| r.id == id)
+        self.index_of(id).map(|i| &self.robots[i])
+    }
+
+    /// The position of robot `id` in [`FleetHandle::robots`] (and in the snapshot the fleet
+    /// backend publishes, which keeps that order).
+    pub fn index_of(&self, id: &str) -> Option<usize> {
+        self.index.get(id).copied()
     }
 }

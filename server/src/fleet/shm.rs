@@ -233,6 +233,106 @@ fn telemetry(robot_id: &str, worker_id: &str, s: &RobotState, now_ns: u64) -> Ro
     }
 }
 
+/// Writes state `s` into `r` in place: the ids (and their heap buffers) stay, so ingesting a state
+/// allocates nothing. The destructuring is exhaustive: a new field must be handled here.
+fn update(r: &mut RobotTelemetry, s: &RobotState, publish_ns: u64, now_ns: u64) {
+    let RobotTelemetry {
+        robot_id: _,
+        worker_id: _,
+        health,
+        mode,
+        x,
+        y,
+        theta,
+        v_x,
+        v_y,
+        omega,
+        v_ref,
+        omega_ref,
+        l_d,
+        lookahead,
+        u_left,
+        u_right,
+        trash_on_board_kg,
+        capacity_kg,
+        run_id,
+        waypoint_index,
+        waypoint_count,
+        sim_time_s,
+        publish_unix_ns,
+        receive_unix_ns,
+    } = r;
+    *health = Health::Up;
+    *mode = RobotMode::from_u32(s.mode).as_str();
+    *x = s.x;
+    *y = s.y;
+    *theta = s.theta;
+    *v_x = s.v_x;
+    *v_y = s.v_y;
+    *omega = s.omega;
+    *v_ref = s.v_ref;
+    *omega_ref = s.omega_ref;
+    *l_d = s.l_d;
+    *lookahead = [s.lookahead_x, s.lookahead_y];
+    *u_left = s.u_left;
+    *u_right = s.u_right;
+    *trash_on_board_kg = s.trash_on_board_kg;
+    *capacity_kg = s.capacity_kg;
+    *run_id = (s.run_id != 0).then_some(s.run_id);
+    *waypoint_index = s.waypoint_index;
+    *waypoint_count = s.waypoint_count;
+    *sim_time_s = s.sim_time_s;
+    *publish_unix_ns = publish_ns;
+    *receive_unix_ns = now_ns;
+}
+
+/// Copies `src` into `dst`, reusing `dst`'s id buffers (a derived `clone_from` would allocate
+/// both ids again).
+fn copy_into(dst: &mut RobotTelemetry, src: &RobotTelemetry) {
+    let mut robot_id = std::mem::take(&mut dst.robot_id);
+    let mut worker_id = std::mem::take(&mut dst.worker_id);
+    robot_id.clone_from(&src.robot_id);
+    worker_id.clone_from(&src.worker_id);
+    // every other field is Copy (a field that is not fails to compile here)
+    *dst = RobotTelemetry {
+        robot_id,
+        worker_id,
+        ..*src
+    };
+}
+
+/// The next snapshot, written into `spare` (the one published before the last) when no reader
+/// holds it any more, so that publishing every 5 ms allocates nothing in the steady state.
+fn next_snapshot(
+    spare: Option<Arc<FleetSnapshot>>,
+    robots: &[RobotTelemetry],
+    states_received: u64,
+    workers: &[Worker],
+) -> Arc<FleetSnapshot> {
+    let mut arc = spare
+        .filter(|a| Arc::strong_count(a) == 1 && Arc::weak_count(a) == 0)
+        .unwrap_or_default();
+    if let Some(snap) = Arc::get_mut(&mut arc) {
+        snap.robots.truncate(robots.len());
+        let reused = snap.robots.len();
+        for (d, r) in snap.robots.iter_mut().zip(robots) {
+            copy_into(d, r);
+        }
+        snap.robots.extend_from_slice(&robots[reused..]);
+        snap.states_received = states_received;
+        snap.deadline_misses = workers.iter().map(|w| w.deadline_misses).sum();
+        snap.steps = workers.iter().map(|w| w.steps).sum();
+        arc
+    } else {
+        Arc::new(FleetSnapshot {
+            robots: robots.to_vec(),
+            states_received,
+            deadline_misses: workers.iter().map(|w| w.deadline_misses).sum(),
+            steps: workers.iter().map(|w| w.steps).sum(),
+        })
+    }
+}
+
 fn placeholder(robot: &RobotSpec, worker_id: &str, start: [f64; 3]) -> RobotTelemetry {
     let mut t = telemetry(&robot.id, worker_id, &RobotState::default(), 0);
     t.health = Health::Starting;
@@ -408,6 +508,8 @@ fn run(
     let mut states_received: u64 = 0;
     let mut last_publish = Instant::now() - SNAPSHOT_PERIOD;
     let mut dirty = true;
+    // the snapshot published before the last, reused when no reader holds it
+    let mut spare: Option<Arc<FleetSnapshot>> = None;
     let mut woken: Vec<usize> = Vec::with_capacity(workers.len());
     let time_scale_zero = config.time_scale == 0.0;
     let emit = |backend: &FleetBackend, ev: FleetEvent| {
@@ -453,9 +555,7 @@ fn run(
                             if let Some(r) = robots.get_mut(slot)
                                 && slots.get(slot).is_some_and(|x| x.worker == wi)
                             {
-                                let mut t = telemetry(&r.robot_id, &w.spec.worker_id, s, now_ns);
-                                t.publish_unix_ns = batch.publish_unix_ns;
-                                *r = t;
+                                update(r, s, batch.publish_unix_ns, now_ns);
                             }
                         }
                         dirty = true;
@@ -577,13 +677,8 @@ fn run(
 
         // 4. the snapshot
         if dirty && now.duration_since(last_publish) >= SNAPSHOT_PERIOD {
-            let snap = FleetSnapshot {
-                robots: robots.clone(),
-                states_received,
-                deadline_misses: workers.iter().map(|w| w.deadline_misses).sum(),
-                steps: workers.iter().map(|w| w.steps).sum(),
-            };
-            let _ = backend.snapshot.send(Arc::new(snap));
+            let snap = next_snapshot(spare.take(), &robots, states_received, &workers);
+            spare = Some(backend.snapshot.send_replace(snap));
             last_publish = now;
             dirty = false;
         }
