@@ -150,7 +150,7 @@ pub struct Report {
     pub deadline_misses: u64,
     /// late share [%]
     pub deadline_miss_pct: f64,
-    /// worker publish → server receipt
+    /// worker publish → server receipt (read from client 0's frames: each state once)
     pub worker_to_server: Latency,
     /// worker publish → WebSocket client receipt
     pub worker_to_ws: Latency,
@@ -195,9 +195,13 @@ impl Report {
                 self.deadline_miss_pct, cfg.max_miss_pct
             ));
         }
-        if self.worker_to_server.n == 0 {
+        // the server's receipt times are read from the clients' frames: none without clients
+        if self.worker_to_server.n == 0 && cfg.clients > 0 {
             f.push("no worker → server latency samples".into());
-        } else if self.worker_to_server.p99_ms >= cfg.max_server_p99_ms && cfg.time_scale > 0.0 {
+        } else if self.worker_to_server.n > 0
+            && self.worker_to_server.p99_ms >= cfg.max_server_p99_ms
+            && cfg.time_scale > 0.0
+        {
             f.push(format!(
                 "worker → server p99 {:.3} ms ≥ {} ms",
                 self.worker_to_server.p99_ms, cfg.max_server_p99_ms
