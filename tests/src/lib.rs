@@ -5,6 +5,8 @@
 //! 127.0.0.1), so tests run in parallel; dropping it kills its processes and removes their
 //! shared-memory files.
 
+pub mod loadtest;
+
 use anyhow::{Context, Result, bail};
 use futures_util::StreamExt;
 use serde_json::Value;
