@@ -572,7 +572,7 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
         robots: cfg.robots,
         robots_per_worker: per,
         time_scale: cfg.time_scale,
-        extra: Vec::new(),
+        ..Options::default()
     })?;
     eprintln!("loadtest: mothership at {}", m.base);
     let up_deadline = Instant::now() + Duration::from_secs_f64(cfg.up_timeout);
