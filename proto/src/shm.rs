@@ -520,22 +520,34 @@ pub fn node(cfg: &Config, name: &str) -> Result<Node<ipc::Service>, ShmError> {
         .map_err(err("create iceoryx2 node"))
 }
 
-/// State batches, worker → server: the latest win if the server falls behind (safe overflow).
+/// One publisher, `subscribers` subscribers of up to `buffer` samples each, no history, safe
+/// overflow (a slow reader loses the oldest samples, the writer never blocks): the limits of
+/// every pub/sub service here, which both sides must agree on.
+fn pubsub<T: std::fmt::Debug + ZeroCopySend>(
+    node: &Node<ipc::Service>,
+    name: &str,
+    subscribers: usize,
+    buffer: usize,
+) -> Result<PubSubFactory<T>, ShmError> {
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<T>()
+        .max_publishers(1)
+        .max_subscribers(subscribers)
+        .max_nodes(4)
+        .history_size(0)
+        .subscriber_max_buffer_size(buffer)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(err(name))
+}
+
+/// State batches, worker → server: the latest win if the server falls behind (safe overflow);
+/// the buffer covers the time-scale-0 flow-control window of 64 batches.
 pub fn state_service(
     node: &Node<ipc::Service>,
     worker_id: &str,
 ) -> Result<PubSubFactory<StateBatch>, ShmError> {
-    let name = names::state(worker_id);
-    node.service_builder(&service_name(&name)?)
-        .publish_subscribe::<StateBatch>()
-        .max_publishers(1)
-        .max_subscribers(2)
-        .max_nodes(4)
-        .history_size(0)
-        .subscriber_max_buffer_size(64)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(err(&name))
+    pubsub(node, &names::state(worker_id), 2, 64)
 }
 
 /// Events, worker → server: a deep buffer, since events must not be lost.
@@ -543,17 +555,7 @@ pub fn events_service(
     node: &Node<ipc::Service>,
     worker_id: &str,
 ) -> Result<PubSubFactory<RobotEvent>, ShmError> {
-    let name = names::events(worker_id);
-    node.service_builder(&service_name(&name)?)
-        .publish_subscribe::<RobotEvent>()
-        .max_publishers(1)
-        .max_subscribers(2)
-        .max_nodes(4)
-        .history_size(0)
-        .subscriber_max_buffer_size(4096)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(err(&name))
+    pubsub(node, &names::events(worker_id), 2, 4096)
 }
 
 /// Commands, server → worker.
@@ -561,17 +563,7 @@ pub fn command_service(
     node: &Node<ipc::Service>,
     worker_id: &str,
 ) -> Result<PubSubFactory<Command>, ShmError> {
-    let name = names::command(worker_id);
-    node.service_builder(&service_name(&name)?)
-        .publish_subscribe::<Command>()
-        .max_publishers(1)
-        .max_subscribers(1)
-        .max_nodes(4)
-        .history_size(0)
-        .subscriber_max_buffer_size(64)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(err(&name))
+    pubsub(node, &names::command(worker_id), 1, 64)
 }
 
 /// Heartbeats, server → worker: only the newest matters.
@@ -579,17 +571,7 @@ pub fn heartbeat_service(
     node: &Node<ipc::Service>,
     worker_id: &str,
 ) -> Result<PubSubFactory<Heartbeat>, ShmError> {
-    let name = names::heartbeat(worker_id);
-    node.service_builder(&service_name(&name)?)
-        .publish_subscribe::<Heartbeat>()
-        .max_publishers(1)
-        .max_subscribers(1)
-        .max_nodes(4)
-        .history_size(0)
-        .subscriber_max_buffer_size(4)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(err(&name))
+    pubsub(node, &names::heartbeat(worker_id), 1, 4)
 }
 
 fn wake_service(node: &Node<ipc::Service>, name: &str) -> Result<EventFactory, ShmError> {

@@ -360,8 +360,9 @@ fn link_loss_holds_returns_and_recovers() {
     });
     assert!(worst < 2.0, "held within {worst} m");
     let t_ret = m.last[0].sim_time_s - lost.sim_time_s;
+    // the link is checked once per wake, and a late wake runs up to 64 steps (0.32 s) at once
     assert!(
-        (4.9..7.0).contains(&t_ret),
+        (4.6..7.0).contains(&t_ret),
         "returning {t_ret} s after LinkLost"
     );
     m.heartbeats = true;
