@@ -14,16 +14,8 @@ pub struct PlotError {
     pub message: String,
 }
 
-const ROBOT_COLOURS: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(23, 190, 207),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-];
+/// One colour per robot, the same palette as the experiments' plots.
+const ROBOT_COLOURS: [RGBColor; 8] = skimmer_sim::experiments::plot::COLORS;
 
 /// Writes the SVG plot of `plan` over `map` to `path`.
 pub fn plot_svg(map: &TrashMap, plan: &Plan, path: &str) -> Result<(), PlotError> {

@@ -4,14 +4,17 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 
-/// Palette for series, in order.
-const COLORS: [RGBColor; 6] = [
+/// Palette for series and robots, in order; the project's one palette (the planner's plots use
+/// it too).
+pub const COLORS: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(148, 103, 189),
     RGBColor(255, 127, 14),
     RGBColor(23, 190, 207),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
 ];
 
 /// A plotting failure, with the file it concerns.
