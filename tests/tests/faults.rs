@@ -122,6 +122,18 @@ async fn a_killed_worker_is_noticed_within_500ms_restarted_and_its_remainder_swe
     assert!(detected_ms < 500.0, "{lost}");
     assert!(lost["run_id"].is_u64(), "killed mid-run: {lost}");
     let lost_run = lost["run_id"].as_u64().unwrap();
+    // REST agrees with the event: r1 is no longer "up" there, unless its new worker already is
+    let robots = m.get("/api/v1/robots").await.unwrap();
+    let r1 = robots
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["id"] == "r1")
+        .unwrap();
+    assert!(
+        r1["health"] != "up" || m.worker_pid("r1").is_some_and(|p| p != pid),
+        "REST says r1 is up after robot_lost, with no new worker: {r1}"
+    );
 
     // restarted: a new process, up again
     m.wait_robots_up(Duration::from_secs(30)).await.unwrap();
@@ -144,6 +156,53 @@ async fn a_killed_worker_is_noticed_within_500ms_restarted_and_its_remainder_swe
         "FIGURE worker kill: collected {collected:.2} of {planned:.2} kg ({:.2} %)",
         100.0 * collected / planned
     );
+}
+
+/// Polls until `worker_id`'s worker process is one not in `old`.
+async fn new_worker_pid(m: &Mothership, worker_id: &str, old: &[u32], timeout: Duration) -> u32 {
+    let deadline = Instant::now() + timeout;
+    loop {
+        if let Some(p) = m.worker_pid(worker_id).filter(|p| !old.contains(p)) {
+            return p;
+        }
+        assert!(Instant::now() < deadline, "no new worker for {worker_id}");
+        tokio::time::sleep(Duration::from_millis(1)).await;
+    }
+}
+
+/// A worker killed again while it is being restarted (before its first state) is restarted
+/// again (before the fix it stayed down for good), and its loss is not reported twice for one
+/// outage.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_worker_killed_during_its_restart_is_restarted_again() {
+    let m = Mothership::start(Options {
+        robots: 1,
+        ..Options::default()
+    })
+    .unwrap();
+    m.wait_robots_up(Duration::from_secs(30)).await.unwrap();
+    let tel = Telemetry::connect(&m, 50).await.unwrap();
+    let first = m.worker_pid("r1").expect("r1's worker");
+    signal(first, "KILL").unwrap();
+    // not waiting for the event: the respawned worker is caught as soon as it exists
+    let second = new_worker_pid(&m, "r1", &[first], Duration::from_secs(10)).await;
+    let killed_second = Instant::now();
+    signal(second, "KILL").unwrap();
+    let third = new_worker_pid(&m, "r1", &[first, second], Duration::from_secs(15)).await;
+    m.wait_robots_up(Duration::from_secs(30)).await.unwrap();
+    eprintln!(
+        "FIGURE worker killed during its restart: up again {:.0} ms after the second kill",
+        killed_second.elapsed().as_secs_f64() * 1e3
+    );
+    assert_eq!(m.worker_pid("r1"), Some(third));
+    let losses = tel
+        .events()
+        .iter()
+        .filter(|(_, e)| robot_is(e, "robot_lost", "r1"))
+        .count();
+    eprintln!("FIGURE worker killed during its restart: {losses} robot_lost event(s)");
+    // the second worker may have sent its first state before the kill: then its loss is news too
+    assert!((1..=2).contains(&losses), "{losses} robot_lost events");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -206,6 +265,54 @@ async fn a_killed_mothership_restarts_on_its_database_reattaches_and_finishes() 
     let mut end_pids = m.worker_pids();
     end_pids.sort_unstable();
     assert_eq!(end_pids, pids);
+}
+
+/// A worker the restarted mothership re-attached to (not its child) that then hangs is killed
+/// and replaced: before, the restart failed for good while the hung process held its node.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_hung_reattached_worker_is_killed_and_replaced() {
+    let mut m = Mothership::start(Options {
+        robots: 2,
+        ..Options::default()
+    })
+    .unwrap();
+    m.wait_robots_up(Duration::from_secs(30)).await.unwrap();
+    let hung = m.worker_pid("r1").expect("r1's worker");
+    let other = m.worker_pid("r2").expect("r2's worker");
+    m.kill9().unwrap();
+    m.spawn(0).unwrap();
+    m.wait_robots_up(Duration::from_secs(30)).await.unwrap();
+    assert_eq!(m.worker_pid("r1"), Some(hung), "re-attached, not restarted");
+    let tel = Telemetry::connect(&m, 50).await.unwrap();
+    let stopped = Instant::now();
+    signal(hung, "STOP").unwrap();
+    tel.wait_event(
+        0,
+        |e| robot_is(e, "robot_lost", "r1"),
+        Duration::from_secs(5),
+    )
+    .await
+    .unwrap();
+    let replacement = new_worker_pid(&m, "r1", &[hung], Duration::from_secs(10)).await;
+    m.wait_robots_up(Duration::from_secs(30)).await.unwrap();
+    eprintln!(
+        "FIGURE hung re-attached worker: replaced and up {:.0} ms after SIGSTOP",
+        stopped.elapsed().as_secs_f64() * 1e3
+    );
+    assert_ne!(replacement, hung);
+    assert_eq!(m.worker_pid("r1"), Some(replacement));
+    assert_eq!(
+        m.worker_pid("r2"),
+        Some(other),
+        "the healthy worker was left alone"
+    );
+    // the hung process is gone (or a zombie awaiting its reaper), not left stopped
+    let state = std::fs::read_to_string(format!("/proc/{hung}/stat")).unwrap_or_default();
+    let state = state.rsplit(") ").next().unwrap_or("").chars().next();
+    assert!(
+        matches!(state, None | Some('Z' | 'X')),
+        "hung worker state {state:?}"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -46,6 +46,8 @@ pub fn periods(time_scale: f64) -> (Duration, Duration) {
 pub const LOST_AFTER: Duration = Duration::from_millis(400);
 /// Grace period after (re)starting a worker before silence counts against it.
 pub const START_GRACE: Duration = Duration::from_secs(10);
+/// A restarted worker that exits again is restarted no sooner than this after its last start.
+pub const RESTART_BACKOFF: Duration = Duration::from_secs(1);
 /// The snapshot watch is republished at most this often (WebSocket clients read at ≤ 100 Hz).
 pub const SNAPSHOT_PERIOD: Duration = Duration::from_millis(5);
 /// At time scale 0, acknowledge a worker's batches once it is this many ahead of the last ack.
@@ -197,6 +199,8 @@ pub fn spawn(config: ShmFleetConfig, backend: FleetBackend) -> Result<ShmFleet, 
 struct Worker {
     spec: WorkerSpec,
     child: Option<Child>,
+    /// pid of a worker re-attached after a mothership restart (not our child), from its batches
+    adopted_pid: Option<u32>,
     /// when the worker was (re)started or re-attached
     started: Instant,
     /// wall time of the last state batch
@@ -480,6 +484,7 @@ fn run(
         workers.push(Worker {
             spec: spec.clone(),
             child,
+            adopted_pid: None,
             started: Instant::now(),
             last_state: None,
             last_seq: 0,
@@ -577,6 +582,13 @@ fn run(
             loop {
                 match p.state.receive() {
                     Ok(Some(batch)) => {
+                        // a batch the killed predecessor of a restarted worker left in the queue
+                        // says nothing about the new process: it must not mark the robots up
+                        match &w.child {
+                            Some(c) if batch.pid != c.id() => continue,
+                            Some(_) => {}
+                            None => w.adopted_pid = Some(batch.pid),
+                        }
                         states_received += 1;
                         w.last_state = Some(now);
                         w.last_seq = batch.seq;
@@ -636,8 +648,9 @@ fn run(
 
         // 3. heartbeats and liveness
         if housekeeping || woken.is_empty() {
-            let mut check_nodes = false;
-            for (w, p) in workers.iter_mut().zip(&ports) {
+            // (worker index, whether its robots' loss is news) for each worker to (re)start
+            let mut to_restart: Vec<(usize, bool)> = Vec::new();
+            for (wi, (w, p)) in workers.iter_mut().zip(&ports).enumerate() {
                 if now.duration_since(w.last_heartbeat) >= heartbeat_period {
                     send_heartbeat(w, p);
                 }
@@ -652,21 +665,33 @@ fn run(
                     START_GRACE
                 };
                 let silent = now.duration_since(silent_since) > grace;
-                if !w.lost && (exited.is_some() || silent) {
-                    check_nodes = true;
-                    w.lost = true;
-                    let why = exited.unwrap_or_else(|| "state stream silent".into());
+                if !(exited.is_some() || silent) {
+                    continue;
+                }
+                // a worker restarted moments ago gets time to come up (a crash loop backs off)
+                if w.lost && now.duration_since(w.started) < RESTART_BACKOFF {
+                    continue;
+                }
+                let why = exited.unwrap_or_else(|| "state stream silent".into());
+                if w.lost {
+                    tracing::warn!(worker = %w.spec.worker_id, reason = %why, "restarted worker failed; restarting again");
+                } else {
                     tracing::warn!(worker = %w.spec.worker_id, reason = %why, "worker lost");
                 }
+                to_restart.push((wi, !w.lost));
+                w.lost = true;
             }
-            if check_nodes {
+            if !to_restart.is_empty() {
                 // clean up the dead nodes' stale ports before restarting their workers
                 let _ = node_states(&cfg);
                 let _ = node.try_cleanup_dead_nodes();
-                for (wi, w) in workers.iter_mut().enumerate() {
-                    if !w.lost {
-                        continue;
-                    }
+                // Mark the robots lost and publish that snapshot before the events go out, so
+                // that a client who sees `robot_lost` on the WebSocket never reads "up" over REST
+                // for a worker that is still being respawned.
+                let mut lost_events = Vec::new();
+                let mut restarts = Vec::new();
+                for &(wi, news) in &to_restart {
+                    let w = &workers[wi];
                     let base = first_slot[wi];
                     let mut starts = Vec::with_capacity(w.spec.robots.len());
                     for (ri, _) in w.spec.robots.iter().enumerate() {
@@ -674,23 +699,35 @@ fn run(
                         let detected_after_ms = w
                             .last_state
                             .map_or(0.0, |t| now.duration_since(t).as_secs_f64() * 1e3);
-                        emit(
-                            &backend,
-                            FleetEvent::RobotLost {
+                        if news {
+                            lost_events.push(FleetEvent::RobotLost {
                                 robot_id: r.robot_id.clone(),
                                 run_id: r.run_id,
                                 waypoint_index: r.waypoint_index,
                                 trash_on_board_kg: r.trash_on_board_kg,
                                 detected_after_ms,
-                            },
-                        );
+                            });
+                        }
                         r.health = Health::Lost;
                         r.run_id = None;
                         starts.push([r.x, r.y, r.theta]);
                     }
+                    restarts.push((wi, starts));
+                }
+                let snap = next_snapshot(spare.take(), &robots, states_received, &workers);
+                spare = Some(backend.snapshot.send_replace(snap));
+                last_publish = now;
+                for ev in lost_events {
+                    emit(&backend, ev);
+                }
+                for (wi, starts) in restarts {
+                    let w = &mut workers[wi];
                     if let Some(mut c) = w.child.take() {
                         let _ = c.kill();
                         let _ = c.wait();
+                    } else if let Some(pid) = w.adopted_pid.take() {
+                        kill_adopted(&config.instance, pid);
+                        let _ = node.try_cleanup_dead_nodes();
                     }
                     match spawn_worker(&config, &w.spec, &starts) {
                         Ok(c) => w.child = Some(c),
@@ -751,6 +788,41 @@ fn run(
     drop(guards);
     drop(tick);
     Ok(())
+}
+
+/// Kills a hung worker this mothership re-attached to but did not start, and waits up to 1 s
+/// for it to go (its node must be dead before its successor can take the name). The pid came from
+/// the worker's own batches; it is only killed if its command line is still a sim-worker of this
+/// instance, so a reused pid is never hit.
+fn kill_adopted(instance: &str, pid: u32) {
+    let is_ours = |pid: u32| {
+        std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|raw| {
+            let args: Vec<&[u8]> = raw.split(|&b| b == 0).collect();
+            args.first().is_some_and(|a0| a0.ends_with(b"sim-worker"))
+                && args
+                    .windows(2)
+                    .any(|w| w[0] == b"--instance" && w[1] == instance.as_bytes())
+        })
+    };
+    let Some(p) = rustix::process::Pid::from_raw(pid as i32) else {
+        return;
+    };
+    if !is_ours(pid) {
+        tracing::warn!(
+            pid,
+            "adopted worker's pid is no longer a worker of ours; not killed"
+        );
+        return;
+    }
+    match rustix::process::kill_process(p, rustix::process::Signal::KILL) {
+        Ok(()) => tracing::warn!(pid, "killed a hung re-attached worker"),
+        Err(e) => tracing::warn!(pid, "cannot kill the re-attached worker: {e}"),
+    }
+    let deadline = Instant::now() + Duration::from_secs(1);
+    // a zombie (killed, not yet reaped by its parent) has an empty command line
+    while is_ours(pid) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(5));
+    }
 }
 
 fn send_heartbeat(w: &mut Worker, p: &ServerPorts) {
