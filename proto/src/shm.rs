@@ -7,7 +7,7 @@
 //!
 //! | service | direction | payload | purpose |
 //! |---|---|---|---|
-//! | `skimmer/worker/W/state` | worker → server | [`StateBatch`] | every robot's state, every control step |
+//! | `skimmer/worker/W/state` | worker → server | [`BatchHeader`] + `[RobotState]` | every robot's state, every control step |
 //! | `skimmer/worker/W/events` | worker → server | [`RobotEvent`] | run started, waypoint reached, run finished, … |
 //! | `skimmer/worker/W/to-server` | worker → server | event (wake-up) | notified after each state batch or event |
 //! | `skimmer/worker/W/command` | server → worker | [`Command`] | start run, pause, resume, abort, return, shutdown |
@@ -23,12 +23,13 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe as publish_subscribe_builder;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
-type PubSubFactory<T> = publish_subscribe::PortFactory<ipc::Service, T, ()>;
+type PubSubFactory<T, H = ()> = publish_subscribe::PortFactory<ipc::Service, T, H>;
 type EventFactory = event::PortFactory<ipc::Service>;
 
-/// Robots one worker process may host (the length of [`StateBatch::states`]).
+/// Robots one worker process may host (the longest state batch).
 pub const MAX_ROBOTS_PER_WORKER: usize = 256;
 /// Waypoints one run may carry (the length of [`Command::waypoints`]).
 pub const MAX_RUN_WAYPOINTS: usize = 1024;
@@ -197,11 +198,14 @@ pub struct RobotState {
     pub waypoint_count: u32,
 }
 
-/// All robots of one worker after one control step.
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
+/// The header of a state batch: one worker's robots after one control step. The batch itself is
+/// a slice of [`RobotState`] (one per robot, `robot_index` order) carried as the sample's payload,
+/// with this as its iceoryx2 user header; so a loan is exactly as long as the worker's fleet and
+/// nothing is zero-filled that is then overwritten.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("skimmer::StateBatch.v1")]
-pub struct StateBatch {
+#[type_name("skimmer::BatchHeader.v1")]
+pub struct BatchHeader {
     /// batch sequence number, from 1, per worker process
     pub seq: u64,
     /// wall clock at publish, ns since the Unix epoch (for latency measurement)
@@ -210,33 +214,10 @@ pub struct StateBatch {
     pub deadline_misses: u64,
     /// control steps of this worker so far
     pub steps: u64,
-    /// valid entries in `states`
-    pub count: u32,
     /// the worker's process id
     pub pid: u32,
-    /// `states[..count]` are valid
-    pub states: [RobotState; MAX_ROBOTS_PER_WORKER],
-}
-
-impl Default for StateBatch {
-    fn default() -> Self {
-        Self {
-            seq: 0,
-            publish_unix_ns: 0,
-            deadline_misses: 0,
-            steps: 0,
-            count: 0,
-            pid: 0,
-            states: [RobotState::default(); MAX_ROBOTS_PER_WORKER],
-        }
-    }
-}
-
-impl StateBatch {
-    /// The valid states.
-    pub fn states(&self) -> &[RobotState] {
-        &self.states[..(self.count as usize).min(MAX_ROBOTS_PER_WORKER)]
-    }
+    /// explicit padding (keeps the layout free of implicit holes)
+    pub _reserved: u32,
 }
 
 /// What happened, as carried in [`RobotEvent::kind`].
@@ -520,34 +501,39 @@ pub fn node(cfg: &Config, name: &str) -> Result<Node<ipc::Service>, ShmError> {
         .map_err(err("create iceoryx2 node"))
 }
 
-/// One publisher, `subscribers` subscribers of up to `buffer` samples each, no history, safe
-/// overflow (a slow reader loses the oldest samples, the writer never blocks): the limits of
-/// every pub/sub service here, which both sides must agree on.
-fn pubsub<T: std::fmt::Debug + ZeroCopySend>(
+/// The pub/sub service `name`'s builder with the limits of every pub/sub service here, which both
+/// sides must agree on: one publisher, `subscribers` subscribers of up to `buffer` samples each,
+/// no history, safe overflow (a slow reader loses the oldest samples, the writer never blocks).
+/// The caller opens it (iceoryx2 opens fixed-size and slice payloads with different methods).
+fn pubsub<T: std::fmt::Debug + IceoryxSend + ?Sized>(
     node: &Node<ipc::Service>,
     name: &str,
     subscribers: usize,
     buffer: usize,
-) -> Result<PubSubFactory<T>, ShmError> {
-    node.service_builder(&service_name(name)?)
+) -> Result<publish_subscribe_builder::Builder<T, (), ipc::Service>, ShmError> {
+    Ok(node
+        .service_builder(&service_name(name)?)
         .publish_subscribe::<T>()
         .max_publishers(1)
         .max_subscribers(subscribers)
         .max_nodes(4)
         .history_size(0)
         .subscriber_max_buffer_size(buffer)
-        .enable_safe_overflow(true)
-        .open_or_create()
-        .map_err(err(name))
+        .enable_safe_overflow(true))
 }
 
-/// State batches, worker → server: the latest win if the server falls behind (safe overflow);
-/// the buffer covers the time-scale-0 flow-control window of 64 batches.
+/// State batches, worker → server: a [`BatchHeader`] and one [`RobotState`] per robot. The latest
+/// win if the server falls behind (safe overflow); the buffer covers the time-scale-0 flow-control
+/// window of 64 batches.
 pub fn state_service(
     node: &Node<ipc::Service>,
     worker_id: &str,
-) -> Result<PubSubFactory<StateBatch>, ShmError> {
-    pubsub(node, &names::state(worker_id), 2, 64)
+) -> Result<PubSubFactory<[RobotState], BatchHeader>, ShmError> {
+    let name = names::state(worker_id);
+    pubsub::<[RobotState]>(node, &name, 2, 64)?
+        .user_header::<BatchHeader>()
+        .open_or_create()
+        .map_err(err(&name))
 }
 
 /// Events, worker → server: a deep buffer, since events must not be lost.
@@ -555,7 +541,10 @@ pub fn events_service(
     node: &Node<ipc::Service>,
     worker_id: &str,
 ) -> Result<PubSubFactory<RobotEvent>, ShmError> {
-    pubsub(node, &names::events(worker_id), 2, 4096)
+    let name = names::events(worker_id);
+    pubsub::<RobotEvent>(node, &name, 2, 4096)?
+        .open_or_create()
+        .map_err(err(&name))
 }
 
 /// Commands, server → worker.
@@ -563,7 +552,10 @@ pub fn command_service(
     node: &Node<ipc::Service>,
     worker_id: &str,
 ) -> Result<PubSubFactory<Command>, ShmError> {
-    pubsub(node, &names::command(worker_id), 1, 64)
+    let name = names::command(worker_id);
+    pubsub::<Command>(node, &name, 1, 64)?
+        .open_or_create()
+        .map_err(err(&name))
 }
 
 /// Heartbeats, server → worker: only the newest matters.
@@ -571,7 +563,10 @@ pub fn heartbeat_service(
     node: &Node<ipc::Service>,
     worker_id: &str,
 ) -> Result<PubSubFactory<Heartbeat>, ShmError> {
-    pubsub(node, &names::heartbeat(worker_id), 1, 4)
+    let name = names::heartbeat(worker_id);
+    pubsub::<Heartbeat>(node, &name, 1, 4)?
+        .open_or_create()
+        .map_err(err(&name))
 }
 
 fn wake_service(node: &Node<ipc::Service>, name: &str) -> Result<EventFactory, ShmError> {
@@ -604,7 +599,7 @@ pub fn to_worker_event(
 /// The worker's side of its services, all on the worker's thread.
 pub struct WorkerPorts {
     /// state batches out
-    pub state: Publisher<ipc::Service, StateBatch, ()>,
+    pub state: Publisher<ipc::Service, [RobotState], BatchHeader>,
     /// events out
     pub events: Publisher<ipc::Service, RobotEvent, ()>,
     /// wakes the server
@@ -624,12 +619,25 @@ impl std::fmt::Debug for WorkerPorts {
 }
 
 impl WorkerPorts {
-    /// Opens (or creates) worker `worker_id`'s services and its ports.
-    pub fn open(node: &Node<ipc::Service>, worker_id: &str) -> Result<Self, ShmError> {
+    /// Opens (or creates) worker `worker_id`'s services and its ports, for a worker hosting
+    /// `robots` robots (the length of every state batch it sends, 1 to
+    /// [`MAX_ROBOTS_PER_WORKER`]).
+    pub fn open(
+        node: &Node<ipc::Service>,
+        worker_id: &str,
+        robots: usize,
+    ) -> Result<Self, ShmError> {
         check_worker_id(worker_id)?;
+        if !(1..=MAX_ROBOTS_PER_WORKER).contains(&robots) {
+            return Err(ShmError(format!(
+                "a worker hosts 1 to {MAX_ROBOTS_PER_WORKER} robots, not {robots}"
+            )));
+        }
         Ok(Self {
             state: state_service(node, worker_id)?
                 .publisher_builder()
+                .initial_max_slice_len(robots)
+                .allocation_strategy(AllocationStrategy::Static)
                 .create()
                 .map_err(err("state publisher"))?,
             events: events_service(node, worker_id)?
@@ -660,7 +668,7 @@ impl WorkerPorts {
 /// The server's side of one worker's services.
 pub struct ServerPorts {
     /// state batches in
-    pub state: Subscriber<ipc::Service, StateBatch, ()>,
+    pub state: Subscriber<ipc::Service, [RobotState], BatchHeader>,
     /// events in
     pub events: Subscriber<ipc::Service, RobotEvent, ()>,
     /// woken by the worker
@@ -745,13 +753,20 @@ mod tests {
         let server_node = node(&cfg, "server").unwrap();
         let worker_node = node(&cfg, "worker/r1").unwrap();
         let server = ServerPorts::open(&server_node, "r1").unwrap();
-        let worker = WorkerPorts::open(&worker_node, "r1").unwrap();
+        let worker = WorkerPorts::open(&worker_node, "r1", 2).unwrap();
+        assert!(WorkerPorts::open(&worker_node, "r2", MAX_ROBOTS_PER_WORKER + 1).is_err());
 
-        let mut s = worker.state.loan().unwrap();
-        s.payload_mut().seq = 1;
-        s.payload_mut().count = 1;
-        s.payload_mut().states[0].x = 4.5;
+        let mut s = worker.state.loan_slice_uninit(2).unwrap();
+        s.user_header_mut().seq = 1;
+        s.user_header_mut().pid = 7;
+        let s = s.write_from_fn(|i| RobotState {
+            robot_index: i as u32,
+            x: 4.5 + i as f64,
+            ..RobotState::default()
+        });
         s.send().unwrap();
+        // a batch is never longer than the worker's fleet
+        assert!(worker.state.loan_slice_uninit(3).is_err());
         worker.to_server.notify().unwrap();
         let mut woken = 0;
         server
@@ -760,7 +775,11 @@ mod tests {
             .unwrap();
         assert_eq!(woken, 1);
         let b = server.state.receive().unwrap().unwrap();
-        assert_eq!(b.states()[0].x, 4.5);
+        assert_eq!(b.user_header().seq, 1);
+        assert_eq!(b.user_header().pid, 7);
+        assert_eq!(b.payload().len(), 2);
+        assert_eq!(b.payload()[1].x, 5.5);
+        assert_eq!(b.payload()[1].robot_index, 1);
 
         let mut c = server.commands.loan().unwrap();
         c.payload_mut().kind = CommandKind::Pause as u32;

@@ -189,7 +189,8 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
     }
     let iox = shm::config(&cfg.instance).map_err(|e| anyhow!(e))?;
     let node = shm::node(&iox, &shm::names::node(&cfg.worker_id)).map_err(|e| anyhow!(e))?;
-    let ports = WorkerPorts::open(&node, &cfg.worker_id).map_err(|e| anyhow!(e))?;
+    let ports =
+        WorkerPorts::open(&node, &cfg.worker_id, cfg.starts.len()).map_err(|e| anyhow!(e))?;
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
@@ -387,20 +388,18 @@ fn publish_batch(
     misses: u64,
     pid: u32,
 ) -> Result<()> {
+    // the slice is written once, robot by robot as each steps: no zero-fill of the loan
     let mut sample = ports
         .state
-        .loan()
+        .loan_slice_uninit(agents.len())
         .map_err(|e| anyhow!("state loan: {e:?}"))?;
-    let b = sample.payload_mut();
-    b.seq = seq;
-    b.steps = steps;
-    b.deadline_misses = misses;
-    b.count = agents.len() as u32;
-    b.pid = pid;
-    for (slot, a) in b.states.iter_mut().zip(agents.iter_mut()) {
-        *slot = a.step(&mut |e| events.publish(e));
-    }
-    b.publish_unix_ns = shm::unix_ns();
+    let h = sample.user_header_mut();
+    h.seq = seq;
+    h.steps = steps;
+    h.deadline_misses = misses;
+    h.pid = pid;
+    let mut sample = sample.write_from_fn(|i| agents[i].step(&mut |e| events.publish(e)));
+    sample.user_header_mut().publish_unix_ns = shm::unix_ns();
     sample.send().map_err(|e| anyhow!("state send: {e:?}"))?;
     Ok(())
 }

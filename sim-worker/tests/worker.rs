@@ -129,8 +129,8 @@ impl Mothership {
             while let Some(b) = self.ports().state.receive().unwrap() {
                 fresh = true;
                 self.batches += 1;
-                self.newest_seq = self.newest_seq.max(b.seq);
-                for s in b.states() {
+                self.newest_seq = self.newest_seq.max(b.user_header().seq);
+                for s in b.payload() {
                     let i = s.robot_index as usize;
                     if self.last.len() <= i {
                         self.last.resize(i + 1, RobotState::default());

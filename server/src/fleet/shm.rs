@@ -581,7 +581,8 @@ fn run(
             let _ = p.to_server.try_wait(|_| {});
             loop {
                 match p.state.receive() {
-                    Ok(Some(batch)) => {
+                    Ok(Some(sample)) => {
+                        let batch = sample.user_header();
                         // a batch the killed predecessor of a restarted worker left in the queue
                         // says nothing about the new process: it must not mark the robots up
                         match &w.child {
@@ -594,7 +595,7 @@ fn run(
                         w.last_seq = batch.seq;
                         w.deadline_misses = batch.deadline_misses;
                         w.steps = batch.steps;
-                        for s in batch.states() {
+                        for s in sample.payload() {
                             let slot = first_slot[wi] + s.robot_index as usize;
                             if let Some(r) = robots.get_mut(slot)
                                 && slots.get(slot).is_some_and(|x| x.worker == wi)
