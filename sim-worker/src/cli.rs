@@ -67,6 +67,11 @@ pub struct RunArgs {
     /// wall-clock silence the link must also have before it counts as lost [s]
     #[arg(long, value_name = "S", default_value_t = crate::worker::LINK_MIN_WALL_S)]
     pub link_min_wall_s: f64,
+    /// publish a state batch every N control steps [default: 1 (every 5 ms step) at a time
+    /// scale; 4 (every 20 ms of sim time) at time scale 0, where no one can watch each step and
+    /// the batches would cost a quarter of the run]
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub state_every: Option<u32>,
 }
 
 /// The experiments.
@@ -163,6 +168,7 @@ pub fn run(cli: Cli) -> Result<()> {
             );
             let cfg = crate::worker::WorkerConfig {
                 link_min_wall_s: a.link_min_wall_s,
+                state_every: a.state_every.unwrap_or(cfg.state_every),
                 ..cfg
             };
             crate::worker::run(&cfg)

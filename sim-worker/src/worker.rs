@@ -41,10 +41,17 @@ pub struct WorkerConfig {
     /// scales 1.5 s of simulated silence is only tens of ms of wall time, which a scheduler
     /// hiccup on a loaded machine can produce
     pub link_min_wall_s: f64,
+    /// control steps per state batch: every robot steps every 5 ms of sim time, its state is
+    /// published every `state_every` steps (events always at once)
+    pub state_every: u32,
 }
 
 /// Default of [`WorkerConfig::link_min_wall_s`] [s].
 pub const LINK_MIN_WALL_S: f64 = 0.5;
+/// Default of [`WorkerConfig::state_every`] at time scale 0 (1 at a time scale): 50 states per
+/// second of sim time. Headless, nobody watches each 5 ms step, and publishing and ingesting
+/// every one cost about a quarter of the machine (BENCHMARKS.md, headless section).
+pub const STATE_EVERY_HEADLESS: u32 = 4;
 
 impl WorkerConfig {
     /// From the command line's values: `robots` None is the one-robot form (`--robot-id`).
@@ -97,6 +104,11 @@ impl WorkerConfig {
             agent,
             robot: RobotParams::default(),
             link_min_wall_s: LINK_MIN_WALL_S,
+            state_every: if time_scale == 0.0 {
+                STATE_EVERY_HEADLESS
+            } else {
+                1
+            },
         })
     }
 }
@@ -350,16 +362,22 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
                 None => {}
             }
             steps += 1;
-            batch_seq += 1;
-            publish_batch(
-                &ports,
-                &mut agents,
-                &mut events,
-                batch_seq,
-                steps,
-                misses,
-                pid,
-            )?;
+            if steps.is_multiple_of(u64::from(cfg.state_every.max(1))) {
+                batch_seq += 1;
+                publish_batch(
+                    &ports,
+                    &mut agents,
+                    &mut events,
+                    batch_seq,
+                    steps,
+                    misses,
+                    pid,
+                )?;
+            } else {
+                for a in &mut agents {
+                    a.step(&mut |e| events.publish(e));
+                }
+            }
             n += 1;
         }
         if (batch_seq, events.sent) != sent_before {

@@ -3,8 +3,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use skimmer_proto::shm::{
-    self, Command, CommandKind, EventKind, Heartbeat, RobotEvent, RobotMode, RobotState,
-    ServerPorts,
+    self, BatchHeader, Command, CommandKind, EventKind, Heartbeat, RobotEvent, RobotMode,
+    RobotState, ServerPorts,
 };
 use std::process::{Child, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -23,6 +23,9 @@ struct Mothership {
     cmd_seq: u64,
     newest_seq: u64,
     batches: u64,
+    /// control steps per batch seen: every (steps − previous steps) of consecutive batches
+    steps_per_batch: std::collections::BTreeSet<u64>,
+    last_header: BatchHeader,
     events: Vec<RobotEvent>,
     /// the newest state of each robot
     last: Vec<RobotState>,
@@ -68,6 +71,8 @@ impl Mothership {
             cmd_seq: 0,
             newest_seq: 0,
             batches: 0,
+            steps_per_batch: Default::default(),
+            last_header: BatchHeader::default(),
             events: Vec::new(),
             last: Vec::new(),
             modes: Vec::new(),
@@ -130,6 +135,12 @@ impl Mothership {
                 fresh = true;
                 self.batches += 1;
                 self.newest_seq = self.newest_seq.max(b.user_header().seq);
+                let h = *b.user_header();
+                if h.seq == self.last_header.seq + 1 {
+                    self.steps_per_batch
+                        .insert(h.steps - self.last_header.steps);
+                }
+                self.last_header = h;
                 for s in b.payload() {
                     let i = s.robot_index as usize;
                     if self.last.len() <= i {
@@ -271,6 +282,10 @@ fn zigzag_run_at_time_scale_0_then_shutdown() {
         "within l_min of the mothership: {s:?}"
     );
     assert_eq!(s.trash_on_board_kg, 0.0);
+    // headless default: a batch every 4 control steps; each robot still steps every 5 ms
+    assert_eq!(m.steps_per_batch, [4].into(), "steps between batches");
+    assert_eq!(s.step, m.last_header.steps);
+    assert!((s.sim_time_s - s.step as f64 * 0.005).abs() < 1e-9);
     eprintln!(
         "zigzag: {:.1} s sim in {:.2} s wall, {} batches, {:.3} kg",
         s.sim_time_s,
@@ -387,6 +402,8 @@ fn three_robots_in_one_process() {
         "3",
         "--time-scale",
         "0",
+        "--state-every",
+        "1",
         "--start",
         "0,0,0",
     ]);
@@ -407,6 +424,7 @@ fn three_robots_in_one_process() {
         assert_eq!(fin.run_id, 20 + u64::from(r));
         assert!((fin.value - EXPECTED_KG).abs() < 0.05 * EXPECTED_KG);
     }
+    assert_eq!(m.steps_per_batch, [1].into(), "--state-every 1: every step");
     m.shutdown();
 }
 

@@ -42,6 +42,10 @@ pub struct LoadConfig {
     /// worker time scale: 1 real time, 0 as fast as the mothership acknowledges
     #[arg(long, default_value_t = 1.0)]
     pub time_scale: f64,
+    /// a state batch every N control steps (the workers' `--state-every`) [default: the
+    /// worker's: 1 at a time scale, 4 at time scale 0]
+    #[arg(long, value_name = "N")]
+    pub state_every: Option<u32>,
     /// measure until every mission is done (headless throughput) instead of for --duration;
     /// reports the sim-time to wall-time ratio and checks it against --min-sim-ratio
     #[arg(long)]
@@ -572,6 +576,10 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
         robots: cfg.robots,
         robots_per_worker: per,
         time_scale: cfg.time_scale,
+        extra: cfg
+            .state_every
+            .map(|n| vec![format!("--worker-arg=--state-every={n}")])
+            .unwrap_or_default(),
         ..Options::default()
     })?;
     eprintln!("loadtest: mothership at {}", m.base);
