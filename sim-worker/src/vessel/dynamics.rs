@@ -53,6 +53,111 @@ pub fn signed_pow(v: f64, alpha: f64) -> f64 {
     }
 }
 
+/// Relative change |v − v₀|/|v₀| up to which [`PowNear`] uses its series.
+pub const NEAR_R: f64 = 1e-2;
+
+/// sgn(v)·|v|^α near a point v₀ where it is known exactly: by the binomial series
+/// (1 + r)^α = 1 + αr + α(α−1)/2·r² + … to r⁵, r = (v − v₀)/v₀, when |r| ≤ [`NEAR_R`] and
+/// 0 < α ≤ 3 (the paper's are 1.58–1.79); else exactly ([`signed_pow`]). The truncation is about
+/// |α(α−1)…(α−5)/720|·r⁶ ≤ 0.0235·10⁻¹² = 2.4e-14 relative (tested against `powf`). RK4's later stages evaluate the damping a fraction
+/// of a step away from the first, where this costs a fraction of the `exp2`/`log2` pair.
+#[derive(Debug, Clone, Copy)]
+pub struct PowNear {
+    alpha: f64,
+    v0: f64,
+    inv_v0: f64,
+    p0: f64,
+    /// α, α(α−1)/2!, …, α(α−1)…(α−4)/5!; all 0 when the series is not used
+    c: [f64; 5],
+}
+
+impl PowNear {
+    /// Expands sgn(v)·|v|^α about `v0`.
+    #[inline(always)]
+    pub fn new(v0: f64, alpha: f64) -> Self {
+        let p0 = signed_pow(v0, alpha);
+        let usable = v0 != 0.0 && alpha > 0.0 && alpha <= 3.0;
+        let mut c = [0.0; 5];
+        if usable {
+            c[0] = alpha;
+            c[1] = c[0] * (alpha - 1.0) * 0.5;
+            c[2] = c[1] * (alpha - 2.0) * (1.0 / 3.0);
+            c[3] = c[2] * (alpha - 3.0) * 0.25;
+            c[4] = c[3] * (alpha - 4.0) * 0.2;
+        }
+        Self {
+            alpha,
+            v0,
+            inv_v0: if usable { 1.0 / v0 } else { f64::INFINITY },
+            p0,
+            c,
+        }
+    }
+
+    /// The exact value at v₀.
+    #[inline(always)]
+    pub fn at_v0(&self) -> f64 {
+        self.p0
+    }
+
+    /// sgn(v)·|v|^α.
+    #[inline(always)]
+    pub fn at(&self, v: f64) -> f64 {
+        let r = (v - self.v0) * self.inv_v0;
+        if r.abs() <= NEAR_R {
+            let c = &self.c;
+            self.p0 * (1.0 + r * (c[0] + r * (c[1] + r * (c[2] + r * (c[3] + r * c[4])))))
+        } else {
+            signed_pow(v, self.alpha)
+        }
+    }
+}
+
+/// The three damping laws' sgn(v)·|v|^α at a state: surge, sway, yaw (eqs 4–6).
+pub type Damping = [f64; 3];
+
+/// [`Damping`] computed exactly.
+#[inline]
+pub fn damping(p: &VesselParams, s: &VesselState) -> Damping {
+    [
+        signed_pow(s.v_x, p.alpha1),
+        signed_pow(s.v_y, p.alpha2),
+        signed_pow(s.omega, p.alpha3),
+    ]
+}
+
+/// [`Damping`] near a state `s0`, by [`PowNear`].
+#[derive(Debug, Clone, Copy)]
+pub struct DampingNear([PowNear; 3]);
+
+impl DampingNear {
+    /// Expands the damping about `s0` (three exact powers).
+    #[inline(always)]
+    pub fn new(p: &VesselParams, s0: &VesselState) -> Self {
+        Self([
+            PowNear::new(s0.v_x, p.alpha1),
+            PowNear::new(s0.v_y, p.alpha2),
+            PowNear::new(s0.omega, p.alpha3),
+        ])
+    }
+
+    /// The exact damping at `s0`.
+    #[inline(always)]
+    pub fn at_s0(&self) -> Damping {
+        [self.0[0].at_v0(), self.0[1].at_v0(), self.0[2].at_v0()]
+    }
+
+    /// The damping at `s`.
+    #[inline(always)]
+    pub fn at(&self, s: &VesselState) -> Damping {
+        [
+            self.0[0].at(s.v_x),
+            self.0[1].at(s.v_y),
+            self.0[2].at(s.omega),
+        ]
+    }
+}
+
 /// Time derivative of the state under constant body forces:
 /// kinematics (eqs 1–3) and dynamics (eqs 4–6).
 #[inline]
@@ -66,19 +171,27 @@ pub fn derivative_with_trig(
     p: &VesselParams,
     s: &VesselState,
     u: &BodyForces,
+    trig: (f64, f64),
+) -> VesselState {
+    derivative_damped(p, s, u, trig, &damping(p, s))
+}
+
+/// [`derivative_with_trig`] with the damping terms `d` supplied by the caller.
+#[inline]
+pub fn derivative_damped(
+    p: &VesselParams,
+    s: &VesselState,
+    u: &BodyForces,
     (sin, cos): (f64, f64),
+    d: &Damping,
 ) -> VesselState {
     VesselState {
         x: s.v_x * cos - s.v_y * sin,
         y: s.v_x * sin + s.v_y * cos,
         theta: s.omega,
-        v_x: (u.surge_n + p.m22_kg * s.v_y * s.omega - p.d1 * signed_pow(s.v_x, p.alpha1))
-            / p.m11_kg,
-        v_y: (-p.m11_kg * s.v_x * s.omega - p.d2 * signed_pow(s.v_y, p.alpha2)) / p.m22_kg,
-        omega: (u.yaw_nm
-            - (p.m22_kg - p.m11_kg) * s.v_x * s.v_y
-            - p.d3 * signed_pow(s.omega, p.alpha3))
-            / p.m33_kg_m2,
+        v_x: (u.surge_n + p.m22_kg * s.v_y * s.omega - p.d1 * d[0]) / p.m11_kg,
+        v_y: (-p.m11_kg * s.v_x * s.omega - p.d2 * d[1]) / p.m22_kg,
+        omega: (u.yaw_nm - (p.m22_kg - p.m11_kg) * s.v_x * s.v_y - p.d3 * d[2]) / p.m33_kg_m2,
     }
 }
 
@@ -138,6 +251,29 @@ mod tests {
             }
         }
         assert_eq!(signed_pow(-2.0, 1.68), -signed_pow(2.0, 1.68));
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn pow_near_matches_powf(v0 in proptest::prop_oneof![-50.0f64..-1e-9, 1e-9f64..50.0],
+                                 r in -2.0 * NEAR_R..2.0 * NEAR_R,
+                                 alpha in 0.05f64..8.0) {
+            let v = v0 * (1.0 + r);
+            let exact = v.abs().powf(alpha).copysign(v);
+            let near = PowNear::new(v0, alpha).at(v);
+            proptest::prop_assert!(((near - exact) / exact).abs() < 3e-14,
+                "v0 {v0} r {r} α {alpha}: {near} vs {exact}");
+        }
+    }
+
+    #[test]
+    fn pow_near_at_and_through_zero() {
+        // from v0 = 0 (r infinite) and across a sign change (|r| > 1): exact
+        assert_eq!(PowNear::new(0.0, 1.79).at(0.3), signed_pow(0.3, 1.79));
+        assert_eq!(PowNear::new(0.1, 1.79).at(-0.1), signed_pow(-0.1, 1.79));
+        assert_eq!(PowNear::new(0.1, 1.79).at(0.0), 0.0);
+        assert_eq!(PowNear::new(0.0, 1.79).at(0.0), 0.0);
+        assert_eq!(PowNear::new(-0.4, 1.79).at_v0(), signed_pow(-0.4, 1.79));
     }
 
     #[test]

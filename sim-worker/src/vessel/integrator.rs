@@ -7,7 +7,8 @@
 //! negligible. The test below measures it against RK4 at a 50 µs step: sub-millimetre over a
 //! whole manoeuvre, where explicit Euler at 5 ms is off by centimetres.
 
-use super::{BodyForces, VesselParams, VesselState, dynamics::derivative_with_trig};
+use super::dynamics::{DampingNear, derivative_damped};
+use super::{BodyForces, VesselParams, VesselState};
 
 /// (sin(θ+δ), cos(θ+δ)) from (sin θ, cos θ) by the angle-addition formulas, with sin δ and
 /// cos δ from their Taylor series when |δ| is small (the heading moves by |ω|·dt/2 ≲ 0.01 rad
@@ -44,24 +45,21 @@ pub fn rk4_step_with_trig(
     (sin0, cos0): (f64, f64),
 ) -> VesselState {
     let h = 0.5 * dt_s;
-    let k1 = derivative_with_trig(p, s, u, (sin0, cos0));
-    let k2 = derivative_with_trig(
+    // the damping exactly at the step's start; the later stages, a fraction of a step away,
+    // from it by series where that is as exact (`PowNear`, < 2.4e-14 relative)
+    let near = DampingNear::new(p, s);
+    let k1 = derivative_damped(p, s, u, (sin0, cos0), &near.at_s0());
+    let s2 = s.add_scaled(&k1, h);
+    let k2 = derivative_damped(p, &s2, u, rotate(sin0, cos0, h * k1.theta), &near.at(&s2));
+    let s3 = s.add_scaled(&k2, h);
+    let k3 = derivative_damped(p, &s3, u, rotate(sin0, cos0, h * k2.theta), &near.at(&s3));
+    let s4 = s.add_scaled(&k3, dt_s);
+    let k4 = derivative_damped(
         p,
-        &s.add_scaled(&k1, h),
-        u,
-        rotate(sin0, cos0, h * k1.theta),
-    );
-    let k3 = derivative_with_trig(
-        p,
-        &s.add_scaled(&k2, h),
-        u,
-        rotate(sin0, cos0, h * k2.theta),
-    );
-    let k4 = derivative_with_trig(
-        p,
-        &s.add_scaled(&k3, dt_s),
+        &s4,
         u,
         rotate(sin0, cos0, dt_s * k3.theta),
+        &near.at(&s4),
     );
     let sixth = dt_s / 6.0;
     VesselState {
