@@ -72,6 +72,14 @@ pub struct RunArgs {
     /// the batches would cost a quarter of the run]
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub state_every: Option<u32>,
+    /// SCHED_FIFO priority (1–99) of the control thread at time scales up to 1, so that a 5 ms
+    /// step is not kept waiting behind the mothership's or anyone's bursts; 0 leaves it to the
+    /// normal scheduler. Needs root or an RLIMIT_RTPRIO (`ulimit -r`) of at least N; without
+    /// it the worker says so once and runs normally. Faster time scales and 0 never ask (a
+    /// worker that falls behind there would take the whole core)
+    #[arg(long, value_name = "N", default_value_t = crate::worker::RT_PRIORITY,
+          value_parser = clap::value_parser!(u8).range(0..=99))]
+    pub rt_priority: u8,
 }
 
 /// The experiments.
@@ -169,6 +177,7 @@ pub fn run(cli: Cli) -> Result<()> {
             let cfg = crate::worker::WorkerConfig {
                 link_min_wall_s: a.link_min_wall_s,
                 state_every: a.state_every.unwrap_or(cfg.state_every),
+                rt_priority: a.rt_priority,
                 ..cfg
             };
             crate::worker::run(&cfg)

@@ -44,7 +44,13 @@ pub struct WorkerConfig {
     /// control steps per state batch: every robot steps every 5 ms of sim time, its state is
     /// published every `state_every` steps (events always at once)
     pub state_every: u32,
+    /// SCHED_FIFO priority of the control thread at time scales in (0, 1]; 0: normal scheduling
+    pub rt_priority: u8,
 }
+
+/// Default of [`WorkerConfig::rt_priority`]: low among real-time priorities (kernel threads and
+/// audio use 50 and up), above every normal thread.
+pub const RT_PRIORITY: u8 = 10;
 
 /// Default of [`WorkerConfig::link_min_wall_s`] [s].
 pub const LINK_MIN_WALL_S: f64 = 0.5;
@@ -109,6 +115,7 @@ impl WorkerConfig {
             } else {
                 1
             },
+            rt_priority: RT_PRIORITY,
         })
     }
 }
@@ -234,6 +241,7 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
         recent: std::collections::VecDeque::with_capacity(REPLAYED_EVENTS),
     };
     let pid = std::process::id();
+    let scheduling = realtime(cfg);
     events.publish(RobotEvent {
         kind: EventKind::WorkerReady as u32,
         value: agents.len() as f64,
@@ -242,7 +250,7 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
     notify(&ports)?;
     tracing::info!(
         worker = %cfg.worker_id, robots = agents.len(), time_scale = cfg.time_scale,
-        instance = %cfg.instance, pid, "worker ready"
+        instance = %cfg.instance, pid, scheduling, "worker ready"
     );
 
     let t0 = Instant::now();
@@ -387,6 +395,37 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
     tracing::info!(steps, misses, batches = batch_seq, "worker stopped");
     // the guards, the WaitSet, the ports and the node drop here, in that order
     Ok(())
+}
+
+/// Puts this (the control) thread under SCHED_FIFO at `cfg.rt_priority` when the time scale is
+/// in (0, 1], as robot control loops are run (ros2_control does the same). At 1000 robots in 8
+/// workers this took the late steps from 0.06–0.12 % to 0–0.006 % (BENCHMARKS.md). Returns
+/// what the thread runs under, for the log.
+fn realtime(cfg: &WorkerConfig) -> &'static str {
+    use thread_priority::{
+        RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
+    };
+    if cfg.rt_priority == 0 || !(cfg.time_scale > 0.0 && cfg.time_scale <= 1.0) {
+        return "normal";
+    }
+    let Ok(value) = ThreadPriorityValue::try_from(cfg.rt_priority) else {
+        return "normal";
+    };
+    match thread_priority::set_thread_priority_and_policy(
+        thread_priority::thread_native_id(),
+        ThreadPriority::Crossplatform(value),
+        ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+    ) {
+        Ok(()) => "SCHED_FIFO",
+        Err(e) => {
+            tracing::warn!(
+                priority = cfg.rt_priority,
+                "control thread stays under the normal scheduler: SCHED_FIFO refused ({e:?}); \
+                 run as root or raise `ulimit -r`, or pass --rt-priority 0 to not ask"
+            );
+            "normal"
+        }
+    }
 }
 
 fn notify(ports: &WorkerPorts) -> Result<()> {

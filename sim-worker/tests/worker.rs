@@ -428,6 +428,48 @@ fn three_robots_in_one_process() {
     m.shutdown();
 }
 
+/// The scheduling policy of `pid`'s main thread (field 41 of /proc/PID/stat; 1 is SCHED_FIFO).
+fn policy(pid: u32) -> u32 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap();
+    // fields after the parenthesised command name, which may contain spaces
+    let rest = &stat[stat.rfind(')').unwrap() + 2..];
+    rest.split(' ').nth(41 - 3).unwrap().parse().unwrap()
+}
+
+/// Whether this process may ask for SCHED_FIFO (root, or RLIMIT_RTPRIO ≥ the worker's 10).
+fn may_use_fifo() -> bool {
+    std::process::Command::new("chrt")
+        .args(["-f", "10", "true"])
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+#[test]
+fn control_thread_is_sched_fifo_in_real_time_only() {
+    let fifo = may_use_fifo();
+    let m = Mothership::start(&["--robot-id", "rt1", "--time-scale", "1"]);
+    assert_eq!(
+        policy(m.child.id()),
+        if fifo { 1 } else { 0 },
+        "time scale 1"
+    );
+    m.shutdown();
+    let m = Mothership::start(&[
+        "--robot-id",
+        "rt2",
+        "--time-scale",
+        "1",
+        "--rt-priority",
+        "0",
+    ]);
+    assert_eq!(policy(m.child.id()), 0, "--rt-priority 0");
+    m.shutdown();
+    let m = Mothership::start(&["--robot-id", "rt3", "--time-scale", "0"]);
+    assert_eq!(policy(m.child.id()), 0, "time scale 0 never asks");
+    m.shutdown();
+    eprintln!("SCHED_FIFO permitted here: {fifo}");
+}
+
 #[test]
 fn invalid_commands_rejected_and_sigterm_exits_0() {
     let mut m = Mothership::start(&["--robot-id", "r5", "--time-scale", "10"]);
