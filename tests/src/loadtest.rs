@@ -10,6 +10,7 @@ use futures_util::StreamExt;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -89,6 +90,53 @@ impl Default for LoadConfig {
     }
 }
 
+/// What a do-nothing probe thread saw of the machine: it sleeps 1 ms at a time (under
+/// SCHED_FIFO priority 20 when permitted, above the workers' 10) and records how late it woke.
+/// Under SCHED_FIFO, a gap of more than 5 ms is time the machine itself (hypervisor, kernel)
+/// did not run a ready real-time thread: a worker's 5 ms step waiting then is not the fleet's doing.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct StallProbe {
+    /// whether the probe ran under SCHED_FIFO
+    pub fifo: bool,
+    /// wake-ups more than 5 ms after the previous one
+    pub gaps_over_5ms: u64,
+    /// the longest time between two wake-ups [ms]
+    pub worst_gap_ms: f64,
+}
+
+/// Starts the probe; it stops and reports when `stop` is set.
+fn stall_probe(stop: Arc<AtomicBool>) -> std::thread::JoinHandle<StallProbe> {
+    std::thread::spawn(move || {
+        use thread_priority::{
+            RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
+        };
+        let fifo = ThreadPriorityValue::try_from(20u8).is_ok_and(|v| {
+            thread_priority::set_thread_priority_and_policy(
+                thread_priority::thread_native_id(),
+                ThreadPriority::Crossplatform(v),
+                ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+            )
+            .is_ok()
+        });
+        let mut p = StallProbe {
+            fifo,
+            ..StallProbe::default()
+        };
+        let mut last = Instant::now();
+        while !stop.load(Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(1));
+            let now = Instant::now();
+            let gap_ms = now.duration_since(last).as_secs_f64() * 1e3;
+            last = now;
+            if gap_ms > 5.0 {
+                p.gaps_over_5ms += 1;
+            }
+            p.worst_gap_ms = p.worst_gap_ms.max(gap_ms);
+        }
+        p
+    })
+}
+
 /// p50, p99 and max of a latency [ms], with the sample count.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct Latency {
@@ -154,6 +202,10 @@ pub struct Report {
     pub deadline_misses: u64,
     /// late share [%]
     pub deadline_miss_pct: f64,
+    /// late steps in each second of the window (where misses come in bursts, the machine stalled)
+    pub misses_per_second: Vec<u64>,
+    /// the machine's own stalls over the window, seen by a probe thread
+    pub stall_probe: StallProbe,
     /// worker publish → server receipt (read from client 0's frames: each state once)
     pub worker_to_server: Latency,
     /// worker publish → WebSocket client receipt
@@ -273,6 +325,26 @@ impl Report {
         s += &format!(
             "  deadline misses   {} of {} steps ({:.4} %)\n",
             self.deadline_misses, self.steps, self.deadline_miss_pct
+        );
+        if self.deadline_misses > 0 {
+            let busy: Vec<String> = self
+                .misses_per_second
+                .iter()
+                .enumerate()
+                .filter(|(_, n)| **n > 0)
+                .map(|(i, n)| format!("{n}@{}s", i + 1))
+                .collect();
+            s += &format!("    late steps by second: {}\n", busy.join(" "));
+        }
+        s += &format!(
+            "  machine stalls    {} probe wake-ups > 5 ms late, worst {:.1} ms ({})\n",
+            self.stall_probe.gaps_over_5ms,
+            self.stall_probe.worst_gap_ms,
+            if self.stall_probe.fifo {
+                "SCHED_FIFO probe"
+            } else {
+                "normal-priority probe: includes CPU contention"
+            }
         );
         s += &format!("  worker → server   {}\n", l(&self.worker_to_server));
         s += &format!("  worker → ws       {}\n", l(&self.worker_to_ws));
@@ -654,6 +726,10 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
     let c0 = counters(&m).await?;
     measuring.store(true, Ordering::Relaxed);
     let t0 = Instant::now();
+    let probe_stop = Arc::new(AtomicBool::new(false));
+    let probe = stall_probe(Arc::clone(&probe_stop));
+    let mut misses_per_second = Vec::new();
+    let (mut last_misses, mut next_second) = (c0.misses, 1.0);
     progress.phase(
         if cfg.until_done {
             "missions"
@@ -670,6 +746,13 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
     loop {
         tokio::time::sleep(Duration::from_millis(250)).await;
         let el = t0.elapsed().as_secs_f64();
+        if el >= next_second {
+            next_second += 1.0;
+            if let Ok(c) = counters(&m).await {
+                misses_per_second.push((c.misses - last_misses).max(0.0) as u64);
+                last_misses = c.misses;
+            }
+        }
         if cfg.until_done {
             match mission_progress(&m, &ids).await {
                 Ok(p) => done_runs = p,
@@ -688,6 +771,8 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
     }
     let window_s = t0.elapsed().as_secs_f64();
     let c1 = counters(&m).await?;
+    probe_stop.store(true, Ordering::Relaxed);
+    let stall_probe = probe.join().unwrap_or_default();
     measuring.store(false, Ordering::Relaxed);
     let server = proc_use(&server_pids, &s0, window_s, tck);
     let workers = proc_use(&worker_pids, &w0, window_s, tck);
@@ -735,6 +820,8 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
         } else {
             0.0
         },
+        misses_per_second,
+        stall_probe,
         worker_to_server: Latency::of(col.server),
         worker_to_ws: Latency::of(col.ws),
         batches_per_s,

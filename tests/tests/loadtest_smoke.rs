@@ -45,6 +45,15 @@ async fn loadtest_harness_runs_and_checks_its_targets() {
     assert!(report.worker_to_server.n > 0 && report.worker_to_ws.n > 0);
     assert!(report.ws_frames_per_s > 10.0, "{}", report.text());
     assert!(report.server.cpu_pct > 0.0 && report.server.rss_mib > 0.0);
+    // one miss count per second of the window, adding up; the probe ran all along
+    let secs = report.misses_per_second.len() as f64;
+    assert!((secs - report.window_s).abs() <= 1.5, "{}", report.text());
+    assert!(report.misses_per_second.iter().sum::<u64>() <= report.deadline_misses);
+    assert!(
+        report.stall_probe.worst_gap_ms >= 1.0,
+        "{:?}",
+        report.stall_probe
+    );
     // sim time follows wall time at time scale 1
     assert!(
         (0.7..1.3).contains(&report.sim_to_wall),
