@@ -285,13 +285,13 @@ async function loadTrash(id) {
     trashGrid = null;
   }
 }
-// Accepts {origin:[x0,y0], cell_m, cols, rows, kg:[row-major, row 0 south]} and a few spellings of it.
+// Accepts GET /missions/{id}/trash: {origin:[x0,y0], cell_m, nx, ny, cells_kg:[row-major, row 0 south]} (and a few spellings of the grid fields).
 function normaliseTrash(t, id) {
   if (!t) return null;
   const origin = t.origin ?? (t.x0 != null ? [t.x0, t.y0] : null);
   const cell = t.cell_m ?? t.cell_size_m ?? t.cell;
   const cols = t.cols ?? t.nx ?? t.width, rows = t.rows ?? t.ny ?? t.height;
-  const kg = Array.isArray(t.remaining_kg) ? t.remaining_kg : t.kg ?? t.cells_kg;
+  const kg = t.cells_kg;
   if (!origin || !cell || !cols || !rows || !Array.isArray(kg) || kg.length < cols * rows) return null;
   // shading scale: the densest cell seen for this mission (the first raster is the fullest)
   let maxKg = trashGrid && trashGrid.missionId === id ? trashGrid.maxKg : 0;

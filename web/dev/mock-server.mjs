@@ -420,7 +420,7 @@ async function route(req, res) {
   if (M === 'GET' && (m = p.match(/^\/api\/v1\/missions\/([^/]+)$/))) return json(res, 200, missionView(findMission(m[1])));
   if (M === 'GET' && (m = p.match(/^\/api\/v1\/missions\/([^/]+)\/trash$/))) {
     const g = findMission(m[1]).grid;
-    return json(res, 200, { mission_id: Number(m[1]), origin: [g.x0, g.y0], cell_m: CELL, nx: g.cols, ny: g.rows, initial_kg: g.initial, trash_cells: g.cellsWithTrash, remaining_kg: Array.from(g.kg, (v) => +v.toFixed(3)) });
+    return json(res, 200, { mission_id: Number(m[1]), origin: [g.x0, g.y0], cell_m: CELL, nx: g.cols, ny: g.rows, initial_kg: g.initial, remaining_kg: g.kg.reduce((a, b) => a + b, 0), trash_cells: g.cellsWithTrash, swept_cells: Math.max(0, g.cellsWithTrash - g.kg.filter((v) => v > 0).length), cells_kg: Array.from(g.kg, (v) => +v.toFixed(3)) });
   }
   if (M === 'GET' && (m = p.match(/^\/api\/v1\/missions\/([^/]+)\/tracks$/))) {
     const mi = findMission(m[1]);
