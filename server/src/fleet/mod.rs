@@ -15,10 +15,11 @@ use std::sync::Arc;
 use tokio::sync::{broadcast, mpsc, watch};
 
 /// How the mothership sees a robot's link.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Health {
     /// its worker is being started, or has not sent a state yet
+    #[default]
     Starting,
     /// states arriving
     Up,
@@ -27,7 +28,7 @@ pub enum Health {
 }
 
 /// The latest state of one robot, as served over REST and WebSocket.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct RobotTelemetry {
     /// robot id
     pub robot_id: String,

@@ -223,35 +223,6 @@ struct Slot {
     index: u32,
 }
 
-fn telemetry(robot_id: &str, worker_id: &str, s: &RobotState, now_ns: u64) -> RobotTelemetry {
-    RobotTelemetry {
-        robot_id: robot_id.to_string(),
-        worker_id: worker_id.to_string(),
-        health: Health::Up,
-        mode: RobotMode::from_u32(s.mode).as_str(),
-        x: s.x,
-        y: s.y,
-        theta: s.theta,
-        v_x: s.v_x,
-        v_y: s.v_y,
-        omega: s.omega,
-        v_ref: s.v_ref,
-        omega_ref: s.omega_ref,
-        l_d: s.l_d,
-        lookahead: [s.lookahead_x, s.lookahead_y],
-        u_left: s.u_left,
-        u_right: s.u_right,
-        trash_on_board_kg: s.trash_on_board_kg,
-        capacity_kg: s.capacity_kg,
-        run_id: (s.run_id != 0).then_some(s.run_id),
-        waypoint_index: s.waypoint_index,
-        waypoint_count: s.waypoint_count,
-        sim_time_s: s.sim_time_s,
-        publish_unix_ns: 0,
-        receive_unix_ns: now_ns,
-    }
-}
-
 /// Writes state `s` into `r` in place: the ids (and their heap buffers) stay, so ingesting a state
 /// allocates nothing. The destructuring is exhaustive: a new field must be handled here.
 fn update(r: &mut RobotTelemetry, s: &RobotState, publish_ns: u64, now_ns: u64) {
@@ -352,13 +323,22 @@ fn next_snapshot(
     }
 }
 
+/// A robot before its worker's first state: at its start pose, idle, `starting`.
 fn placeholder(robot: &RobotSpec, worker_id: &str, start: [f64; 3]) -> RobotTelemetry {
-    let mut t = telemetry(&robot.id, worker_id, &RobotState::default(), 0);
+    let mut t = RobotTelemetry {
+        robot_id: robot.id.clone(),
+        worker_id: worker_id.to_string(),
+        ..RobotTelemetry::default()
+    };
+    let at_start = RobotState {
+        x: start[0],
+        y: start[1],
+        theta: start[2],
+        capacity_kg: robot.capacity_kg,
+        ..RobotState::default()
+    };
+    update(&mut t, &at_start, 0, 0);
     t.health = Health::Starting;
-    t.x = start[0];
-    t.y = start[1];
-    t.theta = start[2];
-    t.capacity_kg = robot.capacity_kg;
     t
 }
 
