@@ -323,6 +323,18 @@ fn next_snapshot(
     }
 }
 
+/// Publishes the next snapshot; the one it replaces becomes the `spare` for the next.
+fn publish(
+    backend: &FleetBackend,
+    spare: &mut Option<Arc<FleetSnapshot>>,
+    robots: &[RobotTelemetry],
+    states_received: u64,
+    workers: &[Worker],
+) {
+    let snap = next_snapshot(spare.take(), robots, states_received, workers);
+    *spare = Some(backend.snapshot.send_replace(snap));
+}
+
 /// A robot before its worker's first state: at its start pose, idle, `starting`.
 fn placeholder(robot: &RobotSpec, worker_id: &str, start: [f64; 3]) -> RobotTelemetry {
     let mut t = RobotTelemetry {
@@ -675,11 +687,11 @@ fn run(
                     let w = &workers[wi];
                     let base = first_slot[wi];
                     let mut starts = Vec::with_capacity(w.spec.robots.len());
+                    let detected_after_ms = w
+                        .last_state
+                        .map_or(0.0, |t| now.duration_since(t).as_secs_f64() * 1e3);
                     for (ri, _) in w.spec.robots.iter().enumerate() {
                         let r = &mut robots[base + ri];
-                        let detected_after_ms = w
-                            .last_state
-                            .map_or(0.0, |t| now.duration_since(t).as_secs_f64() * 1e3);
                         if news {
                             lost_events.push(FleetEvent::RobotLost {
                                 robot_id: r.robot_id.clone(),
@@ -695,8 +707,7 @@ fn run(
                     }
                     restarts.push((wi, starts));
                 }
-                let snap = next_snapshot(spare.take(), &robots, states_received, &workers);
-                spare = Some(backend.snapshot.send_replace(snap));
+                publish(&backend, &mut spare, &robots, states_received, &workers);
                 last_publish = now;
                 for ev in lost_events {
                     emit(&backend, ev);
@@ -727,8 +738,7 @@ fn run(
 
         // 4. the snapshot
         if dirty && now.duration_since(last_publish) >= SNAPSHOT_PERIOD {
-            let snap = next_snapshot(spare.take(), &robots, states_received, &workers);
-            spare = Some(backend.snapshot.send_replace(snap));
+            publish(&backend, &mut spare, &robots, states_received, &workers);
             last_publish = now;
             dirty = false;
         }
