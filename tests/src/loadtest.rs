@@ -47,6 +47,10 @@ pub struct LoadConfig {
     /// worker's: 1 at a time scale, 4 at time scale 0]
     #[arg(long, value_name = "N")]
     pub state_every: Option<u32>,
+    /// SCHED_FIFO priority of the workers' control threads (their `--rt-priority`; 0: the
+    /// normal scheduler) [default: the worker's: 10]
+    #[arg(long, value_name = "N")]
+    pub rt_priority: Option<u8>,
     /// measure until every mission is done (headless throughput) instead of for --duration;
     /// reports the sim-time to wall-time ratio and checks it against --min-sim-ratio
     #[arg(long)]
@@ -648,10 +652,14 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
         robots: cfg.robots,
         robots_per_worker: per,
         time_scale: cfg.time_scale,
-        extra: cfg
-            .state_every
-            .map(|n| vec![format!("--worker-arg=--state-every={n}")])
-            .unwrap_or_default(),
+        extra: [
+            cfg.state_every.map(|n| format!("--state-every={n}")),
+            cfg.rt_priority.map(|n| format!("--rt-priority={n}")),
+        ]
+        .into_iter()
+        .flatten()
+        .map(|a| format!("--worker-arg={a}"))
+        .collect(),
         ..Options::default()
     })?;
     eprintln!("loadtest: mothership at {}", m.base);
