@@ -754,37 +754,51 @@ fn check_start_run(c: &Command) -> Result<(), Rejection> {
     Ok(())
 }
 
+/// Writes into `c` the small zigzag run the tests fly: mothership (0,0) → lane (10,10)→(40,10)
+/// → (40,14)→(10,14) → (0,0), lanes at `density_kg_per_m2`, 2 m/s, look-ahead 1–8 m, 1 m intake
+/// (so 2 × 30 m × 1 m × density of trash). Every field a StartRun reads is set, so `c` may be a
+/// reused or freshly loaned sample.
+pub fn example_zigzag_run(
+    c: &mut Command,
+    robot_index: u32,
+    run_id: u64,
+    density_kg_per_m2: f32,
+    capacity_kg: f64,
+) {
+    let rho = density_kg_per_m2;
+    c.kind = CommandKind::StartRun as u32;
+    c.robot_index = robot_index;
+    c.run_id = run_id;
+    c.v_d_mps = 2.0;
+    c.l_min_m = 1.0;
+    c.l_max_m = 8.0;
+    c.capacity_kg = capacity_kg;
+    c.intake_width_m = 1.0;
+    c.first_waypoint = 1;
+    c.set_path(
+        &[
+            [0.0, 0.0],
+            [10.0, 10.0],
+            [40.0, 10.0],
+            [40.0, 14.0],
+            [10.0, 14.0],
+            [0.0, 0.0],
+        ],
+        &[0.0, rho, 0.0, rho, 0.0, 0.0],
+    )
+    .expect("6 waypoints fit a Command");
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     const DT: f64 = crate::robot::CONTROL_PERIOD_S;
 
-    /// mothership (0,0) → lane (10,10)→(40,10) → (40,14)→(10,14) → (0,0); lanes at ρ
+    /// [`example_zigzag_run`] for robot 0 as run 7
     fn zigzag(rho: f32, capacity_kg: f64) -> Box<Command> {
-        let mut c = Box::new(Command {
-            kind: CommandKind::StartRun as u32,
-            run_id: 7,
-            v_d_mps: 2.0,
-            l_min_m: 1.0,
-            l_max_m: 8.0,
-            capacity_kg,
-            intake_width_m: 1.0,
-            first_waypoint: 1,
-            ..Command::default()
-        });
-        c.set_path(
-            &[
-                [0.0, 0.0],
-                [10.0, 10.0],
-                [40.0, 10.0],
-                [40.0, 14.0],
-                [10.0, 14.0],
-                [0.0, 0.0],
-            ],
-            &[0.0, rho, 0.0, rho, 0.0, 0.0],
-        )
-        .unwrap();
+        let mut c = Box::<Command>::default();
+        example_zigzag_run(&mut c, 0, 7, rho, capacity_kg);
         c
     }
 

@@ -68,29 +68,8 @@ fn agent_step_does_not_allocate() {
     let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     use skimmer_proto::shm::{Command, CommandKind, RobotEvent, RobotMode};
     use skimmer_sim::agent::{AgentParams, SkimmerAgent};
-    let mut c = Box::new(Command {
-        kind: CommandKind::StartRun as u32,
-        run_id: 1,
-        v_d_mps: 2.0,
-        l_min_m: 1.0,
-        l_max_m: 8.0,
-        capacity_kg: 1.0,
-        intake_width_m: 1.0,
-        first_waypoint: 1,
-        ..Command::default()
-    });
-    c.set_path(
-        &[
-            [0.0, 0.0],
-            [10.0, 10.0],
-            [40.0, 10.0],
-            [40.0, 14.0],
-            [10.0, 14.0],
-            [0.0, 0.0],
-        ],
-        &[0.0, 0.05, 0.0, 0.05, 0.0, 0.0],
-    )
-    .unwrap();
+    let mut c = Box::<Command>::default();
+    skimmer_sim::agent::example_zigzag_run(&mut c, 0, 1, 0.05, 1.0);
     let pause = Command {
         kind: CommandKind::Pause as u32,
         ..Command::default()

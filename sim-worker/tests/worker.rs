@@ -6,6 +6,7 @@ use skimmer_proto::shm::{
     self, BatchHeader, Command, CommandKind, EventKind, Heartbeat, RobotEvent, RobotMode,
     RobotState, ServerPorts,
 };
+use skimmer_sim::agent::example_zigzag_run;
 use std::process::{Child, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
@@ -215,29 +216,9 @@ impl Drop for Mothership {
     }
 }
 
-/// mothership (0,0) → lane (10,10)→(40,10) → (40,14)→(10,14) → (0,0); lanes at 0.05 kg/m².
+/// [`example_zigzag_run`] at 0.05 kg/m².
 fn zigzag(c: &mut Command, robot: u32, run_id: u64, capacity_kg: f64) {
-    c.kind = CommandKind::StartRun as u32;
-    c.robot_index = robot;
-    c.run_id = run_id;
-    c.v_d_mps = 2.0;
-    c.l_min_m = 1.0;
-    c.l_max_m = 8.0;
-    c.capacity_kg = capacity_kg;
-    c.intake_width_m = 1.0;
-    c.first_waypoint = 1;
-    c.set_path(
-        &[
-            [0.0, 0.0],
-            [10.0, 10.0],
-            [40.0, 10.0],
-            [40.0, 14.0],
-            [10.0, 14.0],
-            [0.0, 0.0],
-        ],
-        &[0.0, 0.05, 0.0, 0.05, 0.0, 0.0],
-    )
-    .unwrap();
+    example_zigzag_run(c, robot, run_id, 0.05, capacity_kg);
 }
 
 /// Σ lane length × intake width × density
