@@ -8,17 +8,7 @@ use skimmer_sim::{Mode, Robot, RobotParams};
 use std::hint::black_box;
 
 fn robot() -> Robot {
-    let s = fig8_setting();
-    let params = RobotParams {
-        guidance: s.guidance,
-        ..RobotParams::default()
-    };
-    let mut r = Robot::new(
-        params,
-        VesselState::at_rest(s.start[0], s.start[1], s.start[2]),
-    );
-    r.set_path(&s.waypoints);
-    r
+    fig8_setting().robot(&RobotParams::default())
 }
 
 fn benches(c: &mut Criterion) {

@@ -1,8 +1,7 @@
 //! The control step allocates nothing: counted with a global allocator in its own test binary.
 
 use skimmer_sim::experiments::paper::fig8_setting;
-use skimmer_sim::vessel::VesselState;
-use skimmer_sim::{Mode, Robot, RobotParams};
+use skimmer_sim::{Mode, RobotParams};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -37,16 +36,7 @@ static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 #[test]
 fn control_step_does_not_allocate() {
     let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let s = fig8_setting();
-    let params = RobotParams {
-        guidance: s.guidance,
-        ..RobotParams::default()
-    };
-    let mut robot = Robot::new(
-        params,
-        VesselState::at_rest(s.start[0], s.start[1], s.start[2]),
-    );
-    robot.set_path(&s.waypoints);
+    let mut robot = fig8_setting().robot(&RobotParams::default());
     let before = MINE.with(|c| c.get());
     let mut steps = 0;
     while robot.mode() != Mode::Finished && steps < 200_000 {

@@ -1,8 +1,7 @@
 //! `sim-worker bench`: full control steps per second on one core.
 
 use super::paper::fig8_setting;
-use crate::robot::{Mode, Robot, RobotParams};
-use crate::vessel::VesselState;
+use crate::robot::{Mode, RobotParams};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -28,18 +27,8 @@ pub struct BenchResult {
 /// Times `steps` control steps of one robot flying the Fig. 8 mission over and over.
 pub fn run(steps: u64) -> BenchResult {
     let setting = fig8_setting();
-    let params = RobotParams {
-        guidance: setting.guidance,
-        ..RobotParams::default()
-    };
-    let fresh = || {
-        let mut r = Robot::new(
-            params,
-            VesselState::at_rest(setting.start[0], setting.start[1], setting.start[2]),
-        );
-        r.set_path(&setting.waypoints);
-        r
-    };
+    let params = RobotParams::default();
+    let fresh = || setting.robot(&params);
     let mut robot = fresh();
     // warm up caches and the branch predictor
     for _ in 0..10_000 {

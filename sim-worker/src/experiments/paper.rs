@@ -24,8 +24,9 @@ pub struct Setting {
 }
 
 impl Setting {
-    /// Runs the setting with `robot` parameters (their guidance replaced by the setting's).
-    pub fn run(&self, robot: &RobotParams, max_duration_s: f64) -> Trace {
+    /// A robot with `robot` parameters (their guidance replaced by the setting's), at rest at
+    /// the start pose, given the waypoints.
+    pub fn robot(&self, robot: &RobotParams) -> Robot {
         let params = RobotParams {
             guidance: self.guidance,
             ..*robot
@@ -35,7 +36,12 @@ impl Setting {
             VesselState::at_rest(self.start[0], self.start[1], self.start[2]),
         );
         r.set_path(&self.waypoints);
-        trace::run(&mut r, max_duration_s, true)
+        r
+    }
+
+    /// Runs the setting with `robot` parameters (their guidance replaced by the setting's).
+    pub fn run(&self, robot: &RobotParams, max_duration_s: f64) -> Trace {
+        trace::run(&mut self.robot(robot), max_duration_s, true)
     }
 
     /// W_0 (the start) followed by the waypoints.
