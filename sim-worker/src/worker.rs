@@ -398,9 +398,9 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
 }
 
 /// Puts this (the control) thread under SCHED_FIFO at `cfg.rt_priority` when the time scale is
-/// in (0, 1], as robot control loops are run (ros2_control does the same). At 1000 robots in 8
-/// workers this took the late steps from 0.06–0.12 % to 0–0.006 % (BENCHMARKS.md). Returns
-/// what the thread runs under, for the log.
+/// in (0, 1], as robot control loops are run (ros2_control does the same): a step then does not
+/// wait behind other threads' bursts (BENCHMARKS.md: 1000 robots in 8 workers, median 0.98 % of
+/// steps late without, 0.14 % with). Returns what the thread runs under, for the log.
 fn realtime(cfg: &WorkerConfig) -> &'static str {
     use thread_priority::{
         RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
