@@ -27,3 +27,17 @@ pub use mission::{
 };
 
 pub mod shm;
+
+/// The project's one colour palette (sRGB), for series and robots in order: the robot's
+/// experiment plots and the mothership's plan plots both draw with it (and the two crates share
+/// nothing else but this crate).
+pub const PALETTE_RGB: [[u8; 3]; 8] = [
+    [31, 119, 180],
+    [214, 39, 40],
+    [44, 160, 44],
+    [148, 103, 189],
+    [255, 127, 14],
+    [23, 190, 207],
+    [227, 119, 194],
+    [127, 127, 127],
+];

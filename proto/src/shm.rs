@@ -99,11 +99,13 @@ fn err<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> ShmError + '_ {
     move |e| ShmError(format!("{what}: {e:?}"))
 }
 
-/// What a robot is doing, as carried in [`RobotState::mode`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// What a robot is doing, as carried in [`RobotState::mode`]; in JSON its snake_case name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 #[repr(u32)]
 pub enum RobotMode {
     /// at the mothership, no run
+    #[default]
     Idle = 0,
     /// outbound from the mothership to the first lane
     Transiting = 1,

@@ -157,7 +157,7 @@ async fn submit_demo(
         .submit(req, p, ids)
         .await
         .context("storing the demo mission")?;
-    Ok(s.id)
+    Ok(s.id.0)
 }
 
 /// A new random API token (32 hex digits from the OS's random source).

@@ -22,8 +22,10 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc as std_mpsc;
 
 use rusqlite::{Connection, OptionalExtension, params};
-use serde::{Deserialize, Serialize};
-use skimmer_proto::{Plan, PlanRequest};
+use serde::Serialize;
+
+use crate::ids::{MissionId, RunId};
+use crate::mission::{MissionRecord, MissionStatus, Restored, RunRecord, RunStatus};
 use tokio::sync::oneshot;
 
 /// Schema migrations; entry `i` takes `user_version` `i` to `i + 1`.
@@ -99,145 +101,6 @@ pub enum StoreError {
     Corrupt(String),
 }
 
-/// A mission's lifecycle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum MissionStatus {
-    /// accepted, no run dispatched yet
-    Queued,
-    /// at least one run dispatched
-    Running,
-    /// every run finished
-    Done,
-    /// cancelled by an operator
-    Cancelled,
-}
-
-impl MissionStatus {
-    /// All statuses, for metrics.
-    pub const ALL: [MissionStatus; 4] = [Self::Queued, Self::Running, Self::Done, Self::Cancelled];
-    /// Name as stored and served.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Queued => "queued",
-            Self::Running => "running",
-            Self::Done => "done",
-            Self::Cancelled => "cancelled",
-        }
-    }
-    fn parse(s: &str) -> Result<Self, StoreError> {
-        Self::ALL
-            .into_iter()
-            .find(|m| m.as_str() == s)
-            .ok_or_else(|| StoreError::Corrupt(s.into()))
-    }
-    /// Done or cancelled: nothing more happens to it.
-    pub fn is_terminal(self) -> bool {
-        matches!(self, Self::Done | Self::Cancelled)
-    }
-}
-
-/// A run's lifecycle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum RunStatus {
-    /// waiting for an idle robot
-    Queued,
-    /// `StartRun` sent, not yet confirmed
-    Dispatched,
-    /// the robot confirmed it (`RunStarted`)
-    Active,
-    /// the robot is back and unloaded
-    Finished,
-    /// the robot was lost (or dropped it) mid-run; its remainder is a new run
-    Lost,
-    /// dropped by a cancel
-    Cancelled,
-}
-
-impl RunStatus {
-    /// All statuses.
-    pub const ALL: [RunStatus; 6] = [
-        Self::Queued,
-        Self::Dispatched,
-        Self::Active,
-        Self::Finished,
-        Self::Lost,
-        Self::Cancelled,
-    ];
-    /// Name as stored and served.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Queued => "queued",
-            Self::Dispatched => "dispatched",
-            Self::Active => "active",
-            Self::Finished => "finished",
-            Self::Lost => "lost",
-            Self::Cancelled => "cancelled",
-        }
-    }
-    fn parse(s: &str) -> Result<Self, StoreError> {
-        Self::ALL
-            .into_iter()
-            .find(|m| m.as_str() == s)
-            .ok_or_else(|| StoreError::Corrupt(s.into()))
-    }
-    /// Finished, lost or cancelled.
-    pub fn is_terminal(self) -> bool {
-        matches!(self, Self::Finished | Self::Lost | Self::Cancelled)
-    }
-}
-
-/// A stored mission.
-#[derive(Debug, Clone)]
-pub struct MissionRow {
-    /// mission id
-    pub id: u64,
-    /// acceptance time [ms since the Unix epoch]
-    pub created_unix_ms: i64,
-    /// lifecycle
-    pub status: MissionStatus,
-    /// the request as planned (fleet resolved)
-    pub request: PlanRequest,
-    /// the plan
-    pub plan: Plan,
-    /// robots allowed to fly its runs
-    pub fleet: Vec<String>,
-    /// trash collected so far [kg]
-    pub trash_collected_kg: f64,
-    /// fraction of the trash raster's cells swept, in [0, 1]
-    pub covered_fraction: f64,
-}
-
-/// A stored run: one sortie as sent to a robot.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunRow {
-    /// the run id sent to robots, never 0
-    pub id: u64,
-    /// its mission
-    pub mission_id: u64,
-    /// robot the plan gave it to
-    pub robot_id: String,
-    /// index in that robot's plan
-    pub index: u32,
-    /// the lost run this one is the remainder of
-    pub parent_run: Option<u64>,
-    /// path [m]; first and last are the mothership
-    pub waypoints: Vec<[f64; 2]>,
-    /// density on segment i → i+1 [kg/m²]
-    pub densities: Vec<f32>,
-    /// lifecycle
-    pub status: RunStatus,
-    /// robot flying (or that flew) it
-    pub assigned_robot: Option<String>,
-    /// highest waypoint index reached
-    pub last_waypoint: u32,
-    /// trash this run collected (on board at its end, minus what was on board at its start) [kg]
-    pub trash_kg: f64,
-    /// trash on board when it was dispatched [kg]
-    pub start_trash_kg: f64,
-}
-
 /// One sampled robot pose.
 #[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct TrackRow {
@@ -270,19 +133,6 @@ pub struct EventRow {
     pub kind: String,
     /// the event as JSON
     pub body: serde_json::Value,
-}
-
-/// Missions not done or cancelled, with all their runs, as loaded at start.
-#[derive(Debug, Clone, Default)]
-pub struct OpenState {
-    /// every mission (all statuses: done ones are served too)
-    pub missions: Vec<MissionRow>,
-    /// runs of every mission
-    pub runs: Vec<RunRow>,
-    /// the largest run id ever stored
-    pub max_run_id: u64,
-    /// the largest mission id ever stored
-    pub max_mission_id: u64,
 }
 
 type Job = Box<dyn FnOnce(&mut Connection) + Send>;
@@ -406,8 +256,8 @@ impl Store {
     /// Stores a new mission and its runs in one transaction; returns once it is durable.
     pub async fn insert_mission(
         &self,
-        mission: MissionRow,
-        runs: Vec<RunRow>,
+        mission: MissionRecord,
+        runs: Vec<RunRecord>,
     ) -> Result<(), StoreError> {
         self.call(move |c| {
             let tx = c.transaction()?;
@@ -415,7 +265,7 @@ impl Store {
                 "INSERT INTO missions (id, created_unix_ms, status, request_json, plan_json, \
                  fleet_json, trash_collected_kg, covered_fraction) VALUES (?1,?2,?3,?4,?5,?6,?7,?8)",
                 params![
-                    mission.id as i64,
+                    mission.id.0 as i64,
                     mission.created_unix_ms,
                     mission.status.as_str(),
                     serde_json::to_string(&mission.request)?,
@@ -435,16 +285,16 @@ impl Store {
     }
 
     /// Stores a new run (a lost run's remainder), in order with the other writes.
-    pub fn insert_run(&self, run: RunRow) {
+    pub fn insert_run(&self, run: RunRecord) {
         self.fire("insert_run", move |c| insert_run_tx(c, &run).map(|_| ()));
     }
 
     /// Updates a run's status, robot and progress.
-    pub fn update_run(&self, run: &RunRow) {
+    pub fn update_run(&self, run: &RunRecord) {
         let (id, status, robot, last, trash, start) = (
-            run.id,
+            run.id.0,
             run.status,
-            run.assigned_robot.clone(),
+            run.flown_by.clone(),
             run.last_waypoint,
             run.trash_kg,
             run.start_trash_kg,
@@ -525,9 +375,9 @@ impl Store {
     }
 
     /// Everything needed to resume: all missions and their runs.
-    pub async fn load_open(&self) -> Result<OpenState, StoreError> {
+    pub async fn load_open(&self) -> Result<Restored, StoreError> {
         self.call(|c| {
-            let mut out = OpenState::default();
+            let mut out = Restored::default();
             {
                 let mut st = c.prepare(
                     "SELECT id, created_unix_ms, status, request_json, plan_json, fleet_json, \
@@ -547,10 +397,11 @@ impl Store {
                 })?;
                 for row in rows {
                     let (id, created, status, req, plan, fleet, kg, cov) = row?;
-                    out.missions.push(MissionRow {
-                        id: id as u64,
+                    out.missions.push(MissionRecord {
+                        id: MissionId(id as u64),
                         created_unix_ms: created,
-                        status: MissionStatus::parse(&status)?,
+                        status: MissionStatus::from_name(&status)
+                            .ok_or(StoreError::Corrupt(status))?,
                         request: serde_json::from_str(&req)?,
                         plan: serde_json::from_str(&plan)?,
                         fleet: serde_json::from_str(&fleet)?,
@@ -583,16 +434,16 @@ impl Store {
                 })?;
                 for row in rows {
                     let (id, m, robot, idx, parent, wps, ds, status, asg, last, kg, start) = row?;
-                    out.runs.push(RunRow {
-                        id: id as u64,
-                        mission_id: m as u64,
-                        robot_id: robot,
+                    out.runs.push(RunRecord {
+                        id: RunId(id as u64),
+                        mission_id: MissionId(m as u64),
+                        planned_robot: robot,
                         index: idx,
-                        parent_run: parent.map(|p| p as u64),
+                        parent_run: parent.map(|p| RunId(p as u64)),
                         waypoints: serde_json::from_str(&wps)?,
                         densities: serde_json::from_str(&ds)?,
-                        status: RunStatus::parse(&status)?,
-                        assigned_robot: asg,
+                        status: RunStatus::from_name(&status).ok_or(StoreError::Corrupt(status))?,
+                        flown_by: asg,
                         last_waypoint: last,
                         trash_kg: kg,
                         start_trash_kg: start,
@@ -656,21 +507,21 @@ impl Store {
     }
 }
 
-fn insert_run_tx(c: &Connection, r: &RunRow) -> Result<usize, StoreError> {
+fn insert_run_tx(c: &Connection, r: &RunRecord) -> Result<usize, StoreError> {
     Ok(c.execute(
         "INSERT INTO runs (id, mission_id, robot_id, run_index, parent_run, waypoints_json, \
          densities_json, status, assigned_robot, last_waypoint, trash_kg, start_trash_kg) \
          VALUES (?1,?2,?3,?4,?5,?6,?7,?8,?9,?10,?11,?12)",
         params![
-            r.id as i64,
-            r.mission_id as i64,
-            r.robot_id,
+            r.id.0 as i64,
+            r.mission_id.0 as i64,
+            r.planned_robot,
             r.index,
-            r.parent_run.map(|p| p as i64),
+            r.parent_run.map(|p| p.0 as i64),
             serde_json::to_string(&r.waypoints)?,
             serde_json::to_string(&r.densities)?,
             r.status.as_str(),
-            r.assigned_robot,
+            r.flown_by,
             r.last_waypoint,
             r.trash_kg,
             r.start_trash_kg,

@@ -11,9 +11,11 @@ use skimmer_proto::{Fleet, Plan, PlanRequest, PlannerParams, RobotSpec, TrashMap
 use super::auth::WriteAuth;
 use super::error::{ApiError, ApiJson, ErrorBody, IdPath};
 use super::{AppState, parse_id};
+use crate::ids::MissionId;
+use crate::mission::MissionStatus;
 use crate::mission::{MissionDetail, MissionError, MissionSummary, TrashView};
 use crate::plan::{self, PlanError};
-use crate::store::{MissionStatus, TrackRow};
+use crate::store::TrackRow;
 
 /// A robot of the mission's fleet: an id of the mothership's fleet, or its spec (the id must be
 /// one of the mothership's robots; the spec's figures are used for planning).
@@ -173,7 +175,7 @@ pub async fn create(
         StatusCode::CREATED,
         [(LOCATION, format!("/api/v1/missions/{}", s.id))],
         Json(MissionCreated {
-            id: s.id,
+            id: s.id.0,
             status: s.status,
             fleet: s.fleet,
             plan,
@@ -198,7 +200,7 @@ pub async fn get(
     State(state): State<AppState>,
     IdPath(id): IdPath,
 ) -> Result<Json<MissionDetail>, ApiError> {
-    let id = parse_id(&id, "mission")?;
+    let id = MissionId(parse_id(&id, "mission")?);
     state
         .missions
         .detail(id)
@@ -216,7 +218,7 @@ pub async fn trash(
     State(state): State<AppState>,
     IdPath(id): IdPath,
 ) -> Result<Json<TrashView>, ApiError> {
-    let id = parse_id(&id, "mission")?;
+    let id = MissionId(parse_id(&id, "mission")?);
     state
         .missions
         .trash(id)
@@ -236,7 +238,7 @@ pub async fn tracks(
     IdPath(id): IdPath,
     q: Result<Query<TracksQuery>, axum::extract::rejection::QueryRejection>,
 ) -> Result<Json<TracksView>, ApiError> {
-    let id = parse_id(&id, "mission")?;
+    let id = MissionId(parse_id(&id, "mission")?);
     let Query(q) = q.map_err(|e| ApiError::bad_request(e.body_text()))?;
     let limit = q.limit.unwrap_or(100_000);
     if !(1..=1_000_000).contains(&limit) {
@@ -244,7 +246,7 @@ pub async fn tracks(
     }
     match state.missions.tracks(id, limit as usize).await {
         Ok(tracks) => Ok(Json(TracksView {
-            mission_id: id,
+            mission_id: id.0,
             tracks,
         })),
         Err(MissionError::NotFound(_)) => Err(ApiError::not_found(format!("no mission {id}"))),
@@ -266,7 +268,7 @@ pub async fn cancel(
     _auth: WriteAuth,
     IdPath(id): IdPath,
 ) -> Result<Json<MissionSummary>, ApiError> {
-    let id = parse_id(&id, "mission")?;
+    let id = MissionId(parse_id(&id, "mission")?);
     match state.missions.cancel(id) {
         Ok(s) => Ok(Json(s)),
         Err(MissionError::NotFound(_)) => Err(ApiError::not_found(format!("no mission {id}"))),

@@ -9,8 +9,8 @@ use skimmer_proto::RobotSpec;
 use super::AppState;
 use super::auth::WriteAuth;
 use super::error::{ApiError, ErrorBody, IdPath};
-use crate::fleet::{FleetCommand, FleetError, RobotTelemetry};
-use crate::mission::RobotAssignment;
+use crate::fleet::{FleetError, RobotTelemetry};
+use crate::mission::{MissionError, OperatorCommand, RobotAssignment};
 
 /// A robot: spec, latest state, and what it does for the missions.
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
@@ -89,15 +89,11 @@ pub async fn get(
 fn command(
     state: &AppState,
     id: String,
-    name: &str,
-    make: fn(String) -> FleetCommand,
+    cmd: OperatorCommand,
 ) -> Result<(StatusCode, Json<CommandAccepted>), ApiError> {
-    if state.fleet.robot(&id).is_none() {
-        return Err(ApiError::not_found(format!("no robot {id:?}")));
-    }
-    match state.fleet.send(make(id.clone())) {
+    match state.missions.command(&id, cmd) {
         Ok(()) => {}
-        Err(FleetError::UnknownRobot(_)) => {
+        Err(MissionError::UnknownRobot(_) | MissionError::Fleet(FleetError::UnknownRobot(_))) => {
             return Err(ApiError::not_found(format!("no robot {id:?}")));
         }
         Err(e) => {
@@ -108,16 +104,11 @@ fn command(
             ));
         }
     }
-    match name {
-        "return" => state.missions.hold(&id, true),
-        "resume" => state.missions.hold(&id, false),
-        _ => {}
-    }
     Ok((
         StatusCode::ACCEPTED,
         Json(CommandAccepted {
             robot_id: id,
-            command: name.into(),
+            command: cmd.as_str().into(),
         }),
     ))
 }
@@ -134,9 +125,7 @@ pub async fn pause(
     _auth: WriteAuth,
     IdPath(id): IdPath,
 ) -> Result<(StatusCode, Json<CommandAccepted>), ApiError> {
-    command(&state, id, "pause", |robot_id| FleetCommand::Pause {
-        robot_id,
-    })
+    command(&state, id, OperatorCommand::Pause)
 }
 
 /// Resumes a paused robot, and releases one held at home by `return`.
@@ -151,9 +140,7 @@ pub async fn resume(
     _auth: WriteAuth,
     IdPath(id): IdPath,
 ) -> Result<(StatusCode, Json<CommandAccepted>), ApiError> {
-    command(&state, id, "resume", |robot_id| FleetCommand::Resume {
-        robot_id,
-    })
+    command(&state, id, OperatorCommand::Resume)
 }
 
 /// Sends the robot home and holds it there (no new runs until `resume`); the unswept rest of its
@@ -169,7 +156,5 @@ pub async fn go_home(
     _auth: WriteAuth,
     IdPath(id): IdPath,
 ) -> Result<(StatusCode, Json<CommandAccepted>), ApiError> {
-    command(&state, id, "return", |robot_id| FleetCommand::ReturnHome {
-        robot_id,
-    })
+    command(&state, id, OperatorCommand::Return)
 }

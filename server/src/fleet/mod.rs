@@ -10,6 +10,7 @@ pub mod shm;
 
 use serde::Serialize;
 use skimmer_proto::RobotSpec;
+use skimmer_proto::shm::RobotMode;
 use std::collections::HashMap;
 use std::sync::Arc;
 use tokio::sync::{broadcast, mpsc, watch};
@@ -37,7 +38,7 @@ pub struct RobotTelemetry {
     /// link health
     pub health: Health,
     /// idle, transiting, sweeping, returning, unloading, paused, link_lost
-    pub mode: &'static str,
+    pub mode: RobotMode,
     /// east [m]
     pub x: f64,
     /// north [m]

@@ -253,7 +253,7 @@ fn update(r: &mut RobotTelemetry, s: &RobotState, publish_ns: u64, now_ns: u64) 
         receive_unix_ns,
     } = r;
     *health = Health::Up;
-    *mode = RobotMode::from_u32(s.mode).as_str();
+    *mode = RobotMode::from_u32(s.mode);
     *x = s.x;
     *y = s.y;
     *theta = s.theta;

@@ -104,6 +104,16 @@ fn drafts(tour: &[Piece], n: usize, ms: [f64; 2], p: &PlannerParams) -> Vec<Draf
         .collect()
 }
 
+/// The lane spacing of a plan for `fleet`: its narrowest intake [m] (infinite for no robot, which
+/// validation refuses). One lane layout serves every robot.
+pub fn swath_m(fleet: &skimmer_proto::Fleet) -> f64 {
+    fleet
+        .robots
+        .iter()
+        .map(|r| r.intake_width_m)
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// Plans a request; `label(i)` names region `i` in errors.
 pub fn plan_detailed(
     req: &PlanRequest,
@@ -114,10 +124,7 @@ pub fn plan_detailed(
     validate::params(&req.params)?;
     let robots = &req.fleet.robots;
     // one lane layout serves every robot: the narrowest swath and the smallest hold
-    let w = robots
-        .iter()
-        .map(|r| r.intake_width_m)
-        .fold(f64::INFINITY, f64::min);
+    let w = swath_m(&req.fleet);
     let cap = robots
         .iter()
         .map(|r| r.capacity_kg)

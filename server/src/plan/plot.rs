@@ -14,8 +14,11 @@ pub struct PlotError {
     pub message: String,
 }
 
-/// One colour per robot, the same palette as the experiments' plots.
-const ROBOT_COLOURS: [RGBColor; 8] = skimmer_sim::experiments::plot::COLORS;
+/// One colour per robot: the project's palette, as in the experiments' plots.
+fn robot_colour(i: usize) -> RGBColor {
+    let [r, g, b] = skimmer_proto::PALETTE_RGB[i % skimmer_proto::PALETTE_RGB.len()];
+    RGBColor(r, g, b)
+}
 
 /// Writes the SVG plot of `plan` over `map` to `path`.
 pub fn plot_svg(map: &TrashMap, plan: &Plan, path: &str) -> Result<(), PlotError> {
@@ -92,7 +95,7 @@ pub fn plot_svg(map: &TrashMap, plan: &Plan, path: &str) -> Result<(), PlotError
         }
     }
     for (i, rp) in plan.robots.iter().enumerate() {
-        let colour = ROBOT_COLOURS[i % ROBOT_COLOURS.len()];
+        let colour = robot_colour(i);
         let mut labelled = false;
         for run in &rp.runs {
             let path: Vec<(f64, f64)> = run.waypoints.iter().map(|p| (p[0], p[1])).collect();

@@ -4,18 +4,18 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 
-/// Palette for series and robots, in order; the project's one palette (the planner's plots use
-/// it too).
-pub const COLORS: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(23, 190, 207),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-];
+/// Palette for series and robots, in order: the project's one palette
+/// ([`skimmer_proto::PALETTE_RGB`], which the planner's plots use too).
+pub const COLORS: [RGBColor; 8] = {
+    let p = skimmer_proto::PALETTE_RGB;
+    let mut c = [RGBColor(0, 0, 0); 8];
+    let mut i = 0;
+    while i < 8 {
+        c[i] = RGBColor(p[i][0], p[i][1], p[i][2]);
+        i += 1;
+    }
+    c
+};
 
 /// A plotting failure, with the file it concerns.
 #[derive(Debug, thiserror::Error)]

@@ -1,0 +1,664 @@
+//! One test per transition of the mission core: inputs in, state and effects checked. No clock,
+//! no store, no fleet: time is a value that the tests move on.
+
+use std::time::{Duration, Instant};
+
+use skimmer_proto::shm::RobotMode;
+use skimmer_proto::{Fleet, PlanRequest, PlannerParams, Region, RobotSpec, TrashMap};
+
+use super::*;
+use crate::fleet::{FleetCommand, FleetEvent, FleetSnapshot, Health, RobotTelemetry};
+use crate::mission::OperatorCommand;
+
+const GRACE: Duration = Duration::from_secs(3);
+
+fn specs(n: usize) -> Vec<RobotSpec> {
+    (1..=n)
+        .map(|i| RobotSpec {
+            id: format!("r{i}"),
+            capacity_kg: 3.0,
+            ..RobotSpec::default()
+        })
+        .collect()
+}
+
+/// A 10 m × 10 m square of 10 kg, 5 m west of the mothership: 4 runs of at most 3 kg.
+fn request(robots: &[RobotSpec]) -> PlanRequest {
+    PlanRequest {
+        map: TrashMap {
+            mothership: [-5.0, 0.0],
+            regions: vec![Region {
+                polygon: vec![[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]],
+                holes: vec![],
+                density_kg_per_m2: 0.1,
+            }],
+            ..TrashMap::default()
+        },
+        fleet: Fleet {
+            robots: robots.to_vec(),
+        },
+        params: PlannerParams::default(),
+    }
+}
+
+struct T {
+    book: Book,
+    now: Now,
+}
+
+impl T {
+    fn new(n: usize) -> T {
+        let config = CoreConfig {
+            dispatch_grace: GRACE,
+            raster_max_cells: 10_000,
+        };
+        let t0 = Instant::now();
+        T {
+            book: Book::new(&specs(n), config),
+
+            now: Now {
+                at: t0,
+                unix_ms: 1_000,
+            },
+        }
+    }
+
+    fn advance(&mut self, d: Duration) {
+        self.now.at += d;
+        self.now.unix_ms += d.as_millis() as i64;
+    }
+
+    /// Submits the square to robots `fleet`; returns the mission and its runs' ids by planned
+    /// robot and index.
+    fn submit(&mut self, fleet: &[&str]) -> (MissionId, Vec<RunRecord>) {
+        let req = request(&specs(fleet.len().max(2)));
+        let plan = crate::plan::plan(&req).expect("plan");
+        let fleet: Vec<String> = fleet.iter().map(|s| s.to_string()).collect();
+        let (record, runs) = self.book.prepare(req, plan, fleet, self.now);
+        let id = record.id;
+        let mut fx = Effects::new();
+        self.book.admit(record, runs.clone(), &mut fx);
+        (id, runs)
+    }
+
+    fn event(&mut self, ev: FleetEvent, snap: &FleetSnapshot) -> Effects {
+        let mut fx = Effects::new();
+        self.book.on_fleet_event(&ev, snap, self.now, &mut fx);
+        fx
+    }
+
+    fn dispatch(&mut self, snap: &FleetSnapshot) -> Effects {
+        let mut fx = Effects::new();
+        self.book.dispatch(snap, self.now, &mut fx);
+        fx
+    }
+
+    fn sample(&mut self, snap: &FleetSnapshot) -> Effects {
+        let mut fx = Effects::new();
+        self.book.sample(snap, self.now, true, &mut fx);
+        fx
+    }
+
+    fn run(&self, id: RunId) -> &RunRecord {
+        &self.book.runs[&id]
+    }
+
+    fn busy(&self, robot: &str) -> Option<RunId> {
+        self.book.assignment(robot).run_id
+    }
+}
+
+fn bot(id: &str, mode: RobotMode, at: [f64; 2]) -> RobotTelemetry {
+    RobotTelemetry {
+        robot_id: id.into(),
+        health: Health::Up,
+        mode,
+        x: at[0],
+        y: at[1],
+        ..RobotTelemetry::default()
+    }
+}
+
+fn snap(robots: Vec<RobotTelemetry>) -> FleetSnapshot {
+    FleetSnapshot {
+        robots,
+        ..FleetSnapshot::default()
+    }
+}
+
+fn idle(ids: &[&str]) -> FleetSnapshot {
+    snap(
+        ids.iter()
+            .map(|id| bot(id, RobotMode::Idle, [-5.0, 0.0]))
+            .collect(),
+    )
+}
+
+/// The StartRun commands in `fx`: (robot, run).
+fn starts(fx: &Effects) -> Vec<(String, RunId)> {
+    fx.iter()
+        .filter_map(|e| match e {
+            Effect::Command(FleetCommand::StartRun { robot_id, run }) => {
+                Some((robot_id.clone(), RunId(run.run_id)))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+fn published(fx: &Effects) -> Vec<MissionEvent> {
+    fx.iter()
+        .filter_map(|e| match e {
+            Effect::Publish(m) => Some(m.clone()),
+            _ => None,
+        })
+        .collect()
+}
+
+fn stored_kinds(fx: &Effects) -> Vec<String> {
+    fx.iter()
+        .filter_map(|e| match e {
+            Effect::StoreEvent(r) => Some(r.kind.clone()),
+            _ => None,
+        })
+        .collect()
+}
+
+fn first_of(runs: &[RunRecord], robot: &str) -> RunId {
+    runs.iter()
+        .filter(|r| r.planned_robot == robot)
+        .min_by_key(|r| r.index)
+        .expect("a run for the robot")
+        .id
+}
+
+#[test]
+fn dispatch_gives_each_idle_robot_its_own_first_run_then_others_backlog() {
+    let mut t = T::new(2);
+    let (m, runs) = t.submit(&["r1", "r2"]);
+    assert!(runs.len() >= 4, "{} runs", runs.len());
+    let fx = t.dispatch(&idle(&["r1", "r2"]));
+    let sent = starts(&fx);
+    assert_eq!(
+        sent,
+        vec![
+            ("r1".to_string(), first_of(&runs, "r1")),
+            ("r2".to_string(), first_of(&runs, "r2"))
+        ]
+    );
+    assert_eq!(t.book.summary(m).unwrap().status, MissionStatus::Running);
+    let ev = published(&fx);
+    assert!(matches!(
+        ev[0],
+        MissionEvent::MissionStatus {
+            status: MissionStatus::Running,
+            ..
+        }
+    ));
+    // busy robots get nothing more
+    assert!(starts(&t.dispatch(&idle(&["r1", "r2"]))).is_empty());
+    // r2 finishes and is idle again while r1 flies on: it takes its own next run first
+    let r2_first = first_of(&runs, "r2");
+    t.event(
+        FleetEvent::RunFinished {
+            robot_id: "r2".into(),
+            run_id: r2_first.0,
+            trash_kg: 2.0,
+        },
+        &idle(&["r2"]),
+    );
+    let own: Vec<RunId> = runs
+        .iter()
+        .filter(|r| r.planned_robot == "r2" && r.id != r2_first)
+        .map(|r| r.id)
+        .collect();
+    let sent = starts(&t.dispatch(&idle(&["r2"])));
+    let want = own
+        .first()
+        .copied()
+        .unwrap_or_else(|| first_of(&runs, "r1"));
+    assert_eq!(sent, vec![("r2".to_string(), want)]);
+}
+
+#[test]
+fn dispatch_skips_robots_not_up_not_idle_not_in_the_fleet_or_held() {
+    let mut t = T::new(3);
+    t.submit(&["r1", "r2"]);
+    // r3 is not in the mission's fleet, r2 is starting, r1 is unloading
+    let mut s = snap(vec![
+        bot("r1", RobotMode::Unloading, [-5.0, 0.0]),
+        bot("r2", RobotMode::Idle, [-5.0, 0.0]),
+        bot("r3", RobotMode::Idle, [-5.0, 0.0]),
+    ]);
+    s.robots[1].health = Health::Starting;
+    assert!(starts(&t.dispatch(&s)).is_empty());
+    // every mode but idle keeps a robot from a run
+    for mode in [
+        RobotMode::Transiting,
+        RobotMode::Sweeping,
+        RobotMode::Returning,
+        RobotMode::Unloading,
+        RobotMode::Paused,
+        RobotMode::LinkLost,
+    ] {
+        let s = snap(vec![bot("r1", mode, [-5.0, 0.0])]);
+        assert!(starts(&t.dispatch(&s)).is_empty(), "{mode:?}");
+    }
+    // a robot the core does not know (not in the fleet it was built for) is ignored
+    let s = snap(vec![bot("stranger", RobotMode::Idle, [-5.0, 0.0])]);
+    assert!(starts(&t.dispatch(&s)).is_empty());
+    assert_eq!(starts(&t.dispatch(&idle(&["r1"]))).len(), 1);
+}
+
+#[test]
+fn a_lost_robot_s_remainder_is_requeued_from_its_last_position_and_flown_by_another() {
+    let mut t = T::new(2);
+    let (m, runs) = t.submit(&["r1", "r2"]);
+    let fx = t.dispatch(&idle(&["r1"]));
+    let run = starts(&fx)[0].1;
+    let started = t.event(
+        FleetEvent::RunStarted {
+            robot_id: "r1".into(),
+            run_id: run.0,
+        },
+        &idle(&[]),
+    );
+    assert_eq!(t.run(run).status, RunStatus::Active);
+    assert_eq!(stored_kinds(&started), vec!["run_started", "run_status"]);
+    t.event(
+        FleetEvent::WaypointReached {
+            robot_id: "r1".into(),
+            run_id: run.0,
+            waypoint: 2,
+        },
+        &idle(&[]),
+    );
+    assert_eq!(t.run(run).last_waypoint, 2);
+    // the robot is sampled mid-lane, then lost while heading for waypoint 3
+    let mut at = bot("r1", RobotMode::Sweeping, [4.0, 1.0]);
+    at.run_id = Some(run.0);
+    t.sample(&snap(vec![at]));
+    let fx = t.event(
+        FleetEvent::RobotLost {
+            robot_id: "r1".into(),
+            run_id: Some(run.0),
+            waypoint_index: 3,
+            trash_on_board_kg: 0.7,
+            detected_after_ms: 400.0,
+        },
+        &idle(&[]),
+    );
+    let lost = t.run(run);
+    assert_eq!(lost.status, RunStatus::Lost);
+    assert!((lost.trash_kg - 0.7).abs() < 1e-12);
+    assert_eq!(t.busy("r1"), None);
+    let ev = published(&fx);
+    let requeued = match ev.as_slice() {
+        [
+            MissionEvent::RunStatus {
+                status: RunStatus::Lost,
+                robot_id: Some(r),
+                ..
+            },
+            MissionEvent::RunRequeued {
+                lost_run_id,
+                run_id,
+                ..
+            },
+        ] if r == "r1" && *lost_run_id == run => *run_id,
+        other => panic!("{other:?}"),
+    };
+    let rem = t.run(requeued).clone();
+    let orig = runs.iter().find(|r| r.id == run).unwrap();
+    assert_eq!(rem.parent_run, Some(run));
+    assert_eq!(rem.planned_robot, "r1");
+    assert_eq!(rem.waypoints[0], [-5.0, 0.0], "starts at the mothership");
+    assert_eq!(rem.waypoints[1], [4.0, 1.0], "then where the robot was");
+    assert_eq!(rem.waypoints[2..], orig.waypoints[3..]);
+    assert_eq!(rem.waypoints.len(), rem.densities.len());
+    assert!(
+        fx.iter()
+            .any(|e| matches!(e, Effect::InsertRun(r) if r.id == requeued))
+    );
+    // the mission is not done while the remainder waits; r2 takes its own run, then r1 (back,
+    // idle) takes its own remainder first
+    assert_eq!(t.book.summary(m).unwrap().status, MissionStatus::Running);
+    let sent = starts(&t.dispatch(&idle(&["r1"])));
+    assert_eq!(sent, vec![("r1".to_string(), requeued)]);
+}
+
+#[test]
+fn a_dispatched_run_never_started_is_queued_again_as_it_was() {
+    let mut t = T::new(1);
+    let (_, runs) = t.submit(&["r1"]);
+    let run = starts(&t.dispatch(&idle(&["r1"])))[0].1;
+    let fx = t.event(
+        FleetEvent::CommandRejected {
+            robot_id: "r1".into(),
+            command: 1,
+        },
+        &idle(&["r1"]),
+    );
+    assert_eq!(t.run(run).status, RunStatus::Queued);
+    assert_eq!(t.run(run).flown_by, None);
+    assert!(published(&fx).is_empty(), "no lost run, nothing requeued");
+    assert_eq!(t.book.runs.len(), runs.len());
+    // and it goes out again
+    assert_eq!(
+        starts(&t.dispatch(&idle(&["r1"]))),
+        vec![("r1".into(), run)]
+    );
+}
+
+#[test]
+fn restart_recovery_gives_runs_back_to_their_robots_and_requeues_the_rest() {
+    let mut t = T::new(2);
+    let (m, _) = t.submit(&["r1", "r2"]);
+    let sent = starts(&t.dispatch(&idle(&["r1", "r2"])));
+    let (r1_run, r2_run) = (sent[0].1, sent[1].1);
+    for (robot, run, wp) in [("r1", r1_run, 2), ("r2", r2_run, 1)] {
+        t.event(
+            FleetEvent::WaypointReached {
+                robot_id: robot.into(),
+                run_id: run.0,
+                waypoint: wp,
+            },
+            &idle(&[]),
+        );
+    }
+    // what the store would hold; a new mothership (r3 gone from its fleet) takes it up
+    let stored = Restored {
+        missions: t.book.missions.values().map(|e| e.record.clone()).collect(),
+        runs: t.book.runs.values().cloned().collect(),
+        max_mission_id: m.0,
+        max_run_id: t.book.runs.keys().max().unwrap().0,
+    };
+    let mut u = T::new(2);
+    u.now = t.now;
+    u.book.restore(stored, u.now);
+    assert_eq!(u.busy("r1"), Some(r1_run));
+    assert_eq!(u.busy("r2"), Some(r2_run));
+    let mut fx = Effects::new();
+    u.book.requeue_orphans(u.now, &mut fx);
+    assert!(fx.is_empty(), "both runs have their robot");
+    // r1 still flies its run; r2 shows idle without its run: within the grace nothing happens
+    let mut r1 = bot("r1", RobotMode::Sweeping, [3.0, 1.0]);
+    r1.run_id = Some(r1_run.0);
+    let s = snap(vec![r1, bot("r2", RobotMode::Idle, [-5.0, 0.0])]);
+    assert!(published(&u.sample(&s)).is_empty());
+    u.advance(GRACE);
+    assert!(published(&u.sample(&s)).is_empty(), "exactly at the grace");
+    u.advance(Duration::from_millis(1));
+    let fx = u.sample(&s);
+    assert_eq!(u.run(r2_run).status, RunStatus::Lost);
+    assert_eq!(u.run(r1_run).status, RunStatus::Active);
+    let rem = published(&fx)
+        .into_iter()
+        .find_map(|e| match e {
+            MissionEvent::RunRequeued { run_id, .. } => Some(run_id),
+            _ => None,
+        })
+        .expect("requeued");
+    assert!(
+        rem.0 > t.book.runs.keys().max().unwrap().0,
+        "new ids follow the stored ones"
+    );
+    assert_eq!(u.run(rem).waypoints[1..], t.run(r2_run).waypoints[1..]);
+}
+
+#[test]
+fn restart_recovery_requeues_a_run_whose_robot_left_the_fleet() {
+    let mut t = T::new(2);
+    t.submit(&["r1", "r2"]);
+    let sent = starts(&t.dispatch(&idle(&["r1", "r2"])));
+    let r2_run = sent[1].1;
+    let stored = Restored {
+        missions: t.book.missions.values().map(|e| e.record.clone()).collect(),
+        runs: t.book.runs.values().cloned().collect(),
+        max_mission_id: 1,
+        max_run_id: t.book.runs.keys().max().unwrap().0,
+    };
+    let mut u = T::new(1); // r2 is not in the new fleet
+    u.book.restore(stored, u.now);
+    let mut fx = Effects::new();
+    u.book.requeue_orphans(u.now, &mut fx);
+    assert_eq!(u.run(r2_run).status, RunStatus::Queued, "never started");
+    assert_eq!(u.busy("r1"), Some(sent[0].1));
+}
+
+#[test]
+fn cancel_during_a_loss_requeues_nothing() {
+    let mut t = T::new(2);
+    let (m, runs) = t.submit(&["r1", "r2"]);
+    let run = starts(&t.dispatch(&idle(&["r1"])))[0].1;
+    t.event(
+        FleetEvent::WaypointReached {
+            robot_id: "r1".into(),
+            run_id: run.0,
+            waypoint: 2,
+        },
+        &idle(&[]),
+    );
+    let mut fx = Effects::new();
+    t.book.cancel(m, t.now, &mut fx).unwrap();
+    assert!(fx.iter().any(
+        |e| matches!(e, Effect::Command(FleetCommand::ReturnHome { robot_id }) if robot_id == "r1")
+    ));
+    assert!(
+        t.book
+            .runs
+            .values()
+            .all(|r| r.status == RunStatus::Cancelled)
+    );
+    // the robot is lost on its way home
+    let fx = t.event(
+        FleetEvent::RobotLost {
+            robot_id: "r1".into(),
+            run_id: Some(run.0),
+            waypoint_index: 3,
+            trash_on_board_kg: 0.4,
+            detected_after_ms: 400.0,
+        },
+        &idle(&[]),
+    );
+    assert!(published(&fx).is_empty(), "{fx:?}");
+    assert_eq!(t.book.runs.len(), runs.len(), "no remainder");
+    assert_eq!(t.busy("r1"), None);
+    assert_eq!(t.book.summary(m).unwrap().status, MissionStatus::Cancelled);
+    // a second cancel is refused, and nothing is dispatched
+    let mut fx = Effects::new();
+    assert!(matches!(
+        t.book.cancel(m, t.now, &mut fx),
+        Err(MissionError::Terminal(..))
+    ));
+    assert!(starts(&t.dispatch(&idle(&["r1", "r2"]))).is_empty());
+}
+
+#[test]
+fn return_holds_a_robot_at_home_until_resume() {
+    let mut t = T::new(1);
+    let mut fx = Effects::new();
+    t.book
+        .operator("r1", OperatorCommand::Return, &mut fx)
+        .unwrap();
+    assert!(matches!(
+        fx[0],
+        Effect::Command(FleetCommand::ReturnHome { .. })
+    ));
+    assert!(t.book.assignment("r1").held);
+    t.submit(&["r1"]);
+    assert!(starts(&t.dispatch(&idle(&["r1"]))).is_empty(), "held");
+    // a pause neither holds nor releases
+    let mut fx = Effects::new();
+    t.book
+        .operator("r1", OperatorCommand::Pause, &mut fx)
+        .unwrap();
+    assert!(matches!(
+        fx.as_slice(),
+        [Effect::Command(FleetCommand::Pause { .. })]
+    ));
+    assert!(t.book.assignment("r1").held);
+    let mut fx = Effects::new();
+    t.book
+        .operator("r1", OperatorCommand::Resume, &mut fx)
+        .unwrap();
+    assert!(matches!(
+        fx[0],
+        Effect::Command(FleetCommand::Resume { .. })
+    ));
+    assert!(!t.book.assignment("r1").held);
+    assert_eq!(starts(&t.dispatch(&idle(&["r1"]))).len(), 1);
+    assert!(matches!(
+        t.book.operator("nobody", OperatorCommand::Pause, &mut fx),
+        Err(MissionError::UnknownRobot(_))
+    ));
+}
+
+#[test]
+fn an_aborted_run_after_return_is_requeued_from_where_the_robot_was() {
+    let mut t = T::new(1);
+    t.submit(&["r1"]);
+    let run = starts(&t.dispatch(&idle(&["r1"])))[0].1;
+    let mut fx = Effects::new();
+    t.book
+        .operator("r1", OperatorCommand::Return, &mut fx)
+        .unwrap();
+    let mut at = bot("r1", RobotMode::Returning, [6.0, 1.0]);
+    at.waypoint_index = 2;
+    let fx = t.event(
+        FleetEvent::Aborted {
+            robot_id: "r1".into(),
+            run_id: run.0,
+            trash_kg: 0.5,
+        },
+        &snap(vec![at]),
+    );
+    assert_eq!(t.run(run).status, RunStatus::Lost);
+    assert!((t.run(run).trash_kg - 0.5).abs() < 1e-12);
+    let rem = published(&fx)
+        .into_iter()
+        .find_map(|e| match e {
+            MissionEvent::RunRequeued { run_id, .. } => Some(run_id),
+            _ => None,
+        })
+        .expect("requeued");
+    assert_eq!(t.run(rem).waypoints[1], [6.0, 1.0]);
+}
+
+#[test]
+fn hopper_full_is_stored_and_changes_nothing() {
+    let mut t = T::new(1);
+    let (m, _) = t.submit(&["r1"]);
+    let run = starts(&t.dispatch(&idle(&["r1"])))[0].1;
+    let before = t.run(run).clone();
+    let fx = t.event(
+        FleetEvent::HopperFull {
+            robot_id: "r1".into(),
+            run_id: run.0,
+            trash_kg: 3.0,
+        },
+        &idle(&[]),
+    );
+    assert_eq!(stored_kinds(&fx), vec!["hopper_full"]);
+    assert!(matches!(&fx[0], Effect::StoreEvent(r) if r.mission_id == Some(m.0)));
+    assert_eq!(fx.len(), 1);
+    assert_eq!(*t.run(run), before);
+    assert_eq!(t.busy("r1"), Some(run));
+}
+
+#[test]
+fn the_last_run_finished_makes_the_mission_done_with_its_figures() {
+    let mut t = T::new(1);
+    let (m, runs) = t.submit(&["r1"]);
+    let mut total = 0.0;
+    for k in 0..runs.len() {
+        let run = starts(&t.dispatch(&idle(&["r1"])))[0].1;
+        // the robot had 0.25 kg on board from before: the run's figure is what it added
+        t.book.runs.get_mut(&run).unwrap().start_trash_kg = 0.25;
+        let fx = t.event(
+            FleetEvent::RunFinished {
+                robot_id: "r1".into(),
+                run_id: run.0,
+                trash_kg: 2.25,
+            },
+            &idle(&["r1"]),
+        );
+        total += 2.0;
+        let done = published(&fx).iter().any(|e| {
+            matches!(
+                e,
+                MissionEvent::MissionStatus {
+                    status: MissionStatus::Done,
+                    ..
+                }
+            )
+        });
+        assert_eq!(done, k + 1 == runs.len(), "run {k}");
+        assert_eq!(t.run(run).status, RunStatus::Finished);
+        assert_eq!(t.run(run).last_waypoint, t.run(run).last_index());
+    }
+    let s = t.book.summary(m).unwrap();
+    assert_eq!(s.status, MissionStatus::Done);
+    assert_eq!(s.runs_finished, runs.len());
+    assert!((s.trash_collected_kg - total).abs() < 1e-9);
+}
+
+#[test]
+fn sweeping_samples_sweep_the_raster_and_tracks_are_persisted() {
+    let mut t = T::new(1);
+    let (m, _) = t.submit(&["r1"]);
+    let run = starts(&t.dispatch(&idle(&["r1"])))[0].1;
+    let at = |x: f64, mode| {
+        let mut b = bot("r1", mode, [x, 1.0]);
+        b.run_id = Some(run.0);
+        snap(vec![b])
+    };
+    t.sample(&at(-1.0, RobotMode::Transiting));
+    t.sample(&at(0.0, RobotMode::Transiting)); // transits sweep nothing
+    assert_eq!(t.book.trash(m).unwrap().summary.swept_cells, 0);
+    t.sample(&at(10.0, RobotMode::Sweeping));
+    let swept = t.book.trash(m).unwrap().summary.swept_cells;
+    assert_eq!(
+        swept, 20,
+        "a 2 m intake along y = 1 over 10 m: two rows of 1 m cells"
+    );
+    let mut fx = Effects::new();
+    t.book.persist(&mut fx);
+    let tracks = fx.iter().find_map(|e| match e {
+        Effect::StoreTracks(t) => Some(t.clone()),
+        _ => None,
+    });
+    let tracks = tracks.expect("tracks");
+    assert_eq!(tracks.len(), 3);
+    assert_eq!(tracks[2].mode, "sweeping");
+    assert!(fx.iter().any(|e| matches!(
+        e,
+        Effect::UpdateMission { id, covered_fraction, .. } if *id == m && *covered_fraction > 0.0
+    )));
+    // replaying those tracks after a restart sweeps the same cells
+    let mut u = T::new(1);
+    u.book.restore(
+        Restored {
+            missions: vec![t.book.missions[&m].record.clone()],
+            ..Restored::default()
+        },
+        u.now,
+    );
+    u.book.replay_tracks(m, &tracks);
+    assert_eq!(u.book.trash(m).unwrap().summary.swept_cells, swept);
+}
+
+#[test]
+fn a_start_the_fleet_refused_goes_back_to_the_queue() {
+    let mut t = T::new(1);
+    t.submit(&["r1"]);
+    let run = starts(&t.dispatch(&idle(&["r1"])))[0].1;
+    let mut fx = Effects::new();
+    t.book.start_failed(run, "r1", &mut fx);
+    assert_eq!(t.run(run).status, RunStatus::Queued);
+    assert_eq!(t.busy("r1"), None);
+    assert_eq!(
+        starts(&t.dispatch(&idle(&["r1"]))),
+        vec![("r1".into(), run)]
+    );
+}

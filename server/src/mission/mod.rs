@@ -1,0 +1,343 @@
+//! Missions: runs dispatched to idle robots, progress tracked from the fleet's events and
+//! snapshots, the trash map's remaining mass kept per raster cell.
+//!
+//! - [`core`]: every decision, as a pure state machine ([`Book`]): inputs in, [`Effect`]s out.
+//! - [`model`]: what a mission and a run are; [`views`]: what the API serves of them.
+//! - [`raster`]: the remaining trash; [`remainder`]: run densities and a lost run's remainder.
+//! - this file: [`Missions`], the shell. It is shared by the API handlers (reads, submit, cancel,
+//!   operator commands) and the manager task ([`Missions::run`]), which owns the fleet's lossless
+//!   event stream. It reads the clock and the fleet's snapshot, applies each input to the book
+//!   under one `std::sync::Mutex`, and carries out the effects in order before the lock is
+//!   released: they are channel sends that never block (the store's thread, the fleet, a
+//!   broadcast), and carrying them out under the lock keeps the store's writes in the order of
+//!   the transitions that made them.
+
+pub mod core;
+pub mod model;
+pub mod raster;
+pub mod remainder;
+pub mod views;
+
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+use skimmer_proto::{Plan, PlanRequest};
+use tokio::sync::{Notify, broadcast, mpsc, watch};
+
+pub use self::core::{Book, CoreConfig, Effect, Effects, Now, Restored};
+pub use self::model::{MissionRecord, MissionStatus, RunRecord, RunStatus};
+pub use self::views::{
+    MissionDetail, MissionEvent, MissionSummary, RobotAssignment, RunView, TrashSummary, TrashView,
+};
+use crate::fleet::{FleetCommand, FleetError, FleetEvent, FleetHandle};
+use crate::ids::{MissionId, RunId};
+use crate::store::{Store, TrackRow};
+
+/// Tuning of the manager.
+#[derive(Debug, Clone)]
+pub struct MissionConfig {
+    /// snapshot sampling rate for progress and the trash raster [Hz]
+    pub sample_hz: f64,
+    /// track downsampling rate [Hz]
+    pub track_hz: f64,
+    /// time after a dispatch before an idle robot is taken as not flying its run [s]
+    pub dispatch_grace: Duration,
+    /// most cells of one mission's trash raster (the cell grows past 1 m to stay below)
+    pub raster_max_cells: usize,
+}
+
+impl Default for MissionConfig {
+    fn default() -> Self {
+        MissionConfig {
+            sample_hz: 20.0,
+            track_hz: 2.0,
+            dispatch_grace: Duration::from_secs(3),
+            raster_max_cells: 250_000,
+        }
+    }
+}
+
+/// Why a mission operation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum MissionError {
+    /// no such mission
+    #[error("no mission {0}")]
+    NotFound(MissionId),
+    /// the mission is done or cancelled
+    #[error("mission {0} is already {1}")]
+    Terminal(MissionId, &'static str),
+    /// no such robot
+    #[error("no robot {0:?}")]
+    UnknownRobot(String),
+    /// the fleet did not take a command
+    #[error(transparent)]
+    Fleet(#[from] FleetError),
+    /// the store failed
+    #[error(transparent)]
+    Store(#[from] crate::store::StoreError),
+}
+
+/// What an operator can tell a robot (`POST /robots/{id}/...`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OperatorCommand {
+    /// hold position; the run stays the robot's
+    Pause,
+    /// go on after a pause, and release a robot held at home by `Return`
+    Resume,
+    /// go home and stay there (no new runs) until `Resume`; the run's rest is requeued
+    Return,
+}
+
+impl OperatorCommand {
+    /// The command's name in the API path.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Pause => "pause",
+            Self::Resume => "resume",
+            Self::Return => "return",
+        }
+    }
+}
+
+/// The missions: shared by the API and the manager task. Cheap to clone.
+#[derive(Debug, Clone)]
+pub struct Missions {
+    book: Arc<Mutex<Book>>,
+    store: Store,
+    fleet: FleetHandle,
+    config: MissionConfig,
+    wake: Arc<Notify>,
+    events: broadcast::Sender<MissionEvent>,
+}
+
+/// The current time, read once per input.
+fn now() -> Now {
+    Now {
+        at: Instant::now(),
+        unix_ms: (skimmer_proto::shm::unix_ns() / 1_000_000) as i64,
+    }
+}
+
+impl Missions {
+    /// Loads every mission from `store` (missions not done resume: their runs that were in
+    /// flight are requeued when their robot shows idle without them, from their last reached
+    /// waypoint).
+    pub async fn load(
+        store: Store,
+        fleet: FleetHandle,
+        config: MissionConfig,
+    ) -> Result<Missions, MissionError> {
+        let open = store.load_open().await?;
+        let core_config = CoreConfig {
+            dispatch_grace: config.dispatch_grace,
+            raster_max_cells: config.raster_max_cells,
+        };
+        let mut book = Book::new(&fleet.robots, core_config);
+        book.restore(open, now());
+        for id in book.mission_ids() {
+            let tracks = store.tracks(id.0, 10_000_000).await?;
+            book.replay_tracks(id, &tracks);
+        }
+        let missions = Missions {
+            book: Arc::new(Mutex::new(book)),
+            store,
+            fleet,
+            config,
+            wake: Arc::new(Notify::new()),
+            events: broadcast::channel(1024).0,
+        };
+        missions.apply(|b, fx| b.requeue_orphans(now(), fx));
+        Ok(missions)
+    }
+
+    fn lock(&self) -> MutexGuard<'_, Book> {
+        // a panic while holding the lock leaves consistent-enough data: keep serving
+        self.book.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Applies `input` to the book under the lock and carries out its effects; returns the
+    /// input's result and the first command the fleet refused, if any.
+    fn apply<R>(
+        &self,
+        input: impl FnOnce(&mut Book, &mut Effects) -> R,
+    ) -> (R, Option<FleetError>) {
+        let mut book = self.lock();
+        let mut fx = Effects::new();
+        let r = input(&mut book, &mut fx);
+        let refused = self.carry_out(&mut book, fx);
+        (r, refused)
+    }
+
+    /// Carries out `fx` in order. A run the fleet would not take goes back to the queue (its
+    /// effects are carried out in turn).
+    fn carry_out(&self, book: &mut Book, fx: Effects) -> Option<FleetError> {
+        let mut refused = None;
+        let mut queue = std::collections::VecDeque::from(fx);
+        while let Some(e) = queue.pop_front() {
+            match e {
+                Effect::InsertRun(r) => self.store.insert_run(r),
+                Effect::UpdateRun(r) => self.store.update_run(&r),
+                Effect::UpdateMission {
+                    id,
+                    status,
+                    trash_collected_kg,
+                    covered_fraction,
+                } => self
+                    .store
+                    .update_mission(id.0, status, trash_collected_kg, covered_fraction),
+                Effect::StoreEvent(row) => self.store.add_event(row),
+                Effect::StoreTracks(rows) => self.store.add_tracks(rows),
+                Effect::Publish(e) => {
+                    let _ = self.events.send(e);
+                }
+                Effect::Wake => self.wake.notify_one(),
+                Effect::Warn(msg) => tracing::warn!("{msg}"),
+                Effect::Command(cmd) => {
+                    let Err(err) = self.fleet.send(cmd.clone()) else {
+                        continue;
+                    };
+                    tracing::warn!(robot = cmd.robot_id(), error = %err, "command not sent");
+                    if let FleetCommand::StartRun { robot_id, run } = &cmd {
+                        let mut more = Effects::new();
+                        book.start_failed(RunId(run.run_id), robot_id, &mut more);
+                        queue.extend(more);
+                    }
+                    refused.get_or_insert(err);
+                }
+            }
+        }
+        refused
+    }
+
+    /// Mission and run events as they happen.
+    pub fn subscribe(&self) -> broadcast::Receiver<MissionEvent> {
+        self.events.subscribe()
+    }
+
+    /// Accepts a planned mission: stores it with its runs (awaited: durable on return), then
+    /// queues the runs. `fleet` is the robots allowed to fly it.
+    pub async fn submit(
+        &self,
+        request: PlanRequest,
+        plan: Plan,
+        fleet: Vec<String>,
+    ) -> Result<MissionSummary, MissionError> {
+        let (record, runs) = self.lock().prepare(request, plan, fleet, now());
+        self.store
+            .insert_mission(record.clone(), runs.clone())
+            .await?;
+        let id = record.id;
+        self.apply(|b, fx| b.admit(record, runs, fx));
+        self.summary(id).ok_or(MissionError::NotFound(id))
+    }
+
+    /// Cancels a mission: its queued runs are dropped, robots flying its runs are sent home.
+    pub fn cancel(&self, id: MissionId) -> Result<MissionSummary, MissionError> {
+        let (r, _refused) = self.apply(|b, fx| b.cancel(id, now(), fx));
+        r?;
+        self.summary(id).ok_or(MissionError::NotFound(id))
+    }
+
+    /// Hands an operator's command to robot `robot`, applying the hold policy.
+    pub fn command(&self, robot: &str, cmd: OperatorCommand) -> Result<(), MissionError> {
+        let (r, refused) = self.apply(|b, fx| b.operator(robot, cmd, fx));
+        r?;
+        refused.map_or(Ok(()), |e| Err(e.into()))
+    }
+
+    /// One mission's summary.
+    pub fn summary(&self, id: MissionId) -> Option<MissionSummary> {
+        self.lock().summary(id)
+    }
+
+    /// Every mission, oldest first.
+    pub fn list(&self) -> Vec<MissionSummary> {
+        self.lock().list()
+    }
+
+    /// One mission in full.
+    pub fn detail(&self, id: MissionId) -> Option<MissionDetail> {
+        self.lock().detail(id)
+    }
+
+    /// The remaining trash per cell.
+    pub fn trash(&self, id: MissionId) -> Option<TrashView> {
+        self.lock().trash(id)
+    }
+
+    /// A mission's sampled robot tracks, for replay.
+    pub async fn tracks(&self, id: MissionId, limit: usize) -> Result<Vec<TrackRow>, MissionError> {
+        if !self.lock().contains(id) {
+            return Err(MissionError::NotFound(id));
+        }
+        Ok(self.store.tracks(id.0, limit).await?)
+    }
+
+    /// Missions per status.
+    pub fn counts(&self) -> Vec<(MissionStatus, usize)> {
+        self.lock().counts()
+    }
+
+    /// What robot `robot` does for the missions.
+    pub fn assignment(&self, robot: &str) -> RobotAssignment {
+        self.lock().assignment(robot)
+    }
+
+    /// The manager: consumes fleet events, samples snapshots, dispatches. Ends when `shutdown`
+    /// turns true or the event stream closes.
+    pub async fn run(
+        self,
+        mut events: mpsc::UnboundedReceiver<FleetEvent>,
+        mut shutdown: watch::Receiver<bool>,
+    ) {
+        let mut tick = tokio::time::interval(Duration::from_secs_f64(
+            1.0 / self.config.sample_hz.max(0.1),
+        ));
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        let track_every =
+            ((self.config.sample_hz / self.config.track_hz.max(0.01)).round() as u64).max(1);
+        let persist_every = (self.config.sample_hz.round() as u64).max(1);
+        let mut n: u64 = 0;
+        loop {
+            tokio::select! {
+                _ = shutdown.changed() => break,
+                ev = events.recv() => match ev {
+                    Some(ev) => self.on_fleet_event(&ev),
+                    None => break,
+                },
+                _ = tick.tick() => {
+                    // the fleet sends a robot's events before the snapshot that shows their
+                    // effect: take them all first, so that a robot seen idle after its last run
+                    // is never mistaken for one that dropped it
+                    while let Ok(ev) = events.try_recv() {
+                        self.on_fleet_event(&ev);
+                    }
+                    n += 1;
+                    let snap = self.fleet.snapshot.borrow().clone();
+                    let (record, persist) =
+                        (n.is_multiple_of(track_every), n.is_multiple_of(persist_every));
+                    self.apply(|b, fx| {
+                        let t = now();
+                        b.sample(&snap, t, record, fx);
+                        if persist {
+                            b.persist(fx);
+                        }
+                        b.dispatch(&snap, t, fx);
+                    });
+                }
+                _ = self.wake.notified() => self.dispatch(),
+            }
+        }
+        self.apply(|b, fx| b.persist(fx));
+    }
+
+    fn on_fleet_event(&self, ev: &FleetEvent) {
+        let snap = self.fleet.snapshot.borrow().clone();
+        self.apply(|b, fx| b.on_fleet_event(ev, &snap, now(), fx));
+    }
+
+    fn dispatch(&self) {
+        let snap = self.fleet.snapshot.borrow().clone();
+        self.apply(|b, fx| b.dispatch(&snap, now(), fx));
+    }
+}

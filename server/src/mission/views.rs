@@ -1,0 +1,262 @@
+//! What the API serves of the missions: summaries, details, the trash raster, a robot's
+//! assignment, and the mission events pushed to WebSocket clients.
+
+use serde::Serialize;
+use skimmer_proto::Plan;
+
+use super::core::{Book, MissionEntry, collected_kg};
+use super::model::{MissionStatus, RunStatus};
+use super::raster::Raster;
+use crate::ids::{MissionId, RunId};
+
+/// A mission event, as pushed to WebSocket clients and stored.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum MissionEvent {
+    /// a mission changed status
+    MissionStatus {
+        /// mission id
+        mission_id: MissionId,
+        /// new status
+        status: MissionStatus,
+    },
+    /// a run changed status
+    RunStatus {
+        /// mission id
+        mission_id: MissionId,
+        /// run id
+        run_id: RunId,
+        /// robot flying it, if any
+        robot_id: Option<String>,
+        /// new status
+        status: RunStatus,
+    },
+    /// a lost run's unswept remainder was queued as a new run
+    RunRequeued {
+        /// mission id
+        mission_id: MissionId,
+        /// the lost run
+        lost_run_id: RunId,
+        /// its remainder
+        run_id: RunId,
+    },
+}
+
+/// Progress of one run, as served.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct RunView {
+    /// run id (as sent to robots)
+    pub id: RunId,
+    /// robot the plan gave it to
+    pub planned_robot: String,
+    /// robot flying (or that flew) it
+    pub robot_id: Option<String>,
+    /// index in the planned robot's runs
+    pub index: u32,
+    /// the lost run this one finishes
+    pub parent_run: Option<RunId>,
+    /// lifecycle
+    pub status: RunStatus,
+    /// waypoints in the run
+    pub waypoint_count: u32,
+    /// highest waypoint index reached
+    pub last_waypoint: u32,
+    /// trash this run collected [kg]
+    pub trash_kg: f64,
+}
+
+/// Summary of the trash raster.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct TrashSummary {
+    /// cell side [m]
+    pub cell_m: f64,
+    /// cells east
+    pub nx: usize,
+    /// cells north
+    pub ny: usize,
+    /// trash on the raster at the start [kg]
+    pub initial_kg: f64,
+    /// trash left [kg]
+    pub remaining_kg: f64,
+    /// cells that held trash
+    pub trash_cells: usize,
+    /// of those, swept
+    pub swept_cells: usize,
+}
+
+/// A mission as listed.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct MissionSummary {
+    /// mission id
+    pub id: MissionId,
+    /// acceptance time [ms since the Unix epoch]
+    pub created_unix_ms: i64,
+    /// lifecycle
+    pub status: MissionStatus,
+    /// robots allowed to fly its runs
+    pub fleet: Vec<String>,
+    /// runs (including remainders of lost runs)
+    pub run_count: usize,
+    /// runs finished
+    pub runs_finished: usize,
+    /// trash the robots collected [kg]
+    pub trash_collected_kg: f64,
+    /// trash on the map according to the plan [kg]
+    pub planned_trash_kg: f64,
+    /// swept fraction of the trash raster's cells, in [0, 1]
+    pub covered_fraction: f64,
+}
+
+/// A mission in full.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct MissionDetail {
+    /// the summary
+    #[serde(flatten)]
+    pub summary: MissionSummary,
+    /// every run's progress
+    pub runs: Vec<RunView>,
+    /// the trash raster
+    pub trash: TrashSummary,
+    /// the plan
+    pub plan: Plan,
+}
+
+/// The remaining trash per cell.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct TrashView {
+    /// mission id
+    pub mission_id: MissionId,
+    /// south-west corner of cell (0, 0) [m]
+    #[schema(value_type = Vec<f64>)]
+    pub origin: [f64; 2],
+    /// the summary
+    #[serde(flatten)]
+    pub summary: TrashSummary,
+    /// remaining mass per cell, row-major from the south-west (`iy * nx + ix`), rounded to 1 g
+    /// [kg] (`cells_kg`: `remaining_kg` is the summary's total, flattened beside it)
+    pub cells_kg: Vec<f32>,
+}
+
+/// What a robot is doing for the missions.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct RobotAssignment {
+    /// run being flown
+    pub run_id: Option<RunId>,
+    /// its mission
+    pub mission_id: Option<MissionId>,
+    /// held at the mothership by an operator (`return`), until `resume`
+    pub held: bool,
+}
+
+impl Book {
+    fn summary_of(&self, m: &MissionEntry) -> MissionSummary {
+        let runs = m.run_ids.iter().filter_map(|r| self.runs.get(r));
+        MissionSummary {
+            id: m.record.id,
+            created_unix_ms: m.record.created_unix_ms,
+            status: m.record.status,
+            fleet: m.record.fleet.clone(),
+            run_count: m.run_ids.len(),
+            runs_finished: runs.filter(|r| r.status == RunStatus::Finished).count(),
+            trash_collected_kg: collected_kg(&self.runs, &m.run_ids),
+            planned_trash_kg: m.record.plan.totals.planned_trash_kg,
+            covered_fraction: m.raster.covered_fraction(),
+        }
+    }
+
+    /// Whether mission `id` exists.
+    pub fn contains(&self, id: MissionId) -> bool {
+        self.missions.contains_key(&id)
+    }
+
+    /// One mission's summary.
+    pub fn summary(&self, id: MissionId) -> Option<MissionSummary> {
+        self.missions.get(&id).map(|m| self.summary_of(m))
+    }
+
+    /// Every mission, oldest first.
+    pub fn list(&self) -> Vec<MissionSummary> {
+        self.missions.values().map(|m| self.summary_of(m)).collect()
+    }
+
+    /// One mission in full.
+    pub fn detail(&self, id: MissionId) -> Option<MissionDetail> {
+        let m = self.missions.get(&id)?;
+        let runs = m
+            .run_ids
+            .iter()
+            .filter_map(|r| self.runs.get(r))
+            .map(|r| RunView {
+                id: r.id,
+                planned_robot: r.planned_robot.clone(),
+                robot_id: r.flown_by.clone(),
+                index: r.index,
+                parent_run: r.parent_run,
+                status: r.status,
+                waypoint_count: r.waypoints.len() as u32,
+                last_waypoint: r.last_waypoint,
+                trash_kg: r.trash_kg,
+            })
+            .collect();
+        Some(MissionDetail {
+            summary: self.summary_of(m),
+            runs,
+            trash: trash_summary(&m.raster),
+            plan: m.record.plan.clone(),
+        })
+    }
+
+    /// The remaining trash per cell.
+    pub fn trash(&self, id: MissionId) -> Option<TrashView> {
+        let m = self.missions.get(&id)?;
+        Some(TrashView {
+            mission_id: id,
+            origin: m.raster.origin,
+            summary: trash_summary(&m.raster),
+            cells_kg: m
+                .raster
+                .mass_kg
+                .iter()
+                .map(|&v| (v * 1000.0).round() / 1000.0)
+                .collect(),
+        })
+    }
+
+    /// Missions per status.
+    pub fn counts(&self) -> Vec<(MissionStatus, usize)> {
+        MissionStatus::ALL
+            .into_iter()
+            .map(|s| {
+                let n = self
+                    .missions
+                    .values()
+                    .filter(|m| m.record.status == s)
+                    .count();
+                (s, n)
+            })
+            .collect()
+    }
+
+    /// What robot `robot` does for the missions.
+    pub fn assignment(&self, robot: &str) -> RobotAssignment {
+        let entry = self.robots.get(robot);
+        let run_id = entry.and_then(|b| b.busy);
+        RobotAssignment {
+            run_id,
+            mission_id: run_id.and_then(|r| self.runs.get(&r)).map(|r| r.mission_id),
+            held: entry.is_some_and(|b| b.held),
+        }
+    }
+}
+
+fn trash_summary(r: &Raster) -> TrashSummary {
+    TrashSummary {
+        cell_m: r.cell_m,
+        nx: r.nx,
+        ny: r.ny,
+        initial_kg: r.initial_kg,
+        remaining_kg: r.remaining_kg(),
+        trash_cells: r.trash_cells,
+        swept_cells: r.swept_cells,
+    }
+}
