@@ -37,6 +37,24 @@ export function robotColor(i) {
   return `hsl(${(i * 137.508) % 360} 75% 62%)`;
 }
 
+// The bounding box [x0, y0, x1, y1] of regions' outlines, a plan's waypoints, the point `ms` and
+// `points` ([[x, y]]), or null when there is nothing.
+export function bboxOf({ regions = [], plan = null, ms = null, points = [] }) {
+  let x0 = Infinity, y0 = Infinity, x1 = -Infinity, y1 = -Infinity;
+  const add = (x, y) => {
+    if (!Number.isFinite(x) || !Number.isFinite(y)) return;
+    x0 = Math.min(x0, x);
+    y0 = Math.min(y0, y);
+    x1 = Math.max(x1, x);
+    y1 = Math.max(y1, y);
+  };
+  for (const r of regions) for (const [x, y] of r.polygon) add(x, y);
+  for (const rp of plan?.robots || []) for (const run of rp.runs || []) for (const [x, y] of run.waypoints) add(x, y);
+  if (ms) add(ms[0], ms[1]);
+  for (const [x, y] of points) add(x, y);
+  return x0 <= x1 ? [x0, y0, x1, y1] : null;
+}
+
 export class MapView {
   constructor(canvas, hooks = {}) {
     this.canvas = canvas;

@@ -19,6 +19,46 @@ const FILES: &[(&str, &str, &str)] = &[
         include_str!("../../web/app.js"),
     ),
     (
+        "state.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../../web/state.js"),
+    ),
+    (
+        "ui.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../../web/ui.js"),
+    ),
+    (
+        "telemetry.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../../web/telemetry.js"),
+    ),
+    (
+        "robots.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../../web/robots.js"),
+    ),
+    (
+        "missions.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../../web/missions.js"),
+    ),
+    (
+        "drafting.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../../web/drafting.js"),
+    ),
+    (
+        "replay.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../../web/replay.js"),
+    ),
+    (
+        "scene.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../../web/scene.js"),
+    ),
+    (
         "api.js",
         "text/javascript; charset=utf-8",
         include_str!("../../web/api.js"),

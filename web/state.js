@@ -1,0 +1,289 @@
+// The dashboard's state, all of it: the fleet from telemetry, the missions from REST, the draft,
+// the replay, the WebSocket's status and the frame statistics. Other modules read `state` and change
+// it only through the update functions below (assigning a field of `state` throws). Two changes are
+// announced to subscribers: 'robots' (a robot appeared: order and colours changed) and
+// 'selectedRobot'.
+import { Trail, robotColor } from './map.js';
+import { History } from './charts.js';
+
+const FRAME_WINDOW = 600; // frames kept for frameStats()
+const MAPS_KEY = 'skimmer.maps';
+
+const s = {
+  robots: new Map(), // id -> { d: latest RobotTelemetry, trail: Trail, hist: History, color }
+  robotOrder: [], // robot ids in natural order (r2 before r10)
+  selectedRobot: null,
+  missions: [], // GET /missions entries
+  missionDetails: new Map(), // id -> GET /missions/{id}, plus .map and .mothership
+  runWaypoints: new Map(), // run id -> planned waypoints (the target markers)
+  // The detail has no map: the maps this tab dispatched are kept (sessionStorage) to outline regions.
+  missionMaps: new Map(Object.entries(JSON.parse(sessionStorage.getItem(MAPS_KEY) || '{}'))),
+  selectedMission: null,
+  trashGrid: null, // normalised trash raster of the selected mission
+  draft: null, // { map, label, preview, fromPolygon }: the map that Plan/Dispatch would send
+  draftPlan: null, // the last /plan answer for the draft
+  // { missionId, tracks: Map(id -> {t,x,y,th}), t0, t1, t, speed, playing,
+  //   trails: Map(id -> Trail), cursor: Map(id -> next sample), poses: Map(id -> [x, y, theta]) }
+  replay: null,
+  ws: { state: 'connecting' }, // the last status from connectTelemetry
+  wsFrames: 0, // state frames handled (since the last resetFrameStats)
+  wsHandlerMs: 0, // time spent handling them
+  fitted: false, // the view was fitted to the first robots
+  frames: { draw: new Float32Array(FRAME_WINDOW), interval: new Float32Array(FRAME_WINDOW), n: 0, last: 0 },
+};
+
+export const state = new Proxy(s, {
+  set(_, k) {
+    throw new TypeError(`state.${String(k)} is changed through the functions of state.js only`);
+  },
+  deleteProperty(_, k) {
+    throw new TypeError(`state.${String(k)} is changed through the functions of state.js only`);
+  },
+});
+
+const listeners = new Map(); // topic -> [fn]
+export function subscribe(topic, fn) {
+  if (!listeners.has(topic)) listeners.set(topic, []);
+  listeners.get(topic).push(fn);
+}
+function emit(topic) {
+  for (const fn of listeners.get(topic) || []) fn();
+}
+
+// ------------------------------------------------------------------ robots
+
+// A telemetry state frame ({robots: [RobotTelemetry]}), from the WebSocket or GET /robots.
+export function applyStateFrame(frame) {
+  const t0 = performance.now();
+  s.wsFrames++;
+  let added = false;
+  for (const d of frame.robots || []) {
+    let r = s.robots.get(d.robot_id);
+    if (!r) {
+      r = { d: null, trail: new Trail(), hist: new History(), color: '#fff' };
+      s.robots.set(d.robot_id, r);
+      added = true;
+    }
+    r.d = d;
+    if (!s.replay) r.trail.push(d.x, d.y);
+    r.hist.push(d.sim_time_s ?? frame.t ?? performance.now() / 1000, d);
+  }
+  if (added) {
+    s.robotOrder = [...s.robots.keys()].sort((a, b) => a.localeCompare(b, undefined, { numeric: true }));
+    s.robotOrder.forEach((k, i) => (s.robots.get(k).color = robotColor(i)));
+    emit('robots');
+  }
+  s.wsHandlerMs += performance.now() - t0;
+}
+
+// True once, when there are robots and the view was not fitted to them yet.
+export function takeFirstFit() {
+  if (s.fitted || !s.robots.size) return false;
+  s.fitted = true;
+  return true;
+}
+
+// Selects robot `id`, or unselects it when it is the selected one.
+export function selectRobot(id) {
+  s.selectedRobot = s.selectedRobot === id ? null : id;
+  emit('selectedRobot');
+}
+
+export const colorOf = (id) => s.robots.get(id)?.color || '#bbb';
+
+// [x, y] of every robot with telemetry.
+export function robotPoints() {
+  const out = [];
+  for (const r of s.robots.values()) if (r.d) out.push([r.d.x, r.d.y]);
+  return out;
+}
+
+// ------------------------------------------------------------------ missions
+
+export const missionIdOf = (m) => String(m.id ?? m.mission_id);
+
+export function setMissions(list) {
+  s.missions = list;
+}
+
+// Stores a mission detail, its runs' planned waypoints, and its map (when this tab dispatched it)
+// and mothership on it; returns the detail.
+export function setMissionDetail(id, d) {
+  s.missionDetails.set(id, d);
+  const plan = d.plan;
+  if (plan && Array.isArray(d.runs)) {
+    // RunView {id, planned_robot, robot_id, index, parent_run, status, waypoint_count, last_waypoint, trash_kg}:
+    // index is into the planned robot's runs; a remainder of a lost run (parent_run) has other waypoints
+    for (const rs of d.runs) {
+      if (rs.parent_run != null) continue;
+      const run = plan.robots?.find((x) => x.robot_id === rs.planned_robot)?.runs?.[rs.index];
+      if (run && run.waypoints.length === rs.waypoint_count) s.runWaypoints.set(rs.id, run.waypoints);
+    }
+  }
+  d.map = s.missionMaps.get(String(id)) || null;
+  d.mothership = d.map?.mothership || mothershipOfPlan(plan);
+  return d;
+}
+function mothershipOfPlan(plan) {
+  for (const rp of plan?.robots || []) for (const run of rp.runs || []) if (run.waypoints?.length) return run.waypoints[0];
+  return null;
+}
+
+// Keeps the map a mission was dispatched with (a local TrashMap; a GeoJSON map's local outline is
+// only a preview).
+export function rememberMissionMap(id, map) {
+  if (!map || map.type === 'FeatureCollection') return;
+  s.missionMaps.set(String(id), map);
+  try {
+    sessionStorage.setItem(MAPS_KEY, JSON.stringify(Object.fromEntries(s.missionMaps)));
+  } catch {
+    /* full: outlines are a nicety */
+  }
+}
+
+export function setSelectedMission(id) {
+  s.selectedMission = id;
+  s.trashGrid = null;
+}
+
+export function setTrashGrid(grid) {
+  s.trashGrid = grid;
+}
+
+// ------------------------------------------------------------------ the draft
+
+export function setDraft(draft) {
+  s.draft = draft;
+}
+export function setDraftPlan(plan) {
+  s.draftPlan = plan;
+}
+
+// ------------------------------------------------------------------ replay
+
+// Starts replaying `tracks` (Map id -> {t, x, y, th}, times in s) from their first sample.
+export function startReplay(missionId, tracks, speed) {
+  let t0 = Infinity, t1 = -Infinity;
+  for (const tr of tracks.values()) {
+    t0 = Math.min(t0, tr.t[0]);
+    t1 = Math.max(t1, tr.t[tr.t.length - 1]);
+  }
+  s.replay = { missionId, tracks, t0, t1, t: t0, speed, playing: true, trails: new Map(), cursor: new Map(), poses: new Map() };
+  for (const id of tracks.keys()) s.replay.trails.set(id, new Trail());
+}
+
+export function stopReplay() {
+  s.replay = null;
+}
+
+export function setReplaySpeed(speed) {
+  if (s.replay) s.replay.speed = speed;
+}
+
+// Play / pause; playing again at the end starts over.
+export function toggleReplay() {
+  const r = s.replay;
+  if (!r) return;
+  if (!r.playing && r.t >= r.t1) seekReplay(r.t0);
+  r.playing = !r.playing;
+}
+
+// Jumps to replay time t: the trails are refilled with the last 30 s of samples before t.
+export function seekReplay(t) {
+  const r = s.replay;
+  if (!r) return;
+  r.t = t;
+  for (const [id, tr] of r.tracks) {
+    const trail = r.trails.get(id);
+    trail.clear();
+    let k = 0;
+    while (k < tr.t.length && tr.t[k] < r.t - 30) k++;
+    for (; k < tr.t.length && tr.t[k] <= r.t; k++) trail.push(tr.x[k], tr.y[k]);
+    r.cursor.set(id, k);
+  }
+}
+
+// Once per frame: advances the replay time by dtS seconds of wall time (null: not at all), stops at
+// the end, and brings the poses and trails to the replay time.
+export function stepReplay(dtS) {
+  const r = s.replay;
+  if (!r) return;
+  if (r.playing && dtS != null) {
+    r.t = Math.min(r.t1, r.t + dtS * r.speed);
+    if (r.t >= r.t1) r.playing = false;
+  }
+  for (const [id, tr] of r.tracks) {
+    const [x, y, th, k] = replayPose(tr, r.t);
+    const trail = r.trails.get(id);
+    let c = r.cursor.get(id) ?? 0;
+    for (; c <= k && c < tr.t.length; c++) trail.push(tr.x[c], tr.y[c]);
+    r.cursor.set(id, c);
+    trail.push(x, y);
+    r.poses.set(id, [x, y, th]);
+  }
+}
+
+// The pose on track `tr` at time t (interpolated) and the index of the sample at or before t.
+function replayPose(tr, t) {
+  const T = tr.t;
+  if (t <= T[0]) return [tr.x[0], tr.y[0], tr.th[0], 0];
+  const n = T.length;
+  if (t >= T[n - 1]) return [tr.x[n - 1], tr.y[n - 1], tr.th[n - 1], n - 1];
+  let lo = 0, hi = n - 1;
+  while (hi - lo > 1) {
+    const m = (lo + hi) >> 1;
+    T[m] <= t ? (lo = m) : (hi = m);
+  }
+  const f = (t - T[lo]) / (T[hi] - T[lo] || 1);
+  let dth = tr.th[hi] - tr.th[lo];
+  dth = Math.atan2(Math.sin(dth), Math.cos(dth));
+  return [tr.x[lo] + (tr.x[hi] - tr.x[lo]) * f, tr.y[lo] + (tr.y[hi] - tr.y[lo]) * f, tr.th[lo] + dth * f, lo];
+}
+
+// ------------------------------------------------------------------ WebSocket and frame statistics
+
+export function setWsStatus(status) {
+  s.ws = status;
+}
+
+// One drawn frame: the time it took and its rAF timestamp.
+export function recordFrame(drawMs, now) {
+  const f = s.frames;
+  const i = f.n % FRAME_WINDOW;
+  f.draw[i] = drawMs;
+  f.interval[i] = f.last ? now - f.last : 0;
+  f.last = now;
+  f.n++;
+}
+
+export function resetFrameStats() {
+  s.frames.n = 0;
+  s.frames.last = 0;
+  s.wsFrames = 0;
+  s.wsHandlerMs = 0;
+}
+
+function pct(arr, n, p) {
+  const a = Array.from(arr.subarray(0, n)).sort((x, y) => x - y);
+  return a.length ? a[Math.min(a.length - 1, Math.floor(p * a.length))] : 0;
+}
+export function frameStats() {
+  const st = s.frames;
+  const n = Math.min(st.n, FRAME_WINDOW);
+  const iv = st.n > FRAME_WINDOW ? st.interval : st.interval.subarray(1, n);
+  const m = iv.length;
+  const mean = (a) => (a.length ? a.reduce((acc, v) => acc + v, 0) / a.length : 0);
+  return {
+    frames: st.n,
+    window: n,
+    draw_ms_mean: mean(st.draw.subarray(0, n)),
+    draw_ms_p95: pct(st.draw, n, 0.95),
+    draw_ms_max: n ? Math.max(...st.draw.subarray(0, n)) : 0,
+    interval_ms_mean: mean(iv),
+    interval_ms_p95: pct(iv, m, 0.95),
+    interval_ms_max: m ? Math.max(...iv) : 0,
+    ws_state_frames: s.wsFrames,
+    ws_handler_ms_total: s.wsHandlerMs,
+    robots: s.robots.size,
+  };
+}
