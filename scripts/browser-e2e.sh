@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Issue 5's browser test: a real mothership with 3 real robots, the dashboard in Debian's headless
-# Chromium driven by playwright-core (web/test/e2e.mjs). Screenshots go to artifacts/browser/.
+# Chromium driven by playwright-core (web/test/e2e.mjs), then the WebSocket banner against the same
+# mothership (web/test/banner.mjs). Screenshots go to artifacts/browser/.
 # Installs Chromium (apt) and playwright-core (npm, no browser download) when missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -42,3 +43,4 @@ done
 [ -n "$url" ] || { echo "the mothership did not start" >&2; exit 1; }
 echo "mothership at $url"
 timeout 300 node web/test/e2e.mjs "$url" "$token" "$out" 240
+timeout 60 node web/test/banner.mjs "$url" "$out/ws-banner.png" 4

@@ -1,11 +1,17 @@
 #!/usr/bin/env node
-// Mock server only: drops the telemetry WebSocket (POST /dev/drop-ws?secs=N), checks that the banner
-// shows "reconnecting…" and that the page reconnects by itself, and saves a screenshot of the banner.
+// The WebSocket banner against the real mothership: drops the page's telemetry WebSocket (closes it
+// and, for SECS, points every new one at a closed port, so the reconnects are refused as they would
+// be while the mothership is down), checks that the banner shows "reconnecting…" and that the page
+// reconnects by itself, and saves a screenshot of the banner.
 //
 //   node web/test/banner.mjs BASE_URL OUT.png [SECS=4]
 import { chromium } from 'playwright-core';
 
 const [base, png, secs = '4'] = process.argv.slice(2);
+if (!base || !png) {
+  console.error('usage: node banner.mjs BASE_URL OUT.png [SECS=4]');
+  process.exit(2);
+}
 const browser = await chromium.launch({
   executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
   headless: true,
@@ -14,10 +20,27 @@ const browser = await chromium.launch({
 let ok = false;
 try {
   const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
+  // window.__dropTelemetry(secs): closes the open WebSockets; new ones fail for secs
+  await page.addInitScript(() => {
+    const Real = window.WebSocket;
+    const live = new Set();
+    let refuseUntil = 0;
+    window.WebSocket = class extends Real {
+      constructor(url, protocols) {
+        super(performance.now() < refuseUntil ? `ws://${location.hostname}:9/refused` : url, protocols);
+        live.add(this);
+        this.addEventListener('close', () => live.delete(this));
+      }
+    };
+    window.__dropTelemetry = (s) => {
+      refuseUntil = performance.now() + 1000 * s;
+      for (const ws of live) ws.close();
+    };
+  });
   await page.goto(base);
   await page.waitForSelector('#ws-status[data-state="open"]', { timeout: 20000 });
   const t0 = Date.now();
-  await page.evaluate((s) => fetch(`/dev/drop-ws?secs=${s}`, { method: 'POST' }), secs);
+  await page.evaluate((s) => window.__dropTelemetry(s), Number(secs));
   await page.waitForSelector('#ws-banner:not([hidden])', { timeout: 5000 });
   const shown = Date.now() - t0;
   await page.waitForTimeout(1500);
