@@ -47,8 +47,9 @@ export function initRobotsPanel() {
 
   function update(force = false) {
     let up = 0, sweeping = 0, lost = 0;
+    const fleet = state.robots;
     for (const id of state.robotOrder) {
-      const d = state.robots.get(id).d;
+      const d = fleet.get(id).d;
       const row = rows.get(id);
       const mode = modeOf(d);
       if (d?.health === 'up') up++;

@@ -7,17 +7,17 @@ import { mothershipInput } from './drafting.js';
 
 // The scene for MapView.draw.
 export function buildScene(view) {
-  const { replay, draft, draftPlan, selectedMission, trashGrid } = state;
+  const { replay, draft, draftPlan, selectedMission, trashGrid, robots: fleet, runWaypoints } = state;
   const robots = [];
   if (replay) {
     for (const [id, [x, y, theta]] of replay.poses)
       robots.push({ robot_id: id, x, y, theta, color: colorOf(id), trail: replay.trails.get(id), lost: false, lookahead: null, target: null, l_d: 0 });
   } else {
     for (const id of state.robotOrder) {
-      const r = state.robots.get(id);
+      const r = fleet.get(id);
       const d = r.d;
       if (!d) continue;
-      const wps = d.run_id != null ? state.runWaypoints.get(d.run_id) : null;
+      const wps = d.run_id != null ? runWaypoints.get(d.run_id) : null;
       const target = wps && d.waypoint_index < wps.length && d.waypoint_count ? wps[d.waypoint_index] : null;
       robots.push({
         robot_id: id, x: d.x, y: d.y, theta: d.theta, l_d: d.l_d, lookahead: d.mode === 'idle' ? null : d.lookahead, target,
