@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Issue 5's browser test: a real mothership with 3 real robots, the dashboard in Debian's headless
-# Chromium driven by playwright-core (web/test/e2e.mjs), then the WebSocket banner against the same
-# mothership (web/test/banner.mjs). Screenshots go to artifacts/browser/.
+# Chromium driven by playwright-core (web/test/e2e.mjs), then the panels' other interactions
+# (web/test/panels.mjs) and the WebSocket banner (web/test/banner.mjs) against the same mothership.
+# Screenshots go to artifacts/browser/.
 # Installs Chromium (apt) and playwright-core (npm, no browser download) when missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -43,4 +44,5 @@ done
 [ -n "$url" ] || { echo "the mothership did not start" >&2; exit 1; }
 echo "mothership at $url"
 timeout 300 node web/test/e2e.mjs "$url" "$token" "$out" 240
+timeout 120 node web/test/panels.mjs "$url" "$token" "$out"
 timeout 60 node web/test/banner.mjs "$url" "$out/ws-banner.png" 4
