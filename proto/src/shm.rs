@@ -99,11 +99,14 @@ fn err<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> ShmError + '_ {
     move |e| ShmError(format!("{what}: {e:?}"))
 }
 
-/// What a robot is doing, as carried in [`RobotState::mode`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// What a robot is doing, as carried in [`RobotState::mode`]. In JSON, its snake_case name
+/// (`"idle"`, `"link_lost"`, …, as [`RobotMode::as_str`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 #[repr(u32)]
 pub enum RobotMode {
     /// at the mothership, no run
+    #[default]
     Idle = 0,
     /// outbound from the mothership to the first lane
     Transiting = 1,
@@ -119,21 +122,50 @@ pub enum RobotMode {
     LinkLost = 6,
 }
 
-impl RobotMode {
-    /// From the wire value; unknown values read as `Idle`.
-    pub fn from_u32(v: u32) -> Self {
-        match v {
+/// A [`RobotState::mode`] wire value that names no [`RobotMode`] of this build (a worker of
+/// another version, or a corrupt sample).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UnknownMode(pub u32);
+
+impl std::fmt::Display for UnknownMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "unknown robot mode {}", self.0)
+    }
+}
+
+impl std::error::Error for UnknownMode {}
+
+impl TryFrom<u32> for RobotMode {
+    type Error = UnknownMode;
+
+    /// From the wire value; a value this build does not know is an error, never a mode.
+    fn try_from(v: u32) -> Result<Self, UnknownMode> {
+        Ok(match v {
+            0 => Self::Idle,
             1 => Self::Transiting,
             2 => Self::Sweeping,
             3 => Self::Returning,
             4 => Self::Unloading,
             5 => Self::Paused,
             6 => Self::LinkLost,
-            _ => Self::Idle,
-        }
+            _ => return Err(UnknownMode(v)),
+        })
     }
+}
 
-    /// Lower-case name, as in the REST API.
+impl RobotMode {
+    /// Every mode, in wire order.
+    pub const ALL: [Self; 7] = [
+        Self::Idle,
+        Self::Transiting,
+        Self::Sweeping,
+        Self::Returning,
+        Self::Unloading,
+        Self::Paused,
+        Self::LinkLost,
+    ];
+
+    /// Lower-case name, as in the REST API (and its serde name).
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Idle => "idle",
@@ -736,6 +768,18 @@ mod tests {
             .set_path(&too_many, &vec![0.0; MAX_RUN_WAYPOINTS + 1])
             .unwrap_err();
         assert!(e.0.contains("exceeds the 1024"), "{e}");
+    }
+
+    #[test]
+    fn modes_round_trip_and_unknown_values_are_errors() {
+        for (i, m) in RobotMode::ALL.into_iter().enumerate() {
+            assert_eq!(m as u32, i as u32);
+            assert_eq!(RobotMode::try_from(m as u32), Ok(m));
+        }
+        for v in [7, 8, 0x100, u32::MAX] {
+            assert_eq!(RobotMode::try_from(v), Err(UnknownMode(v)));
+        }
+        assert_eq!(UnknownMode(9).to_string(), "unknown robot mode 9");
     }
 
     #[test]

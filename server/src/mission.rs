@@ -15,6 +15,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use serde::Serialize;
+use skimmer_proto::shm::RobotMode;
 use skimmer_proto::{Plan, PlanRequest, TrashMap};
 use tokio::sync::{Notify, broadcast, mpsc, watch};
 
@@ -232,7 +233,7 @@ struct RobotBook {
     /// held at home by an operator (`return`) until `resume`
     held: bool,
     /// last sampled position and mode
-    last: Option<([f64; 2], &'static str)>,
+    last: Option<([f64; 2], RobotMode)>,
 }
 
 #[derive(Debug, Default)]
@@ -561,7 +562,7 @@ impl Missions {
             let mut last: HashMap<&str, [f64; 2]> = HashMap::new();
             for t in &tracks {
                 let p = [t.x, t.y];
-                if t.mode == "sweeping"
+                if t.mode == RobotMode::Sweeping.as_str()
                     && let Some(a) = last.get(t.robot_id.as_str())
                 {
                     m.raster.sweep(*a, p, w);
@@ -957,7 +958,7 @@ impl Missions {
                 let prev = book.last.replace((p, rt.mode));
                 let Some(run_id) = book.busy else { continue };
                 if rt.health == Health::Up
-                    && rt.mode == "idle"
+                    && rt.mode == RobotMode::Idle
                     && rt.run_id != Some(run_id)
                     && book
                         .since
@@ -972,7 +973,7 @@ impl Missions {
                 let Some(m) = st.missions.get_mut(&run.mission_id) else {
                     continue;
                 };
-                if rt.mode == "sweeping"
+                if rt.mode == RobotMode::Sweeping
                     && let Some((a, _)) = prev
                 {
                     let w = self
@@ -989,7 +990,7 @@ impl Missions {
                         x: rt.x,
                         y: rt.y,
                         theta: rt.theta,
-                        mode: rt.mode.to_string(),
+                        mode: rt.mode.as_str().to_string(),
                     });
                 }
             }
@@ -1312,7 +1313,7 @@ impl Missions {
             let mut st = self.lock();
             let st = &mut *st;
             for rt in &snap.robots {
-                if rt.health != Health::Up || rt.mode != "idle" {
+                if rt.health != Health::Up || rt.mode != RobotMode::Idle {
                     continue;
                 }
                 let Some(book) = st.robots.get(&rt.robot_id) else {

@@ -823,7 +823,7 @@ mod tests {
         for _ in 0..(max_s / DT) as usize {
             a.update_link(Some(0.0), &mut |e| ev.push(e));
             let s = a.step(&mut |e| ev.push(e));
-            let m = RobotMode::from_u32(s.mode);
+            let m = RobotMode::try_from(s.mode).expect("a mode this build knows");
             if modes.last() != Some(&m) {
                 modes.push(m);
             }

@@ -149,7 +149,7 @@ impl Mothership {
                         self.modes.resize(i + 1, Vec::new());
                     }
                     self.last[i] = *s;
-                    let m = RobotMode::from_u32(s.mode);
+                    let m = RobotMode::try_from(s.mode).expect("a mode this build knows");
                     if self.modes[i].last() != Some(&m) {
                         self.modes[i].push(m);
                     }
@@ -302,7 +302,7 @@ fn pause_holds_and_resume_finishes() {
     let mut worst: f64 = 0.0;
     m.pump_until("60 s paused", LIMIT, |m| {
         let s = m.last[0];
-        assert_eq!(RobotMode::from_u32(s.mode), RobotMode::Paused);
+        assert_eq!(RobotMode::try_from(s.mode), Ok(RobotMode::Paused));
         worst = worst.max((s.x - p.x).hypot(s.y - p.y));
         s.sim_time_s > p.sim_time_s + 60.0
     });
@@ -349,7 +349,7 @@ fn link_loss_holds_returns_and_recovers() {
     let mut worst: f64 = 0.0;
     m.pump_until("returning", LIMIT, |m| {
         let s = m.last[0];
-        if RobotMode::from_u32(s.mode) == RobotMode::LinkLost {
+        if RobotMode::try_from(s.mode) == Ok(RobotMode::LinkLost) {
             worst = worst.max((s.x - lost.x).hypot(s.y - lost.y));
         }
         m.modes[0].last() == Some(&RobotMode::Returning)

@@ -10,6 +10,7 @@ pub mod shm;
 
 use serde::Serialize;
 use skimmer_proto::RobotSpec;
+use skimmer_proto::shm::RobotMode;
 use std::collections::HashMap;
 use std::sync::Arc;
 use tokio::sync::{broadcast, mpsc, watch};
@@ -36,8 +37,9 @@ pub struct RobotTelemetry {
     pub worker_id: String,
     /// link health
     pub health: Health,
-    /// idle, transiting, sweeping, returning, unloading, paused, link_lost
-    pub mode: &'static str,
+    /// what it is doing; in JSON `idle`, `transiting`, `sweeping`, `returning`, `unloading`,
+    /// `paused` or `link_lost`
+    pub mode: RobotMode,
     /// east [m]
     pub x: f64,
     /// north [m]
@@ -91,6 +93,9 @@ pub struct FleetSnapshot {
     pub deadline_misses: u64,
     /// control steps reported by the workers, summed
     pub steps: u64,
+    /// state batches dropped whole since start because a robot's mode was one this build does
+    /// not know
+    pub bad_batches: u64,
 }
 
 /// Something that happened to a robot.

@@ -214,6 +214,8 @@ struct Worker {
     deadline_misses: u64,
     steps: u64,
     lost: bool,
+    /// a batch with an unknown mode was logged (later ones are only counted)
+    bad_mode_logged: bool,
 }
 
 /// Index of a robot in the snapshot.
@@ -225,7 +227,7 @@ struct Slot {
 
 /// Writes state `s` into `r` in place: the ids (and their heap buffers) stay, so ingesting a state
 /// allocates nothing. The destructuring is exhaustive: a new field must be handled here.
-fn update(r: &mut RobotTelemetry, s: &RobotState, publish_ns: u64, now_ns: u64) {
+fn update(r: &mut RobotTelemetry, s: &RobotState, m: RobotMode, publish_ns: u64, now_ns: u64) {
     let RobotTelemetry {
         robot_id: _,
         worker_id: _,
@@ -253,7 +255,7 @@ fn update(r: &mut RobotTelemetry, s: &RobotState, publish_ns: u64, now_ns: u64) 
         receive_unix_ns,
     } = r;
     *health = Health::Up;
-    *mode = RobotMode::from_u32(s.mode).as_str();
+    *mode = m;
     *x = s.x;
     *y = s.y;
     *theta = s.theta;
@@ -297,6 +299,7 @@ fn next_snapshot(
     spare: Option<Arc<FleetSnapshot>>,
     robots: &[RobotTelemetry],
     states_received: u64,
+    bad_batches: u64,
     workers: &[Worker],
 ) -> Arc<FleetSnapshot> {
     let mut arc = spare
@@ -310,6 +313,7 @@ fn next_snapshot(
         }
         snap.robots.extend_from_slice(&robots[reused..]);
         snap.states_received = states_received;
+        snap.bad_batches = bad_batches;
         snap.deadline_misses = workers.iter().map(|w| w.deadline_misses).sum();
         snap.steps = workers.iter().map(|w| w.steps).sum();
         arc
@@ -319,6 +323,7 @@ fn next_snapshot(
             states_received,
             deadline_misses: workers.iter().map(|w| w.deadline_misses).sum(),
             steps: workers.iter().map(|w| w.steps).sum(),
+            bad_batches,
         })
     }
 }
@@ -329,9 +334,10 @@ fn publish(
     spare: &mut Option<Arc<FleetSnapshot>>,
     robots: &[RobotTelemetry],
     states_received: u64,
+    bad_batches: u64,
     workers: &[Worker],
 ) {
-    let snap = next_snapshot(spare.take(), robots, states_received, workers);
+    let snap = next_snapshot(spare.take(), robots, states_received, bad_batches, workers);
     *spare = Some(backend.snapshot.send_replace(snap));
 }
 
@@ -349,7 +355,7 @@ fn placeholder(robot: &RobotSpec, worker_id: &str, start: [f64; 3]) -> RobotTele
         capacity_kg: robot.capacity_kg,
         ..RobotState::default()
     };
-    update(&mut t, &at_start, 0, 0);
+    update(&mut t, &at_start, RobotMode::Idle, 0, 0);
     t.health = Health::Starting;
     t
 }
@@ -487,6 +493,7 @@ fn run(
             deadline_misses: 0,
             steps: 0,
             lost: false,
+            bad_mode_logged: false,
         });
     }
     // robot id → slot, for commands
@@ -519,6 +526,7 @@ fn run(
     let _ = ready.send(Ok(()));
 
     let mut states_received: u64 = 0;
+    let mut bad_batches: u64 = 0;
     let mut last_publish = Instant::now() - SNAPSHOT_PERIOD;
     let mut dirty = true;
     // the snapshot published before the last, reused when no reader holds it
@@ -582,6 +590,20 @@ fn run(
                             Some(_) => {}
                             None => w.adopted_pid = Some(batch.pid),
                         }
+                        // a mode this build does not know is no mode: the batch is dropped whole
+                        if let Some(bad) = sample
+                            .payload()
+                            .iter()
+                            .find_map(|s| RobotMode::try_from(s.mode).err())
+                        {
+                            bad_batches += 1;
+                            dirty = true;
+                            if !w.bad_mode_logged {
+                                w.bad_mode_logged = true;
+                                tracing::error!(worker = %w.spec.worker_id, pid = batch.pid, "{bad}: state batch dropped (a worker of another version?); further ones are dropped and counted without a log");
+                            }
+                            continue;
+                        }
                         states_received += 1;
                         w.last_state = Some(now);
                         w.last_seq = batch.seq;
@@ -591,8 +613,9 @@ fn run(
                             let slot = first_slot[wi] + s.robot_index as usize;
                             if let Some(r) = robots.get_mut(slot)
                                 && slots.get(slot).is_some_and(|x| x.worker == wi)
+                                && let Ok(m) = RobotMode::try_from(s.mode)
                             {
-                                update(r, s, batch.publish_unix_ns, now_ns);
+                                update(r, s, m, batch.publish_unix_ns, now_ns);
                             }
                         }
                         dirty = true;
@@ -707,7 +730,14 @@ fn run(
                     }
                     restarts.push((wi, starts));
                 }
-                publish(&backend, &mut spare, &robots, states_received, &workers);
+                publish(
+                    &backend,
+                    &mut spare,
+                    &robots,
+                    states_received,
+                    bad_batches,
+                    &workers,
+                );
                 last_publish = now;
                 for ev in lost_events {
                     emit(&backend, ev);
@@ -738,7 +768,14 @@ fn run(
 
         // 4. the snapshot
         if dirty && now.duration_since(last_publish) >= SNAPSHOT_PERIOD {
-            publish(&backend, &mut spare, &robots, states_received, &workers);
+            publish(
+                &backend,
+                &mut spare,
+                &robots,
+                states_received,
+                bad_batches,
+                &workers,
+            );
             last_publish = now;
             dirty = false;
         }

@@ -7,6 +7,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use skimmer_proto::RobotSpec;
+use skimmer_proto::shm::RobotMode;
 use skimmer_server::fleet::{
     self, FleetBackend, FleetCommand, FleetEvent, FleetHandle, FleetSnapshot, Health,
     RobotTelemetry, RunDispatch,
@@ -45,7 +46,7 @@ struct Bot {
     paused: bool,
     health: Health,
     down_ticks: u32,
-    mode: &'static str,
+    mode: RobotMode,
 }
 
 /// `n` robots `r1`..`rn` at `home`, moving `speed_mps` [m/s]; `up` false keeps them starting
@@ -71,7 +72,7 @@ pub fn start(n: usize, home: [f64; 2], speed_mps: f64, up: bool) -> Fake {
             paused: false,
             health: if up { Health::Up } else { Health::Starting },
             down_ticks: 0,
-            mode: "idle",
+            mode: RobotMode::Idle,
         })
         .collect();
     let task = tokio::spawn(run(backend, ctl_rx, bots, speed_mps, up));
@@ -124,7 +125,7 @@ async fn run(
                             b.trash = run.trash_on_board_kg;
                             emit(&backend, FleetEvent::RunStarted { robot_id: id, run_id: run.run_id });
                             b.run = Some(run);
-                            b.mode = "transiting";
+                            b.mode = RobotMode::Transiting;
                         }
                     }
                     FleetCommand::Pause { .. } => {
@@ -141,7 +142,7 @@ async fn run(
                         }
                         b.pos = b.home;
                         b.trash = 0.0;
-                        b.mode = "idle";
+                        b.mode = RobotMode::Idle;
                     }
                 }
                 continue;
@@ -160,7 +161,7 @@ async fn run(
                     b.run = None;
                     b.health = Health::Lost;
                     b.down_ticks = 20;
-                    b.mode = "idle";
+                    b.mode = RobotMode::Idle;
                 }
                 continue;
             }
@@ -196,7 +197,11 @@ async fn run(
                 let (dx, dy) = (t[0] - b.pos[0], t[1] - b.pos[1]);
                 let d = (dx * dx + dy * dy).sqrt();
                 let dens = run.density_kg_per_m2[b.target.saturating_sub(1)] as f64;
-                b.mode = if dens > 0.0 { "sweeping" } else { "transiting" };
+                b.mode = if dens > 0.0 {
+                    RobotMode::Sweeping
+                } else {
+                    RobotMode::Transiting
+                };
                 let step = d.min(budget);
                 if d > 0.0 {
                     b.pos = [b.pos[0] + dx / d * step, b.pos[1] + dy / d * step];
@@ -230,7 +235,7 @@ async fn run(
                 );
                 b.run = None;
                 b.trash = 0.0;
-                b.mode = "idle";
+                b.mode = RobotMode::Idle;
             }
         }
         states += bots.len() as u64;
@@ -241,7 +246,7 @@ async fn run(
                 robot_id: b.spec.id.clone(),
                 worker_id: format!("fake-{}", b.spec.id),
                 health: b.health,
-                mode: if b.paused { "paused" } else { b.mode },
+                mode: if b.paused { RobotMode::Paused } else { b.mode },
                 x: b.pos[0],
                 y: b.pos[1],
                 theta: 0.0,
@@ -269,6 +274,7 @@ async fn run(
             states_received: states,
             deadline_misses: 0,
             steps: states,
+            bad_batches: 0,
         }));
     }
 }
