@@ -1,7 +1,8 @@
 //! `/healthz` and `/metrics` (Prometheus text format 0.0.4).
 //!
 //! Metric names: `skimmer_robots{health}`, `skimmer_robots_up`, `skimmer_states_received_total`,
-//! `skimmer_states_per_second`, `skimmer_control_steps_total`,
+//! `skimmer_states_per_second`, `skimmer_state_batches_rejected_total`,
+//! `skimmer_control_steps_total`,
 //! `skimmer_control_deadline_misses_total`, `skimmer_missions{status}`,
 //! `skimmer_ws_clients`, `skimmer_ws_frames_sent_total`, `skimmer_ws_clients_stalled_total`,
 //! `skimmer_ws_events_skipped_total`.
@@ -129,6 +130,13 @@ pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
         "State batches ingested per second, last second.",
         "gauge",
         f64::from_bits(m.states_per_s_bits.load(Ordering::Relaxed)).to_string(),
+    );
+    gauge(
+        &mut s,
+        "skimmer_state_batches_rejected_total",
+        "State batches dropped whole: a robot mode this build does not know.",
+        "counter",
+        snap.bad_batches.to_string(),
     );
     gauge(
         &mut s,
