@@ -191,3 +191,78 @@ async fn runs_finish_and_a_killed_worker_is_detected_and_restarted() {
     .await;
     backend.stop();
 }
+
+/// A worker of another build, played by the test over real iceoryx2 ports (its node is alive
+/// before the backend starts, so the backend re-attaches to it instead of spawning one): a batch
+/// with a mode this build does not know is dropped whole and counted, and never marks the robot
+/// up or idle; a valid batch is taken.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_batch_with_an_unknown_mode_is_rejected_counted_and_changes_no_robot() {
+    use skimmer_proto::shm::{RobotMode, RobotState, WorkerPorts};
+    let instance = format!("fb{}", std::process::id());
+    let _fx = Fixture {
+        instance: instance.clone(),
+    };
+    let cfg = skimmer_proto::shm::config(&instance).unwrap();
+    let worker_node = skimmer_proto::shm::node(&cfg, "worker/w1").unwrap();
+    let worker = WorkerPorts::open(&worker_node, "w1", 1).unwrap();
+    let specs = robots(1);
+    let (handle, backend, _events) = fleet::channels(specs.clone());
+    let config = ShmFleetConfig {
+        instance: instance.clone(),
+        worker_bin: worker_bin(),
+        workers: vec![shm::WorkerSpec {
+            worker_id: "w1".into(),
+            robots: specs,
+            starts: vec![[0.0, 0.0, 0.0]],
+        }],
+        time_scale: 1.0,
+        worker_args: Vec::new(),
+    };
+    let backend = shm::spawn(config, backend).unwrap();
+    // pid 0: were the backend to restart this worker, it would have no process to kill
+    let send = |seq: u64, mode: u32, x: f64| {
+        let mut s = worker.state.loan_slice_uninit(1).unwrap();
+        s.user_header_mut().seq = seq;
+        s.user_header_mut().pid = 0;
+        let s = s.write_from_fn(|_| RobotState {
+            mode,
+            x,
+            ..RobotState::default()
+        });
+        s.send().unwrap();
+        worker.to_server.notify().unwrap();
+    };
+    let mut snap = handle.snapshot.clone();
+    let mut wait_for = async |what: &str, pred: &dyn Fn(&fleet::FleetSnapshot) -> bool| {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while !pred(&snap.borrow_and_update()) {
+            let left = deadline.saturating_duration_since(Instant::now());
+            tokio::time::timeout(left, snap.changed())
+                .await
+                .unwrap_or_else(|_| panic!("timed out waiting for {what}"))
+                .unwrap();
+        }
+        snap.borrow().clone()
+    };
+
+    send(1, 99, 5.0);
+    let s = wait_for("the rejection", &|s| s.bad_batches == 1).await;
+    assert_eq!(s.states_received, 0);
+    assert_eq!(s.robots[0].health, Health::Starting, "{:?}", s.robots[0]);
+    assert_eq!(s.robots[0].x, 0.0);
+
+    send(2, RobotMode::Sweeping as u32, 6.0);
+    let s = wait_for("the valid batch", &|s| s.states_received == 1).await;
+    assert_eq!(s.robots[0].health, Health::Up);
+    assert_eq!(s.robots[0].mode, RobotMode::Sweeping);
+    assert_eq!(s.robots[0].x, 6.0);
+    assert_eq!(s.bad_batches, 1);
+
+    send(3, 7, 7.0);
+    let s = wait_for("the second rejection", &|s| s.bad_batches == 2).await;
+    assert_eq!(s.states_received, 1);
+    assert_eq!(s.robots[0].mode, RobotMode::Sweeping);
+    assert_eq!(s.robots[0].x, 6.0);
+    backend.stop();
+}

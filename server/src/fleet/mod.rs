@@ -6,7 +6,10 @@
 //! [`FleetCommand`]s. The backend that fills it — worker processes over iceoryx2 shared memory,
 //! on plain threads — lives in [`shm`]; its ports never leave their thread.
 
+mod ingest;
+mod process;
 pub mod shm;
+pub mod supervisor;
 
 use serde::Serialize;
 use skimmer_proto::RobotSpec;

@@ -1,0 +1,493 @@
+//! What the workers send, turned into what the mothership serves: state batches into the robots'
+//! [`RobotTelemetry`] (and the [`FleetSnapshot`] published from it), worker events into
+//! [`FleetEvent`]s. Nothing here touches iceoryx2 or reads a clock; the steady state (a batch
+//! in, a snapshot out every 5 ms) allocates nothing.
+
+use super::process::Worker;
+use super::shm::WorkerSpec;
+use super::{FleetBackend, FleetEvent, FleetSnapshot, Health, RobotTelemetry};
+use skimmer_proto::RobotSpec;
+use skimmer_proto::shm::{BatchHeader, EventKind, RobotEvent, RobotMode, RobotState, UnknownMode};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Index of a robot in the snapshot.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Slot {
+    /// its worker
+    pub worker: usize,
+    /// its index in that worker's batches
+    pub index: u32,
+}
+
+/// What became of one state batch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Batch {
+    /// from a pid other than the worker's current child (its killed predecessor's): ignored
+    Stale,
+    /// ingested
+    Taken,
+    /// a robot's mode is one this build does not know: dropped whole, counted
+    Rejected(UnknownMode),
+}
+
+/// The robots as the mothership last heard them, and the snapshot published from them.
+#[derive(Debug)]
+pub(super) struct Telemetry {
+    /// one per robot, in the fleet's order (the snapshot's)
+    pub robots: Vec<RobotTelemetry>,
+    /// where each robot comes from
+    pub slots: Vec<Slot>,
+    /// each worker's first slot (its batch index 0)
+    pub first_slot: Vec<usize>,
+    /// state batches ingested
+    pub states_received: u64,
+    /// state batches rejected for an unknown mode
+    pub bad_batches: u64,
+    /// changed since the last publish
+    pub dirty: bool,
+    last_publish: Instant,
+    /// the snapshot published before the last, reused when no reader holds it
+    spare: Option<Arc<FleetSnapshot>>,
+}
+
+impl Telemetry {
+    /// Every robot of `workers` at its start pose, `starting`; nothing published yet.
+    pub fn new(workers: &[WorkerSpec], now: Instant, publish_period: Duration) -> Self {
+        let mut slots = Vec::new();
+        let mut robots = Vec::new();
+        for (wi, spec) in workers.iter().enumerate() {
+            for (ri, r) in spec.robots.iter().enumerate() {
+                slots.push(Slot {
+                    worker: wi,
+                    index: ri as u32,
+                });
+                let start = spec.starts.get(ri).copied().unwrap_or_default();
+                robots.push(placeholder(r, &spec.worker_id, start));
+            }
+        }
+        let mut first_slot = vec![0usize; workers.len()];
+        for (i, s) in slots.iter().enumerate().rev() {
+            first_slot[s.worker] = i;
+        }
+        Self {
+            robots,
+            slots,
+            first_slot,
+            states_received: 0,
+            bad_batches: 0,
+            dirty: true,
+            last_publish: now - publish_period,
+            spare: None,
+        }
+    }
+
+    /// The slot of robot `id`.
+    pub fn slot_of(&self, id: &str) -> Option<usize> {
+        self.robots.iter().position(|r| r.robot_id == id)
+    }
+
+    /// Takes state batch `states` with header `batch` from worker `wi` (`w`), received at `now`
+    /// (`now_ns` on the wall clock). A batch with any unknown mode is dropped whole before it
+    /// touches a robot or the worker's liveness; the first of a worker is logged.
+    pub fn ingest(
+        &mut self,
+        wi: usize,
+        w: &mut Worker,
+        batch: &BatchHeader,
+        states: &[RobotState],
+        now: Instant,
+        now_ns: u64,
+    ) -> Batch {
+        // a batch the killed predecessor of a restarted worker left in the queue says nothing
+        // about the new process: it must not mark the robots up
+        match &w.child {
+            Some(c) if batch.pid != c.id() => return Batch::Stale,
+            Some(_) => {}
+            None => w.adopted_pid = Some(batch.pid),
+        }
+        if let Some(bad) = states
+            .iter()
+            .find_map(|s| RobotMode::try_from(s.mode).err())
+        {
+            self.bad_batches += 1;
+            self.dirty = true;
+            if !w.bad_mode_logged {
+                w.bad_mode_logged = true;
+                tracing::error!(
+                    worker = %w.spec.worker_id,
+                    pid = batch.pid,
+                    "{bad}: state batch dropped (a worker of another version?); further ones \
+                     are dropped and counted (skimmer_state_batches_rejected_total), not logged"
+                );
+            }
+            return Batch::Rejected(bad);
+        }
+        self.states_received += 1;
+        w.live.on_state(now);
+        w.last_seq = batch.seq;
+        w.deadline_misses = batch.deadline_misses;
+        w.steps = batch.steps;
+        for s in states {
+            let slot = self.first_slot[wi] + s.robot_index as usize;
+            if let Some(r) = self.robots.get_mut(slot)
+                && self.slots.get(slot).is_some_and(|x| x.worker == wi)
+                && let Ok(m) = RobotMode::try_from(s.mode)
+            {
+                update(r, s, m, batch.publish_unix_ns, now_ns);
+            }
+        }
+        self.dirty = true;
+        Batch::Taken
+    }
+
+    /// Marks worker `wi`'s `count` robots lost (a loss that is news, with `detected_after_ms`,
+    /// also pushes their `robot_lost` events); returns the poses to restart them at.
+    pub fn mark_lost(
+        &mut self,
+        wi: usize,
+        count: usize,
+        detected_after_ms: Option<f64>,
+        events: &mut Vec<FleetEvent>,
+    ) -> Vec<[f64; 3]> {
+        let base = self.first_slot[wi];
+        let mut starts = Vec::with_capacity(count);
+        for r in &mut self.robots[base..base + count] {
+            if let Some(detected_after_ms) = detected_after_ms {
+                events.push(FleetEvent::RobotLost {
+                    robot_id: r.robot_id.clone(),
+                    run_id: r.run_id,
+                    waypoint_index: r.waypoint_index,
+                    trash_on_board_kg: r.trash_on_board_kg,
+                    detected_after_ms,
+                });
+            }
+            r.health = Health::Lost;
+            r.run_id = None;
+            starts.push([r.x, r.y, r.theta]);
+        }
+        self.dirty = true;
+        starts
+    }
+
+    /// Publishes the next snapshot at `now`; the one it replaces becomes the spare for the next.
+    pub fn publish(&mut self, backend: &FleetBackend, workers: &[Worker], now: Instant) {
+        let snap = next_snapshot(self.spare.take(), self, workers);
+        self.spare = Some(backend.snapshot.send_replace(snap));
+        self.last_publish = now;
+    }
+
+    /// Publishes if anything changed and the last publish is `period` old.
+    pub fn publish_if_due(
+        &mut self,
+        backend: &FleetBackend,
+        workers: &[Worker],
+        now: Instant,
+        period: Duration,
+    ) {
+        if self.dirty && now.duration_since(self.last_publish) >= period {
+            self.publish(backend, workers, now);
+            self.dirty = false;
+        }
+    }
+}
+
+/// Writes state `s` (mode `m`, already checked) into `r` in place: the ids (and their heap
+/// buffers) stay, so ingesting a state allocates nothing. The destructuring is exhaustive: a new
+/// field must be handled here.
+fn update(r: &mut RobotTelemetry, s: &RobotState, m: RobotMode, publish_ns: u64, now_ns: u64) {
+    let RobotTelemetry {
+        robot_id: _,
+        worker_id: _,
+        health,
+        mode,
+        x,
+        y,
+        theta,
+        v_x,
+        v_y,
+        omega,
+        v_ref,
+        omega_ref,
+        l_d,
+        lookahead,
+        u_left,
+        u_right,
+        trash_on_board_kg,
+        capacity_kg,
+        run_id,
+        waypoint_index,
+        waypoint_count,
+        sim_time_s,
+        publish_unix_ns,
+        receive_unix_ns,
+    } = r;
+    *health = Health::Up;
+    *mode = m;
+    *x = s.x;
+    *y = s.y;
+    *theta = s.theta;
+    *v_x = s.v_x;
+    *v_y = s.v_y;
+    *omega = s.omega;
+    *v_ref = s.v_ref;
+    *omega_ref = s.omega_ref;
+    *l_d = s.l_d;
+    *lookahead = [s.lookahead_x, s.lookahead_y];
+    *u_left = s.u_left;
+    *u_right = s.u_right;
+    *trash_on_board_kg = s.trash_on_board_kg;
+    *capacity_kg = s.capacity_kg;
+    *run_id = (s.run_id != 0).then_some(s.run_id);
+    *waypoint_index = s.waypoint_index;
+    *waypoint_count = s.waypoint_count;
+    *sim_time_s = s.sim_time_s;
+    *publish_unix_ns = publish_ns;
+    *receive_unix_ns = now_ns;
+}
+
+/// Copies `src` into `dst`, reusing `dst`'s id buffers (a derived `clone_from` would allocate
+/// both ids again).
+fn copy_into(dst: &mut RobotTelemetry, src: &RobotTelemetry) {
+    let mut robot_id = std::mem::take(&mut dst.robot_id);
+    let mut worker_id = std::mem::take(&mut dst.worker_id);
+    robot_id.clone_from(&src.robot_id);
+    worker_id.clone_from(&src.worker_id);
+    // every other field is Copy (a field that is not fails to compile here)
+    *dst = RobotTelemetry {
+        robot_id,
+        worker_id,
+        ..*src
+    };
+}
+
+/// The next snapshot, written into `spare` (the one published before the last) when no reader
+/// holds it any more, so that publishing every 5 ms allocates nothing in the steady state.
+fn next_snapshot(
+    spare: Option<Arc<FleetSnapshot>>,
+    t: &Telemetry,
+    workers: &[Worker],
+) -> Arc<FleetSnapshot> {
+    let robots = &t.robots[..];
+    let mut arc = spare
+        .filter(|a| Arc::strong_count(a) == 1 && Arc::weak_count(a) == 0)
+        .unwrap_or_default();
+    if let Some(snap) = Arc::get_mut(&mut arc) {
+        snap.robots.truncate(robots.len());
+        let reused = snap.robots.len();
+        for (d, r) in snap.robots.iter_mut().zip(robots) {
+            copy_into(d, r);
+        }
+        snap.robots.extend_from_slice(&robots[reused..]);
+        snap.states_received = t.states_received;
+        snap.bad_batches = t.bad_batches;
+        snap.deadline_misses = workers.iter().map(|w| w.deadline_misses).sum();
+        snap.steps = workers.iter().map(|w| w.steps).sum();
+        arc
+    } else {
+        Arc::new(FleetSnapshot {
+            robots: robots.to_vec(),
+            states_received: t.states_received,
+            deadline_misses: workers.iter().map(|w| w.deadline_misses).sum(),
+            steps: workers.iter().map(|w| w.steps).sum(),
+            bad_batches: t.bad_batches,
+        })
+    }
+}
+
+/// A robot before its worker's first state: at its start pose, idle, `starting`.
+fn placeholder(robot: &RobotSpec, worker_id: &str, start: [f64; 3]) -> RobotTelemetry {
+    let mut t = RobotTelemetry {
+        robot_id: robot.id.clone(),
+        worker_id: worker_id.to_string(),
+        ..RobotTelemetry::default()
+    };
+    let at_start = RobotState {
+        x: start[0],
+        y: start[1],
+        theta: start[2],
+        capacity_kg: robot.capacity_kg,
+        ..RobotState::default()
+    };
+    update(&mut t, &at_start, RobotMode::Idle, 0, 0);
+    t.health = Health::Starting;
+    t
+}
+
+/// The fleet events a worker event stands for.
+pub(super) fn fleet_events(
+    ev: &RobotEvent,
+    first_slot: usize,
+    robots: &[RobotTelemetry],
+    spec: &WorkerSpec,
+) -> Vec<FleetEvent> {
+    let Some(kind) = EventKind::from_u32(ev.kind) else {
+        return Vec::new();
+    };
+    if kind == EventKind::WorkerReady {
+        return spec
+            .robots
+            .iter()
+            .map(|r| FleetEvent::RobotUp {
+                robot_id: r.id.clone(),
+            })
+            .collect();
+    }
+    let Some(r) = robots.get(first_slot + ev.robot_index as usize) else {
+        return Vec::new();
+    };
+    let robot_id = r.robot_id.clone();
+    let run_id = ev.run_id;
+    vec![match kind {
+        EventKind::WorkerReady => unreachable!("handled above"),
+        EventKind::RunStarted => FleetEvent::RunStarted { robot_id, run_id },
+        EventKind::WaypointReached => FleetEvent::WaypointReached {
+            robot_id,
+            run_id,
+            waypoint: ev.waypoint,
+        },
+        EventKind::RunFinished => FleetEvent::RunFinished {
+            robot_id,
+            run_id,
+            trash_kg: ev.value,
+        },
+        EventKind::Paused => FleetEvent::Paused { robot_id },
+        EventKind::Resumed => FleetEvent::Resumed { robot_id },
+        EventKind::Aborted => FleetEvent::Aborted {
+            robot_id,
+            run_id,
+            trash_kg: ev.value,
+        },
+        EventKind::LinkLost => FleetEvent::LinkLost { robot_id },
+        EventKind::LinkRestored => FleetEvent::LinkRestored { robot_id },
+        EventKind::HopperFull => FleetEvent::HopperFull {
+            robot_id,
+            run_id,
+            trash_kg: ev.value,
+        },
+        EventKind::CommandRejected => FleetEvent::CommandRejected {
+            robot_id,
+            command: ev.value as u32,
+        },
+    }]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(worker_id: &str, robots: usize) -> WorkerSpec {
+        WorkerSpec {
+            worker_id: worker_id.into(),
+            robots: (0..robots)
+                .map(|i| RobotSpec {
+                    id: format!("{worker_id}-{i}"),
+                    ..RobotSpec::default()
+                })
+                .collect(),
+            starts: vec![[1.0, 2.0, 0.5]; robots],
+        }
+    }
+
+    fn state(robot_index: u32, mode: u32, x: f64) -> RobotState {
+        RobotState {
+            robot_index,
+            mode,
+            x,
+            ..RobotState::default()
+        }
+    }
+
+    fn header(seq: u64) -> BatchHeader {
+        BatchHeader {
+            seq,
+            pid: 4242,
+            ..BatchHeader::default()
+        }
+    }
+
+    #[test]
+    fn a_batch_with_an_unknown_mode_is_dropped_whole_and_counted() {
+        let t0 = Instant::now();
+        let specs = [spec("w1", 2)];
+        let mut t = Telemetry::new(&specs, t0, Duration::ZERO);
+        let mut w = Worker::new(specs[0].clone(), None, t0, Duration::ZERO);
+        // robot 0's state is valid, robot 1's mode is from a newer build: nothing is taken
+        let bad = [state(0, RobotMode::Idle as u32, 7.0), state(1, 99, 8.0)];
+        let got = t.ingest(0, &mut w, &header(1), &bad, t0, 1);
+        assert_eq!(got, Batch::Rejected(UnknownMode(99)));
+        assert_eq!((t.bad_batches, t.states_received), (1, 0));
+        assert!(w.bad_mode_logged);
+        for r in &t.robots {
+            assert_eq!(r.health, Health::Starting, "{r:?}");
+            assert_eq!(r.x, 1.0, "the pose is still the start's");
+        }
+        // the worker was not heard from: its liveness and acks are untouched
+        assert_eq!(w.live.last_state, None);
+        assert_eq!(w.last_seq, 0);
+        // a second bad batch: counted again (logged only once: the flag stays set)
+        let got = t.ingest(0, &mut w, &header(2), &bad, t0, 2);
+        assert_eq!(got, Batch::Rejected(UnknownMode(99)));
+        assert_eq!(t.bad_batches, 2);
+        // a valid batch is taken
+        let good = [
+            state(0, RobotMode::Sweeping as u32, 7.0),
+            state(1, RobotMode::LinkLost as u32, 8.0),
+        ];
+        assert_eq!(t.ingest(0, &mut w, &header(3), &good, t0, 3), Batch::Taken);
+        assert_eq!((t.bad_batches, t.states_received), (2, 1));
+        assert_eq!(t.robots[0].mode, RobotMode::Sweeping);
+        assert_eq!(t.robots[1].mode, RobotMode::LinkLost);
+        assert!(t.robots.iter().all(|r| r.health == Health::Up));
+        assert_eq!(w.live.last_state, Some(t0));
+        assert_eq!(w.last_seq, 3);
+        // then a bad one changes nothing of what the good one wrote
+        let later = [state(0, 7, 70.0), state(1, RobotMode::Idle as u32, 80.0)];
+        t.ingest(0, &mut w, &header(4), &later, t0, 4);
+        assert_eq!(t.robots[0].x, 7.0);
+        assert_eq!(t.robots[1].mode, RobotMode::LinkLost);
+        assert_eq!(w.last_seq, 3);
+        assert_eq!(t.bad_batches, 3);
+    }
+
+    #[test]
+    fn the_spare_snapshot_is_reused_when_no_reader_holds_it() {
+        let t0 = Instant::now();
+        let specs = [spec("w1", 1), spec("w2", 2)];
+        let mut t = Telemetry::new(&specs, t0, Duration::ZERO);
+        let workers: Vec<_> = specs
+            .iter()
+            .map(|s| Worker::new(s.clone(), None, t0, Duration::ZERO))
+            .collect();
+        let first = next_snapshot(None, &t, &workers);
+        let ptr = Arc::as_ptr(&first);
+        t.robots[2].x = 9.0;
+        t.bad_batches = 5;
+        let second = next_snapshot(Some(first), &t, &workers);
+        assert_eq!(Arc::as_ptr(&second), ptr, "the spare was written in place");
+        assert_eq!(second.robots[2].x, 9.0);
+        assert_eq!(second.bad_batches, 5);
+        assert_eq!(second.robots[1].robot_id, "w2-0");
+        // a spare a reader still holds is left alone
+        let held = second.clone();
+        let third = next_snapshot(Some(second), &t, &workers);
+        assert_ne!(Arc::as_ptr(&third), Arc::as_ptr(&held));
+    }
+
+    #[test]
+    fn telemetry_json_names_modes_in_snake_case() {
+        let t = Telemetry::new(&[spec("w1", 1)], Instant::now(), Duration::ZERO);
+        let mut r = t.robots[0].clone();
+        let json = serde_json::to_value(&r).unwrap();
+        assert_eq!(json["mode"], "idle");
+        assert_eq!(json["health"], "starting");
+        for m in RobotMode::ALL {
+            r.mode = m;
+            assert_eq!(serde_json::to_value(&r).unwrap()["mode"], m.as_str());
+        }
+        assert_eq!(
+            serde_json::to_value(RobotMode::LinkLost).unwrap(),
+            "link_lost"
+        );
+    }
+}
