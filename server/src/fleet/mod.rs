@@ -4,7 +4,10 @@
 //! (a `watch` channel, latest wins), robot events (lossless to the mission manager through an
 //! unbounded `mpsc`, and best-effort to WebSocket clients through a `broadcast`), and
 //! [`FleetCommand`]s. The backend that fills it — worker processes over iceoryx2 shared memory,
-//! on plain threads — lives in [`shm`]; its ports never leave their thread.
+//! on plain threads — lives in [`shm`]; its ports never leave their thread. [`shm`] is the setup
+//! and the event loop; the decisions on a worker's liveness are the pure [`supervisor::verdict`];
+//! `ingest` turns batches and events into telemetry and snapshots; `process` spawns, restarts,
+//! kills and shuts down the worker processes.
 
 mod ingest;
 mod process;

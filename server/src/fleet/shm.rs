@@ -244,6 +244,19 @@ fn open_workers(
     Ok((ports, workers))
 }
 
+/// Cleans up the remains of a crashed earlier run (dead nodes, their stale ports: they must not
+/// block a start); returns the names of the nodes alive (workers to re-attach to).
+fn alive_after_cleanup(cfg: &iceoryx2::config::Config, node: &Node<ipc::Service>) -> Vec<String> {
+    let cleaned = node.try_cleanup_dead_nodes();
+    if cleaned.cleanups > 0 {
+        tracing::info!(
+            cleanups = cleaned.cleanups,
+            "removed stale iceoryx2 resources of dead nodes"
+        );
+    }
+    process::node_states(cfg).0
+}
+
 /// Everything the event loop owns but the ports (the WaitSet's guards borrow their listeners).
 struct Fleet<'a> {
     config: &'a ShmFleetConfig,
@@ -269,15 +282,7 @@ fn run(
 ) -> Result<(), shm::ShmError> {
     let cfg = shm::config(&config.instance)?;
     let node = shm::node(&cfg, "mothership")?;
-    // Remains of a crashed earlier run (dead nodes, their stale ports) must not block a start.
-    let cleaned = node.try_cleanup_dead_nodes();
-    if cleaned.cleanups > 0 {
-        tracing::info!(
-            cleanups = cleaned.cleanups,
-            "removed stale iceoryx2 resources of dead nodes"
-        );
-    }
-    let (alive_nodes, _) = process::node_states(&cfg);
+    let alive_nodes = alive_after_cleanup(&cfg, &node);
     let (heartbeat_period, tick_period) = periods(config.time_scale);
     let (ports, workers) = open_workers(&config, &node, &alive_nodes, heartbeat_period)?;
 
