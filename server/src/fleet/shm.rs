@@ -8,8 +8,8 @@
 //! worker a heartbeat every [`HEARTBEAT_PERIOD`] (more often above time scale 1, see [`periods`],
 //! and sooner at time scale 0, as flow-control
 //! acknowledgement), and notices a dead or silent worker within [`LOST_AFTER`] — its process
-//! exited, iceoryx2 reports its node dead, or its state stream went silent — then cleans up its
-//! stale resources and restarts it at the robot's last pose.
+//! exited, or its state stream went silent (a re-attached worker, not our child, only by its
+//! silence) — then cleans up its stale resources and restarts it at the robot's last pose.
 //!
 //! This file is the setup and the event loop; the loop calls [`super::ingest`] (batches and
 //! events in), [`super::supervisor`] (the verdict on each worker) and [`super::process`]
