@@ -3,7 +3,7 @@
 //!
 //! All iceoryx2 ports live on one plain thread ([`spawn`]), which sleeps in a WaitSet until a
 //! worker notifies it or the housekeeping interval fires. It turns state batches into the
-//! [`FleetSnapshot`] watch (published at most every [`SNAPSHOT_PERIOD`]), worker events into
+//! [`FleetSnapshot`](super::FleetSnapshot) watch (published at most every [`SNAPSHOT_PERIOD`]), worker events into
 //! [`FleetEvent`]s, and [`FleetCommand`]s from tokio into shared-memory commands; it sends each
 //! worker a heartbeat every [`HEARTBEAT_PERIOD`] (more often above time scale 1, see [`periods`],
 //! and sooner at time scale 0, as flow-control
@@ -11,9 +11,8 @@
 //! exited, or its state stream went silent (a re-attached worker, not our child, only by its
 //! silence) — then cleans up its stale resources and restarts it at the robot's last pose.
 //!
-//! This file is the setup and the event loop; the loop calls [`super::ingest`] (batches and
-//! events in), [`super::supervisor`] (the verdict on each worker) and [`super::process`]
-//! (spawn, restart, kill, shutdown).
+//! This file is the setup and the event loop; the loop calls `ingest` (batches and events in),
+//! [`supervisor`] (the verdict on each worker) and `process` (spawn, restart, kill, shutdown).
 
 use super::ingest::{Telemetry, fleet_events};
 use super::process::{self, Worker};
