@@ -4,9 +4,15 @@
 //! (a `watch` channel, latest wins), robot events (lossless to the mission manager through an
 //! unbounded `mpsc`, and best-effort to WebSocket clients through a `broadcast`), and
 //! [`FleetCommand`]s. The backend that fills it — worker processes over iceoryx2 shared memory,
-//! on plain threads — lives in [`shm`]; its ports never leave their thread.
+//! on plain threads — lives in [`shm`]; its ports never leave their thread. [`shm`] is the setup
+//! and the event loop; the decisions on a worker's liveness are the pure [`supervisor::verdict`];
+//! `ingest` turns batches and events into telemetry and snapshots; `process` spawns, restarts,
+//! kills and shuts down the worker processes.
 
+mod ingest;
+mod process;
 pub mod shm;
+pub mod supervisor;
 
 use serde::Serialize;
 use skimmer_proto::RobotSpec;
@@ -37,7 +43,8 @@ pub struct RobotTelemetry {
     pub worker_id: String,
     /// link health
     pub health: Health,
-    /// idle, transiting, sweeping, returning, unloading, paused, link_lost
+    /// what it is doing; in JSON `idle`, `transiting`, `sweeping`, `returning`, `unloading`,
+    /// `paused` or `link_lost`
     pub mode: RobotMode,
     /// east [m]
     pub x: f64,
@@ -92,6 +99,9 @@ pub struct FleetSnapshot {
     pub deadline_misses: u64,
     /// control steps reported by the workers, summed
     pub steps: u64,
+    /// state batches dropped whole since start because a robot's mode was one this build does
+    /// not know
+    pub bad_batches: u64,
 }
 
 /// Something that happened to a robot.

@@ -274,6 +274,7 @@ async fn run(
             states_received: states,
             deadline_misses: 0,
             steps: states,
+            bad_batches: 0,
         }));
     }
 }
