@@ -14,15 +14,15 @@
 use std::collections::{BTreeMap, HashMap};
 use std::time::{Duration, Instant};
 
-use skimmer_proto::shm::{MAX_RUN_WAYPOINTS, RobotMode};
+use skimmer_proto::shm::RobotMode;
 use skimmer_proto::{Plan, PlanRequest, RobotSpec};
 
 use super::model::{MissionRecord, MissionStatus, RunRecord, RunStatus};
 use super::raster::Raster;
-use super::remainder::{remainder, run_densities};
+use super::remainder::run_densities;
 use super::views::MissionEvent;
 use super::{MissionError, OperatorCommand};
-use crate::fleet::{FleetCommand, FleetEvent, FleetSnapshot, Health, RunDispatch};
+use crate::fleet::FleetCommand;
 use crate::ids::{MissionId, RunId};
 use crate::store::{EventRow, TrackRow};
 
@@ -90,15 +90,15 @@ pub(super) struct MissionEntry {
 /// A robot as the core sees it.
 #[derive(Debug)]
 pub(super) struct RobotEntry {
-    spec: RobotSpec,
+    pub(super) spec: RobotSpec,
     /// our run it is flying
     pub(super) busy: Option<RunId>,
     /// when that run was dispatched (or taken back up after a restart)
-    since: Option<Instant>,
+    pub(super) since: Option<Instant>,
     /// held at home by an operator (`return`) until `resume`
     pub(super) held: bool,
     /// last sampled position and mode
-    last: Option<([f64; 2], RobotMode)>,
+    pub(super) last: Option<([f64; 2], RobotMode)>,
 }
 
 /// Everything the core knows: missions, runs, robots.
@@ -107,11 +107,11 @@ pub struct Book {
     pub(super) missions: BTreeMap<MissionId, MissionEntry>,
     pub(super) runs: BTreeMap<RunId, RunRecord>,
     pub(super) robots: HashMap<String, RobotEntry>,
-    next_mission_id: u64,
-    next_run_id: u64,
-    config: CoreConfig,
+    pub(super) next_mission_id: u64,
+    pub(super) next_run_id: u64,
+    pub(super) config: CoreConfig,
     /// track samples not yet handed to the store
-    tracks: Vec<TrackRow>,
+    pub(super) tracks: Vec<TrackRow>,
 }
 
 /// What the store held at start.
@@ -281,7 +281,7 @@ impl Book {
         (record, runs)
     }
 
-    fn new_run_id(&mut self) -> RunId {
+    pub(super) fn new_run_id(&mut self) -> RunId {
         let id = RunId(self.next_run_id);
         self.next_run_id += 1;
         id
@@ -386,522 +386,6 @@ impl Book {
         fx.push(Effect::Wake);
         Ok(())
     }
-
-    /// Applies one fleet event; `snap` is the fleet's latest snapshot (where an aborting robot is).
-    pub fn on_fleet_event(
-        &mut self,
-        ev: &FleetEvent,
-        snap: &FleetSnapshot,
-        now: Now,
-        fx: &mut Effects,
-    ) {
-        self.store_fleet_event(ev, now, fx);
-        match ev {
-            FleetEvent::RunStarted { run_id, .. } => self.on_run_started(RunId(*run_id), now, fx),
-            FleetEvent::WaypointReached {
-                run_id, waypoint, ..
-            } => self.on_waypoint(RunId(*run_id), *waypoint, fx),
-            FleetEvent::RunFinished {
-                robot_id,
-                run_id,
-                trash_kg,
-            } => self.on_run_finished(robot_id, RunId(*run_id), *trash_kg, now, fx),
-            FleetEvent::Aborted {
-                robot_id,
-                run_id,
-                trash_kg,
-            } => {
-                let at = snap
-                    .robots
-                    .iter()
-                    .find(|r| &r.robot_id == robot_id)
-                    .map(|r| (r.waypoint_index, [r.x, r.y]));
-                let run_id = RunId(*run_id);
-                if let Some(r) = self.runs.get_mut(&run_id) {
-                    r.note_on_board(*trash_kg);
-                    fx.push(Effect::UpdateRun(r.clone()));
-                }
-                self.take_back(run_id, at.map(|a| a.0), at.map(|a| a.1), now, fx);
-            }
-            FleetEvent::RobotLost {
-                robot_id,
-                run_id,
-                waypoint_index,
-                trash_on_board_kg,
-                ..
-            } => self.on_robot_lost(
-                robot_id,
-                run_id.map(RunId),
-                *waypoint_index,
-                *trash_on_board_kg,
-                now,
-                fx,
-            ),
-            FleetEvent::CommandRejected { robot_id, command } => {
-                let busy = self.robots.get(robot_id).and_then(|b| b.busy);
-                if let Some(run_id) = busy
-                    && self
-                        .runs
-                        .get(&run_id)
-                        .is_some_and(|r| r.status == RunStatus::Dispatched)
-                {
-                    fx.push(Effect::Warn(format!(
-                        "robot {robot_id} refused run {run_id} (command kind {command}); requeued"
-                    )));
-                    self.take_back(run_id, None, None, now, fx);
-                }
-            }
-            // the robot flies on with a full hopper (its run ends at the mothership anyway); the
-            // event is stored, nothing else changes
-            FleetEvent::HopperFull { .. }
-            | FleetEvent::RobotUp { .. }
-            | FleetEvent::Paused { .. }
-            | FleetEvent::Resumed { .. }
-            | FleetEvent::LinkLost { .. }
-            | FleetEvent::LinkRestored { .. } => {}
-        }
-    }
-
-    /// Stores `ev` (all but `waypoint_reached`, which the run's progress records), with the
-    /// mission of its run when known.
-    fn store_fleet_event(&self, ev: &FleetEvent, now: Now, fx: &mut Effects) {
-        let mission_of = |run_id: u64| self.runs.get(&RunId(run_id)).map(|r| r.mission_id);
-        let (robot_id, mission) = match ev {
-            FleetEvent::WaypointReached { .. } => return,
-            FleetEvent::RunStarted { robot_id, run_id }
-            | FleetEvent::RunFinished {
-                robot_id, run_id, ..
-            }
-            | FleetEvent::HopperFull {
-                robot_id, run_id, ..
-            }
-            | FleetEvent::Aborted {
-                robot_id, run_id, ..
-            } => (robot_id, mission_of(*run_id)),
-            FleetEvent::RobotLost {
-                robot_id, run_id, ..
-            } => (robot_id, run_id.and_then(mission_of)),
-            FleetEvent::RobotUp { robot_id }
-            | FleetEvent::Paused { robot_id }
-            | FleetEvent::Resumed { robot_id }
-            | FleetEvent::LinkLost { robot_id }
-            | FleetEvent::LinkRestored { robot_id }
-            | FleetEvent::CommandRejected { robot_id, .. } => (robot_id, None),
-        };
-        fx.push(Effect::StoreEvent(event_row(
-            now,
-            mission,
-            Some(robot_id.clone()),
-            ev,
-            "robot",
-        )));
-    }
-
-    fn on_run_started(&mut self, run_id: RunId, now: Now, fx: &mut Effects) {
-        if let Some(r) = self.runs.get_mut(&run_id)
-            && r.status == RunStatus::Dispatched
-        {
-            r.status = RunStatus::Active;
-            fx.push(Effect::UpdateRun(r.clone()));
-            let e = MissionEvent::RunStatus {
-                mission_id: r.mission_id,
-                run_id,
-                robot_id: r.flown_by.clone(),
-                status: RunStatus::Active,
-            };
-            emit(fx, now, e);
-        }
-    }
-
-    fn on_waypoint(&mut self, run_id: RunId, waypoint: u32, fx: &mut Effects) {
-        if let Some(r) = self.runs.get_mut(&run_id)
-            && !r.status.is_terminal()
-            && waypoint > r.last_waypoint
-        {
-            r.last_waypoint = waypoint.min(r.last_index());
-            if r.status == RunStatus::Dispatched {
-                r.status = RunStatus::Active;
-            }
-            fx.push(Effect::UpdateRun(r.clone()));
-        }
-    }
-
-    fn on_run_finished(
-        &mut self,
-        robot_id: &str,
-        run_id: RunId,
-        unloaded_kg: f64,
-        now: Now,
-        fx: &mut Effects,
-    ) {
-        if let Some(b) = self.robots.get_mut(robot_id)
-            && b.busy == Some(run_id)
-        {
-            b.busy = None;
-            b.since = None;
-        }
-        if let Some(r) = self.runs.get_mut(&run_id) {
-            r.note_on_board(unloaded_kg);
-            if r.status.in_flight() {
-                r.status = RunStatus::Finished;
-                r.last_waypoint = r.last_index();
-            }
-            fx.push(Effect::UpdateRun(r.clone()));
-            let (mission_id, status) = (r.mission_id, r.status);
-            let e = MissionEvent::RunStatus {
-                mission_id,
-                run_id,
-                robot_id: Some(robot_id.to_string()),
-                status,
-            };
-            emit(fx, now, e);
-            self.check_done(mission_id, now, fx);
-        }
-        fx.push(Effect::Wake);
-    }
-
-    fn on_robot_lost(
-        &mut self,
-        robot_id: &str,
-        run_id: Option<RunId>,
-        heading_for: u32,
-        on_board_kg: f64,
-        now: Now,
-        fx: &mut Effects,
-    ) {
-        let entry = self.robots.get(robot_id);
-        let Some(run_id) = run_id.or_else(|| entry.and_then(|b| b.busy)) else {
-            return;
-        };
-        let at = entry.and_then(|b| b.last).map(|l| l.0);
-        if let Some(r) = self.runs.get_mut(&run_id) {
-            r.note_on_board(on_board_kg);
-        }
-        let heading = (heading_for > 0).then_some(heading_for);
-        self.take_back(run_id, heading, at, now, fx);
-    }
-
-    /// Marks run `run_id` lost and requeues its unswept remainder, from the robot's target
-    /// waypoint `heading_for` and last position `at`, or from its last reached waypoint. A run that
-    /// was never started is simply queued again; one of a finished or cancelled mission is
-    /// cancelled.
-    fn take_back(
-        &mut self,
-        run_id: RunId,
-        heading_for: Option<u32>,
-        at: Option<[f64; 2]>,
-        now: Now,
-        fx: &mut Effects,
-    ) {
-        let Some(run) = self.runs.get_mut(&run_id) else {
-            return;
-        };
-        if let Some(robot) = &run.flown_by
-            && let Some(b) = self.robots.get_mut(robot)
-            && b.busy == Some(run_id)
-        {
-            b.busy = None;
-            b.since = None;
-        }
-        if run.status.is_terminal() {
-            return;
-        }
-        let Some(m) = self.missions.get(&run.mission_id) else {
-            return;
-        };
-        if m.record.status.is_terminal() {
-            run.status = RunStatus::Cancelled;
-            fx.push(Effect::UpdateRun(run.clone()));
-            return;
-        }
-        if run.status == RunStatus::Dispatched && heading_for.is_none() && run.last_waypoint == 0 {
-            // never started: simply queue it again
-            run.status = RunStatus::Queued;
-            run.flown_by = None;
-            fx.push(Effect::UpdateRun(run.clone()));
-            fx.push(Effect::Wake);
-            return;
-        }
-        let from = heading_for.map_or(run.last_waypoint, |h| h.max(run.last_waypoint));
-        run.status = RunStatus::Lost;
-        fx.push(Effect::UpdateRun(run.clone()));
-        let lost = run.clone();
-        emit(
-            fx,
-            now,
-            MissionEvent::RunStatus {
-                mission_id: lost.mission_id,
-                run_id,
-                robot_id: lost.flown_by.clone(),
-                status: RunStatus::Lost,
-            },
-        );
-        let mothership = m.record.request.map.mothership;
-        if let Some((waypoints, densities)) = remainder(&lost, mothership, from as usize, at) {
-            let id = self.new_run_id();
-            let row = RunRecord {
-                id,
-                parent_run: Some(run_id),
-                waypoints,
-                densities,
-                status: RunStatus::Queued,
-                flown_by: None,
-                last_waypoint: 0,
-                trash_kg: 0.0,
-                start_trash_kg: 0.0,
-                ..lost.clone()
-            };
-            fx.push(Effect::InsertRun(row.clone()));
-            self.runs.insert(id, row);
-            if let Some(m) = self.missions.get_mut(&lost.mission_id) {
-                m.run_ids.push(id);
-            }
-            let e = MissionEvent::RunRequeued {
-                mission_id: lost.mission_id,
-                lost_run_id: run_id,
-                run_id: id,
-            };
-            emit(fx, now, e);
-        }
-        self.check_done(lost.mission_id, now, fx);
-        fx.push(Effect::Wake);
-    }
-
-    /// Marks mission `id` done once every run of it is over.
-    fn check_done(&mut self, id: MissionId, now: Now, fx: &mut Effects) {
-        let Some(m) = self.missions.get_mut(&id) else {
-            return;
-        };
-        if m.record.status.is_terminal() {
-            return;
-        }
-        let runs = &self.runs;
-        let all_over = m
-            .run_ids
-            .iter()
-            .filter_map(|r| runs.get(r))
-            .all(|r| r.status.is_terminal());
-        if !all_over {
-            return;
-        }
-        m.record.status = MissionStatus::Done;
-        fx.push(Effect::UpdateMission {
-            id,
-            status: MissionStatus::Done,
-            trash_collected_kg: collected_kg(runs, &m.run_ids),
-            covered_fraction: m.raster.covered_fraction(),
-        });
-        emit(
-            fx,
-            now,
-            MissionEvent::MissionStatus {
-                mission_id: id,
-                status: MissionStatus::Done,
-            },
-        );
-    }
-
-    /// One sample of the fleet: sweeps the rasters along each sweeping robot's move since the last
-    /// sample, records a track sample when `record`, and requeues the run of a robot found idle
-    /// without it after the dispatch grace.
-    pub fn sample(&mut self, snap: &FleetSnapshot, now: Now, record: bool, fx: &mut Effects) {
-        let mut orphans = Vec::new();
-        for rt in &snap.robots {
-            let Some(entry) = self.robots.get_mut(&rt.robot_id) else {
-                continue;
-            };
-            let p = [rt.x, rt.y];
-            let prev = entry.last.replace((p, rt.mode));
-            let Some(run_id) = entry.busy else { continue };
-            if rt.health == Health::Up
-                && rt.mode == RobotMode::Idle
-                && rt.run_id != Some(run_id.0)
-                && entry
-                    .since
-                    .is_none_or(|s| now.at.duration_since(s) > self.config.dispatch_grace)
-            {
-                orphans.push(run_id);
-                continue;
-            }
-            let intake_m = entry.spec.intake_width_m;
-            let Some(run) = self.runs.get(&run_id) else {
-                continue;
-            };
-            let Some(m) = self.missions.get_mut(&run.mission_id) else {
-                continue;
-            };
-            if rt.mode == RobotMode::Sweeping
-                && let Some((a, _)) = prev
-            {
-                m.raster.sweep(a, p, intake_m);
-            }
-            if record {
-                self.tracks.push(TrackRow {
-                    robot_id: rt.robot_id.clone(),
-                    mission_id: run.mission_id.0,
-                    t_unix_ms: now.unix_ms,
-                    x: rt.x,
-                    y: rt.y,
-                    theta: rt.theta,
-                    mode: rt.mode.as_str().to_string(),
-                });
-            }
-        }
-        for run_id in orphans {
-            fx.push(Effect::Warn(format!(
-                "robot idle but not flying its run {run_id}: requeued"
-            )));
-            self.take_back(run_id, None, None, now, fx);
-        }
-    }
-
-    /// Hands the buffered track samples and the running missions' figures to the store.
-    pub fn persist(&mut self, fx: &mut Effects) {
-        if !self.tracks.is_empty() {
-            fx.push(Effect::StoreTracks(std::mem::take(&mut self.tracks)));
-        }
-        for m in self.missions.values() {
-            if m.record.status == MissionStatus::Running {
-                fx.push(Effect::UpdateMission {
-                    id: m.record.id,
-                    status: m.record.status,
-                    trash_collected_kg: collected_kg(&self.runs, &m.run_ids),
-                    covered_fraction: m.raster.covered_fraction(),
-                });
-            }
-        }
-    }
-
-    /// Sends queued runs to idle robots (the dispatch rule of the module docs).
-    pub fn dispatch(&mut self, snap: &FleetSnapshot, now: Now, fx: &mut Effects) {
-        let mut events = Vec::new();
-        for rt in &snap.robots {
-            if rt.health != Health::Up || rt.mode != RobotMode::Idle {
-                continue;
-            }
-            let Some(entry) = self.robots.get(&rt.robot_id) else {
-                continue;
-            };
-            if entry.busy.is_some() || entry.held {
-                continue;
-            }
-            let Some(run_id) = self.pick_run(&rt.robot_id) else {
-                continue;
-            };
-            self.send_run(
-                run_id,
-                &rt.robot_id,
-                rt.trash_on_board_kg.max(0.0),
-                now,
-                fx,
-                &mut events,
-            );
-        }
-        for e in events {
-            emit(fx, now, e);
-        }
-    }
-
-    /// The queued run robot `robot` should fly next, if any.
-    fn pick_run(&self, robot: &str) -> Option<RunId> {
-        self.runs
-            .values()
-            .filter(|r| r.status == RunStatus::Queued)
-            .filter(|r| {
-                self.missions.get(&r.mission_id).is_some_and(|m| {
-                    !m.record.status.is_terminal() && m.record.fleet.iter().any(|f| f == robot)
-                })
-            })
-            .min_by_key(|r| (r.planned_robot != robot, r.mission_id, r.index, r.id))
-            .map(|r| r.id)
-    }
-
-    fn send_run(
-        &mut self,
-        run_id: RunId,
-        robot: &str,
-        on_board_kg: f64,
-        now: Now,
-        fx: &mut Effects,
-        events: &mut Vec<MissionEvent>,
-    ) {
-        let (Some(entry), Some(run)) = (self.robots.get_mut(robot), self.runs.get_mut(&run_id))
-        else {
-            return;
-        };
-        let Some(m) = self.missions.get_mut(&run.mission_id) else {
-            return;
-        };
-        if run.waypoints.len() > MAX_RUN_WAYPOINTS {
-            fx.push(Effect::Warn(format!(
-                "run {run_id} has {} waypoints; a robot takes at most {MAX_RUN_WAYPOINTS}: \
-                 cancelled",
-                run.waypoints.len()
-            )));
-            run.status = RunStatus::Cancelled;
-            fx.push(Effect::UpdateRun(run.clone()));
-            return;
-        }
-        let params = m.record.request.params;
-        let dispatch = RunDispatch {
-            run_id: run_id.0,
-            waypoints: run.waypoints.clone(),
-            density_kg_per_m2: run.densities.clone(),
-            first_waypoint: 1,
-            trash_on_board_kg: on_board_kg,
-            v_d_mps: entry.spec.v_d,
-            l_min_m: params.l_min_m,
-            l_max_m: params.l_max_m,
-        };
-        fx.push(Effect::Command(FleetCommand::StartRun {
-            robot_id: robot.to_string(),
-            run: dispatch,
-        }));
-        run.status = RunStatus::Dispatched;
-        run.flown_by = Some(robot.to_string());
-        run.start_trash_kg = on_board_kg;
-        fx.push(Effect::UpdateRun(run.clone()));
-        let mission_id = run.mission_id;
-        if m.record.status == MissionStatus::Queued {
-            m.record.status = MissionStatus::Running;
-            fx.push(Effect::UpdateMission {
-                id: mission_id,
-                status: MissionStatus::Running,
-                trash_collected_kg: 0.0,
-                covered_fraction: 0.0,
-            });
-            events.push(MissionEvent::MissionStatus {
-                mission_id,
-                status: MissionStatus::Running,
-            });
-        }
-        events.push(MissionEvent::RunStatus {
-            mission_id,
-            run_id,
-            robot_id: Some(robot.to_string()),
-            status: RunStatus::Dispatched,
-        });
-        entry.busy = Some(run_id);
-        entry.since = Some(now.at);
-    }
-
-    /// A `StartRun` the fleet would not take (it is shutting down): the run is queued again.
-    pub fn start_failed(&mut self, run_id: RunId, robot: &str, fx: &mut Effects) {
-        if let Some(b) = self.robots.get_mut(robot)
-            && b.busy == Some(run_id)
-        {
-            b.busy = None;
-            b.since = None;
-        }
-        if let Some(r) = self.runs.get_mut(&run_id)
-            && r.status == RunStatus::Dispatched
-        {
-            r.status = RunStatus::Queued;
-            r.flown_by = None;
-            r.start_trash_kg = 0.0;
-            fx.push(Effect::UpdateRun(r.clone()));
-        }
-    }
 }
 
 /// Trash collected by the runs `ids` [kg].
@@ -913,7 +397,7 @@ pub(super) fn collected_kg(runs: &BTreeMap<RunId, RunRecord>, ids: &[RunId]) -> 
 }
 
 /// `e` as stored: its JSON body, and its `kind` as the row's kind.
-fn event_row(
+pub(super) fn event_row(
     now: Now,
     mission_id: Option<MissionId>,
     robot_id: Option<String>,
@@ -936,7 +420,7 @@ fn event_row(
 }
 
 /// Stores and publishes mission event `e`.
-fn emit(fx: &mut Effects, now: Now, e: MissionEvent) {
+pub(super) fn emit(fx: &mut Effects, now: Now, e: MissionEvent) {
     let (mission_id, robot_id) = match &e {
         MissionEvent::RunStatus {
             mission_id,

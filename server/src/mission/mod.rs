@@ -13,6 +13,8 @@
 //!   the transitions that made them.
 
 pub mod core;
+mod dispatch;
+mod events;
 pub mod model;
 pub mod raster;
 pub mod remainder;

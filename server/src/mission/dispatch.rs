@@ -1,0 +1,215 @@
+//! The mission core's rounds over the fleet's snapshot: sampling (the rasters swept, tracks
+//! recorded, an idle robot's dropped run found) and dispatch. Part of [`Book`].
+
+use skimmer_proto::shm::{MAX_RUN_WAYPOINTS, RobotMode};
+
+use super::core::{Book, Effect, Effects, Now, collected_kg, emit};
+use super::model::{MissionStatus, RunStatus};
+use super::views::MissionEvent;
+use crate::fleet::{FleetCommand, FleetSnapshot, Health, RunDispatch};
+use crate::ids::RunId;
+use crate::store::TrackRow;
+
+impl Book {
+    /// One sample of the fleet: sweeps the rasters along each sweeping robot's move since the last
+    /// sample, records a track sample when `record`, and requeues the run of a robot found idle
+    /// without it after the dispatch grace.
+    pub fn sample(&mut self, snap: &FleetSnapshot, now: Now, record: bool, fx: &mut Effects) {
+        let mut orphans = Vec::new();
+        for rt in &snap.robots {
+            let Some(entry) = self.robots.get_mut(&rt.robot_id) else {
+                continue;
+            };
+            let p = [rt.x, rt.y];
+            let prev = entry.last.replace((p, rt.mode));
+            let Some(run_id) = entry.busy else { continue };
+            if rt.health == Health::Up
+                && rt.mode == RobotMode::Idle
+                && rt.run_id != Some(run_id.0)
+                && entry
+                    .since
+                    .is_none_or(|s| now.at.duration_since(s) > self.config.dispatch_grace)
+            {
+                orphans.push(run_id);
+                continue;
+            }
+            let intake_m = entry.spec.intake_width_m;
+            let Some(run) = self.runs.get(&run_id) else {
+                continue;
+            };
+            let Some(m) = self.missions.get_mut(&run.mission_id) else {
+                continue;
+            };
+            if rt.mode == RobotMode::Sweeping
+                && let Some((a, _)) = prev
+            {
+                m.raster.sweep(a, p, intake_m);
+            }
+            if record {
+                self.tracks.push(TrackRow {
+                    robot_id: rt.robot_id.clone(),
+                    mission_id: run.mission_id.0,
+                    t_unix_ms: now.unix_ms,
+                    x: rt.x,
+                    y: rt.y,
+                    theta: rt.theta,
+                    mode: rt.mode.as_str().to_string(),
+                });
+            }
+        }
+        for run_id in orphans {
+            fx.push(Effect::Warn(format!(
+                "robot idle but not flying its run {run_id}: requeued"
+            )));
+            self.take_back(run_id, None, None, now, fx);
+        }
+    }
+
+    /// Hands the buffered track samples and the running missions' figures to the store.
+    pub fn persist(&mut self, fx: &mut Effects) {
+        if !self.tracks.is_empty() {
+            fx.push(Effect::StoreTracks(std::mem::take(&mut self.tracks)));
+        }
+        for m in self.missions.values() {
+            if m.record.status == MissionStatus::Running {
+                fx.push(Effect::UpdateMission {
+                    id: m.record.id,
+                    status: m.record.status,
+                    trash_collected_kg: collected_kg(&self.runs, &m.run_ids),
+                    covered_fraction: m.raster.covered_fraction(),
+                });
+            }
+        }
+    }
+
+    /// Sends queued runs to idle robots (the dispatch rule of the module docs).
+    pub fn dispatch(&mut self, snap: &FleetSnapshot, now: Now, fx: &mut Effects) {
+        let mut events = Vec::new();
+        for rt in &snap.robots {
+            if rt.health != Health::Up || rt.mode != RobotMode::Idle {
+                continue;
+            }
+            let Some(entry) = self.robots.get(&rt.robot_id) else {
+                continue;
+            };
+            if entry.busy.is_some() || entry.held {
+                continue;
+            }
+            let Some(run_id) = self.pick_run(&rt.robot_id) else {
+                continue;
+            };
+            self.send_run(
+                run_id,
+                &rt.robot_id,
+                rt.trash_on_board_kg.max(0.0),
+                now,
+                fx,
+                &mut events,
+            );
+        }
+        for e in events {
+            emit(fx, now, e);
+        }
+    }
+
+    /// The queued run robot `robot` should fly next, if any.
+    fn pick_run(&self, robot: &str) -> Option<RunId> {
+        self.runs
+            .values()
+            .filter(|r| r.status == RunStatus::Queued)
+            .filter(|r| {
+                self.missions.get(&r.mission_id).is_some_and(|m| {
+                    !m.record.status.is_terminal() && m.record.fleet.iter().any(|f| f == robot)
+                })
+            })
+            .min_by_key(|r| (r.planned_robot != robot, r.mission_id, r.index, r.id))
+            .map(|r| r.id)
+    }
+
+    fn send_run(
+        &mut self,
+        run_id: RunId,
+        robot: &str,
+        on_board_kg: f64,
+        now: Now,
+        fx: &mut Effects,
+        events: &mut Vec<MissionEvent>,
+    ) {
+        let (Some(entry), Some(run)) = (self.robots.get_mut(robot), self.runs.get_mut(&run_id))
+        else {
+            return;
+        };
+        let Some(m) = self.missions.get_mut(&run.mission_id) else {
+            return;
+        };
+        if run.waypoints.len() > MAX_RUN_WAYPOINTS {
+            fx.push(Effect::Warn(format!(
+                "run {run_id} has {} waypoints; a robot takes at most {MAX_RUN_WAYPOINTS}: \
+                 cancelled",
+                run.waypoints.len()
+            )));
+            run.status = RunStatus::Cancelled;
+            fx.push(Effect::UpdateRun(run.clone()));
+            return;
+        }
+        let params = m.record.request.params;
+        let dispatch = RunDispatch {
+            run_id: run_id.0,
+            waypoints: run.waypoints.clone(),
+            density_kg_per_m2: run.densities.clone(),
+            first_waypoint: 1,
+            trash_on_board_kg: on_board_kg,
+            v_d_mps: entry.spec.v_d,
+            l_min_m: params.l_min_m,
+            l_max_m: params.l_max_m,
+        };
+        fx.push(Effect::Command(FleetCommand::StartRun {
+            robot_id: robot.to_string(),
+            run: dispatch,
+        }));
+        run.status = RunStatus::Dispatched;
+        run.flown_by = Some(robot.to_string());
+        run.start_trash_kg = on_board_kg;
+        fx.push(Effect::UpdateRun(run.clone()));
+        let mission_id = run.mission_id;
+        if m.record.status == MissionStatus::Queued {
+            m.record.status = MissionStatus::Running;
+            fx.push(Effect::UpdateMission {
+                id: mission_id,
+                status: MissionStatus::Running,
+                trash_collected_kg: 0.0,
+                covered_fraction: 0.0,
+            });
+            events.push(MissionEvent::MissionStatus {
+                mission_id,
+                status: MissionStatus::Running,
+            });
+        }
+        events.push(MissionEvent::RunStatus {
+            mission_id,
+            run_id,
+            robot_id: Some(robot.to_string()),
+            status: RunStatus::Dispatched,
+        });
+        entry.busy = Some(run_id);
+        entry.since = Some(now.at);
+    }
+
+    /// A `StartRun` the fleet would not take (it is shutting down): the run is queued again.
+    pub fn start_failed(&mut self, run_id: RunId, robot: &str, fx: &mut Effects) {
+        if let Some(b) = self.robots.get_mut(robot)
+            && b.busy == Some(run_id)
+        {
+            b.busy = None;
+            b.since = None;
+        }
+        if let Some(r) = self.runs.get_mut(&run_id)
+            && r.status == RunStatus::Dispatched
+        {
+            r.status = RunStatus::Queued;
+            r.flown_by = None;
+            r.start_trash_kg = 0.0;
+            fx.push(Effect::UpdateRun(r.clone()));
+        }
+    }
+}
