@@ -19,6 +19,11 @@ use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
+use crate::fleet::FleetError;
+use crate::mission::MissionError;
+use crate::plan::PlanError;
+use crate::store::StoreError;
+
 /// An error answer.
 #[derive(Debug, Clone)]
 pub struct ApiError {
@@ -76,6 +81,72 @@ impl ApiError {
             "internal",
             "internal error",
         )
+    }
+}
+
+/// The mission manager's errors: an unknown mission is a 404, a cancel of a finished one a 409,
+/// the store's failures a 500.
+impl From<MissionError> for ApiError {
+    fn from(e: MissionError) -> Self {
+        match e {
+            MissionError::NotFound(_) => ApiError::not_found(e.to_string()),
+            MissionError::Terminal(..) => {
+                ApiError::new(StatusCode::CONFLICT, "conflict", e.to_string())
+            }
+            MissionError::Store(e) => e.into(),
+        }
+    }
+}
+
+/// The store never fails because of the input: every error is a 500 (logged, not shown).
+impl From<StoreError> for ApiError {
+    fn from(e: StoreError) -> Self {
+        ApiError::internal(e)
+    }
+}
+
+/// The fleet's errors: an unknown robot is a 404; a stopped backend, or a command it cannot
+/// carry, is a 503.
+impl From<FleetError> for ApiError {
+    fn from(e: FleetError) -> Self {
+        match e {
+            FleetError::UnknownRobot(_) => ApiError::not_found(e.to_string()),
+            FleetError::Stopped | FleetError::RunTooLong(_) => ApiError::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "unavailable",
+                e.to_string(),
+            ),
+        }
+    }
+}
+
+/// The planner's errors: a map that does not parse as the local form or GeoJSON is a 422
+/// `invalid_body` (the shape is wrong); every validation error or limit is a 422 `invalid_input`.
+impl From<PlanError> for ApiError {
+    fn from(e: PlanError) -> Self {
+        match e {
+            PlanError::Parse { what, message } => {
+                // the API parses only the map (both forms are reported as `map`)
+                let what = if what.starts_with("map") {
+                    "map"
+                } else {
+                    &what
+                };
+                ApiError::new(
+                    StatusCode::UNPROCESSABLE_ENTITY,
+                    "invalid_body",
+                    format!("{what}: {message}"),
+                )
+            }
+            other => ApiError::invalid(other.to_string()),
+        }
+    }
+}
+
+/// A blocking task that panicked or was cancelled: a 500.
+impl From<tokio::task::JoinError> for ApiError {
+    fn from(e: tokio::task::JoinError) -> Self {
+        ApiError::internal(e)
     }
 }
 

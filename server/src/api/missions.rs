@@ -12,7 +12,7 @@ use super::auth::WriteAuth;
 use super::error::{ApiError, ApiJson, ErrorBody, IdPath};
 use super::{AppState, parse_id};
 use crate::mission::{MissionDetail, MissionError, MissionSummary, TrashView};
-use crate::plan::{self, PlanError};
+use crate::plan;
 use crate::store::{MissionStatus, TrackRow};
 
 /// A robot of the mission's fleet: an id of the mothership's fleet, or its spec (the id must be
@@ -74,21 +74,10 @@ pub struct TracksQuery {
     pub limit: Option<u64>,
 }
 
-fn plan_error(e: PlanError) -> ApiError {
-    match e {
-        PlanError::Parse { message, .. } => ApiError::new(
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "invalid_body",
-            format!("map: {message}"),
-        ),
-        other => ApiError::invalid(other.to_string()),
-    }
-}
-
 /// Resolves a request into what the planner takes, and the ids of the robots that fly it.
 fn resolve(state: &AppState, req: MissionRequest) -> Result<(PlanRequest, Vec<String>), ApiError> {
     let text = req.map.to_string();
-    let map = plan::load::map_from_str(&text).map_err(plan_error)?.map;
+    let map = plan::load::map_from_str(&text)?.map;
     let robots: Vec<RobotSpec> = match req.fleet {
         None => state.fleet.robots.as_ref().clone(),
         Some(list) => {
@@ -127,10 +116,7 @@ fn resolve(state: &AppState, req: MissionRequest) -> Result<(PlanRequest, Vec<St
 }
 
 async fn run_planner(req: PlanRequest) -> Result<(PlanRequest, Plan), ApiError> {
-    tokio::task::spawn_blocking(move || plan::plan(&req).map(|p| (req, p)))
-        .await
-        .map_err(ApiError::internal)?
-        .map_err(plan_error)
+    Ok(tokio::task::spawn_blocking(move || plan::plan(&req).map(|p| (req, p))).await??)
 }
 
 /// Plans a map without dispatching anything (no state change; open like the reads).
@@ -164,11 +150,7 @@ pub async fn create(
 ) -> Result<impl IntoResponse, ApiError> {
     let (req, ids) = resolve(&state, req)?;
     let (req, plan) = run_planner(req).await?;
-    let s = state
-        .missions
-        .submit(req, plan.clone(), ids)
-        .await
-        .map_err(ApiError::internal)?;
+    let s = state.missions.submit(req, plan.clone(), ids).await?;
     Ok((
         StatusCode::CREATED,
         [(LOCATION, format!("/api/v1/missions/{}", s.id))],
@@ -199,11 +181,12 @@ pub async fn get(
     IdPath(id): IdPath,
 ) -> Result<Json<MissionDetail>, ApiError> {
     let id = parse_id(&id, "mission")?;
-    state
-        .missions
-        .detail(id)
-        .map(Json)
-        .ok_or_else(|| ApiError::not_found(format!("no mission {id}")))
+    Ok(Json(
+        state
+            .missions
+            .detail(id)
+            .ok_or(MissionError::NotFound(id))?,
+    ))
 }
 
 /// The remaining trash per raster cell.
@@ -217,11 +200,9 @@ pub async fn trash(
     IdPath(id): IdPath,
 ) -> Result<Json<TrashView>, ApiError> {
     let id = parse_id(&id, "mission")?;
-    state
-        .missions
-        .trash(id)
-        .map(Json)
-        .ok_or_else(|| ApiError::not_found(format!("no mission {id}")))
+    Ok(Json(
+        state.missions.trash(id).ok_or(MissionError::NotFound(id))?,
+    ))
 }
 
 /// The robots' sampled tracks during the mission, for replay.
@@ -242,14 +223,11 @@ pub async fn tracks(
     if !(1..=1_000_000).contains(&limit) {
         return Err(ApiError::bad_request("limit must be in 1..=1000000"));
     }
-    match state.missions.tracks(id, limit as usize).await {
-        Ok(tracks) => Ok(Json(TracksView {
-            mission_id: id,
-            tracks,
-        })),
-        Err(MissionError::NotFound(_)) => Err(ApiError::not_found(format!("no mission {id}"))),
-        Err(e) => Err(ApiError::internal(e)),
-    }
+    let tracks = state.missions.tracks(id, limit as usize).await?;
+    Ok(Json(TracksView {
+        mission_id: id,
+        tracks,
+    }))
 }
 
 /// Cancels a mission: queued runs dropped, robots flying its runs sent home.
@@ -267,14 +245,5 @@ pub async fn cancel(
     IdPath(id): IdPath,
 ) -> Result<Json<MissionSummary>, ApiError> {
     let id = parse_id(&id, "mission")?;
-    match state.missions.cancel(id) {
-        Ok(s) => Ok(Json(s)),
-        Err(MissionError::NotFound(_)) => Err(ApiError::not_found(format!("no mission {id}"))),
-        Err(e @ MissionError::Terminal(..)) => Err(ApiError::new(
-            StatusCode::CONFLICT,
-            "conflict",
-            e.to_string(),
-        )),
-        Err(e) => Err(ApiError::internal(e)),
-    }
+    Ok(Json(state.missions.cancel(id)?))
 }

@@ -82,7 +82,7 @@ pub async fn get(
     let spec = state
         .fleet
         .robot(&id)
-        .ok_or_else(|| ApiError::not_found(format!("no robot {id:?}")))?;
+        .ok_or_else(|| FleetError::UnknownRobot(id.clone()))?;
     Ok(Json(info(&state, spec)))
 }
 
@@ -93,21 +93,9 @@ fn command(
     make: fn(String) -> FleetCommand,
 ) -> Result<(StatusCode, Json<CommandAccepted>), ApiError> {
     if state.fleet.robot(&id).is_none() {
-        return Err(ApiError::not_found(format!("no robot {id:?}")));
+        return Err(FleetError::UnknownRobot(id).into());
     }
-    match state.fleet.send(make(id.clone())) {
-        Ok(()) => {}
-        Err(FleetError::UnknownRobot(_)) => {
-            return Err(ApiError::not_found(format!("no robot {id:?}")));
-        }
-        Err(e) => {
-            return Err(ApiError::new(
-                StatusCode::SERVICE_UNAVAILABLE,
-                "unavailable",
-                e.to_string(),
-            ));
-        }
-    }
+    state.fleet.send(make(id.clone()))?;
     match name {
         "return" => state.missions.hold(&id, true),
         "resume" => state.missions.hold(&id, false),
