@@ -24,13 +24,18 @@ pub struct TrashMap {
     /// always `local`
     pub frame: Frame,
     /// where runs start and end (unloading point), `[x, y]` [m]
-    #[schema(value_type = Vec<f64>, min_items = 2, max_items = 2)]
+    #[schema(value_type = PointSchema)]
     pub mothership: Waypoint,
     /// the trash regions
     pub regions: Vec<Region>,
 }
 
-/// A point `[x, y]` [m] (the OpenAPI form of [`Waypoint`]: exactly two numbers).
+/// Largest coordinate the mothership's planner accepts, in the OpenAPI document [m]; the
+/// planner's own bound is `skimmer_server::plan::validate::MAX_COORD_M` (a test keeps them equal).
+pub const SCHEMA_MAX_COORD_M: f64 = 1e8;
+
+/// A point `[x, y]` [m] (the OpenAPI form of [`Waypoint`]: exactly two numbers, each within
+/// ±[`SCHEMA_MAX_COORD_M`]).
 #[derive(Debug)]
 pub struct PointSchema;
 
@@ -38,11 +43,41 @@ impl utoipa::PartialSchema for PointSchema {
     fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
         use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, Type};
         ArrayBuilder::new()
-            .items(ObjectBuilder::new().schema_type(Type::Number))
+            .items(
+                ObjectBuilder::new()
+                    .schema_type(Type::Number)
+                    .minimum(Some(-SCHEMA_MAX_COORD_M))
+                    .maximum(Some(SCHEMA_MAX_COORD_M)),
+            )
             .min_items(Some(2))
             .max_items(Some(2))
-            .description(Some("`[x, y]` [m]"))
+            .description(Some("`[x, y]` [m], each within ±1e8 m"))
             .into()
+    }
+}
+
+/// A ring `[[x, y], ...]` [m] (the OpenAPI form of a polygon or hole): at least 3 points.
+/// That they are distinct, span an area and do not cross is checked by the planner (422).
+#[derive(Debug)]
+pub struct RingSchema;
+
+impl utoipa::PartialSchema for RingSchema {
+    fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+        use utoipa::openapi::schema::ArrayBuilder;
+        ArrayBuilder::new()
+            .items(utoipa::openapi::Ref::from_schema_name("Point"))
+            .min_items(Some(3))
+            .description(Some(
+                "a simple ring of at least 3 distinct points, `[x, y]` [m], either orientation, \
+                 closing point optional",
+            ))
+            .into()
+    }
+}
+
+impl utoipa::ToSchema for RingSchema {
+    fn name() -> std::borrow::Cow<'static, str> {
+        "Ring".into()
     }
 }
 
@@ -57,13 +92,14 @@ impl utoipa::ToSchema for PointSchema {
 #[serde(deny_unknown_fields)]
 pub struct Region {
     /// outer ring, `[x, y]` [m], either orientation, closing point optional
-    #[schema(value_type = Vec<PointSchema>)]
+    #[schema(value_type = RingSchema)]
     pub polygon: Vec<Waypoint>,
     /// rings that hold no trash and must not be crossed by lanes (islands, moored boats) [m]
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    #[schema(value_type = Vec<Vec<PointSchema>>)]
+    #[schema(value_type = Vec<RingSchema>)]
     pub holes: Vec<Vec<Waypoint>>,
-    /// floating trash per unit surface [kg/m²]
+    /// floating trash per unit surface, ≥ 0 [kg/m²]
+    #[schema(minimum = 0.0)]
     pub density_kg_per_m2: f64,
 }
 
@@ -95,14 +131,17 @@ impl Default for Fleet {
 pub struct RobotSpec {
     /// unique robot id, e.g. `r1`
     pub id: String,
-    /// trash the hold takes before the robot must unload [kg]
+    /// trash the hold takes before the robot must unload, > 0 [kg]
     #[serde(default = "RobotSpec::default_capacity_kg")]
+    #[schema(exclusive_minimum = 0.0)]
     pub capacity_kg: f64,
-    /// swath swept by the intake; lane spacing [m]
+    /// swath swept by the intake; lane spacing, > 0 [m]
     #[serde(default = "RobotSpec::default_intake_width_m")]
+    #[schema(exclusive_minimum = 0.0)]
     pub intake_width_m: f64,
-    /// cruise speed of the velocity profile, eq 21 [m/s]
+    /// cruise speed of the velocity profile, eq 21, > 0 [m/s]
     #[serde(default = "RobotSpec::default_v_d")]
+    #[schema(exclusive_minimum = 0.0)]
     pub v_d: f64,
 }
 
@@ -141,9 +180,11 @@ impl Default for RobotSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlannerParams {
-    /// minimum look-ahead distance l_min [m] (paper §4.5: 1.5)
+    /// minimum look-ahead distance l_min, > 0 and ≤ l_max [m] (paper §4.5: 1.5)
+    #[schema(exclusive_minimum = 0.0)]
     pub l_min_m: f64,
-    /// maximum look-ahead distance l_max [m] (paper: 8.0)
+    /// maximum look-ahead distance l_max, ≥ l_min [m] (paper: 8.0)
+    #[schema(exclusive_minimum = 0.0)]
     pub l_max_m: f64,
 }
 

@@ -34,8 +34,9 @@ pub struct MissionRequest {
     /// in docs/planner.md
     #[schema(value_type = TrashMap)]
     pub map: serde_json::Value,
-    /// robots to use (default: all of the mothership's)
+    /// robots to use, at least one (default, or `null`: all of the mothership's)
     #[serde(default)]
+    #[schema(min_items = 1)]
     pub fleet: Option<Vec<FleetEntry>>,
     /// planner parameters (default: l_min 1.5 m, l_max 8 m)
     #[serde(default)]

@@ -248,7 +248,8 @@ pub fn parse_query(q: Option<&str>, fleet: &FleetHandle) -> Result<TelemetryQuer
 #[utoipa::path(get, path = "/api/v1/telemetry", tag = "telemetry",
     params(
         ("hz" = Option<u32>, Query, minimum = 1, maximum = 100, description = "state frames per second, 1..=100 (default 20)"),
-        ("robots" = Option<String>, Query, description = "comma-separated robot ids (default all)")),
+        ("robots" = Option<String>, Query, min_length = 1, pattern = r"^[^,]+(,[^,]+)*$",
+            description = "comma-separated ids of the mothership's robots, at least one (omit it for all)")),
     responses(
         (status = 101, description = "WebSocket upgrade; JSON text frames"),
         (status = 400, description = "bad query, or not a WebSocket upgrade", body = ErrorBody)))]
