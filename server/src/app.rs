@@ -89,10 +89,10 @@ pub async fn build(
     let metrics = Arc::new(Metrics::default());
     metrics.spawn_rate_sampler(fleet.clone());
     let hub = Hub::new(fleet.clone(), &missions);
-    let doc = api::openapi_document();
-    let openapi_json: Arc<str> = serde_json::to_string(&doc)
-        .context("serialising the OpenAPI document")?
-        .into();
+    let ids: Vec<String> = fleet.robots.iter().map(|r| r.id.clone()).collect();
+    let doc = api::openapi::document_for_fleet(&api::openapi_document(), &ids)
+        .context("serialising the OpenAPI document")?;
+    let openapi_json: Arc<str> = doc.to_string().into();
     let state = AppState {
         missions,
         fleet,

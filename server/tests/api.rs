@@ -433,6 +433,136 @@ async fn openapi_lists_exactly_the_routes_that_exist() {
     t.stop().await;
 }
 
+/// Every rule of the bodies and queries that JSON Schema can state is in the served document, so
+/// a schema-valid request is one the server takes, but for the rules no schema can state
+/// (scripts/schemathesis.toml lists them); next to each, a request the server rejects for it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn openapi_states_the_rules_the_server_enforces() {
+    let mut fake = fake_fleet::start(3, HOME, 100.0, true);
+    let t = TestApp::start(config("openapi-rules"), &mut fake).await;
+    let (_, doc) = t.get("/openapi.json").await;
+    let s = &doc["components"]["schemas"];
+    let ids = json!(["r1", "r2", "r3"]);
+    let max = skimmer_server::plan::validate::MAX_COORD_M;
+    // the document says it ...
+    assert_eq!(s["MissionRequest"]["properties"]["fleet"]["minItems"], 1);
+    let by_id = s["FleetEntry"]["oneOf"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|a| a["type"] == "string")
+        .unwrap();
+    assert_eq!(by_id["enum"], ids);
+    assert_eq!(s["RobotSpec"]["properties"]["id"]["enum"], ids);
+    for f in ["capacity_kg", "intake_width_m", "v_d"] {
+        assert_eq!(
+            s["RobotSpec"]["properties"][f]["exclusiveMinimum"], 0,
+            "{f}"
+        );
+    }
+    for f in ["l_min_m", "l_max_m"] {
+        assert_eq!(
+            s["PlannerParams"]["properties"][f]["exclusiveMinimum"], 0,
+            "{f}"
+        );
+    }
+    assert_eq!(
+        s["Point"]["items"]["minimum"].as_f64(),
+        Some(-max),
+        "{}",
+        s["Point"]
+    );
+    assert_eq!(s["Point"]["items"]["maximum"].as_f64(), Some(max));
+    assert_eq!(
+        (&s["Point"]["minItems"], &s["Point"]["maxItems"]),
+        (&json!(2), &json!(2))
+    );
+    assert_eq!(
+        s["TrashMap"]["properties"]["mothership"]["$ref"],
+        "#/components/schemas/Point"
+    );
+    assert_eq!(s["Ring"]["minItems"], 3);
+    assert_eq!(
+        s["Region"]["properties"]["polygon"]["$ref"],
+        "#/components/schemas/Ring"
+    );
+    assert_eq!(
+        s["Region"]["properties"]["holes"]["items"]["$ref"],
+        "#/components/schemas/Ring"
+    );
+    assert_eq!(s["Region"]["properties"]["density_kg_per_m2"]["minimum"], 0);
+    assert_eq!(
+        s["TrashMap"]["required"],
+        json!(["frame", "mothership", "regions"])
+    );
+    assert_eq!(
+        s["Region"]["required"],
+        json!(["polygon", "density_kg_per_m2"])
+    );
+    let query = |path: &str, method: &str, name: &str| {
+        doc["paths"][path][method]["parameters"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["name"] == name)
+            .unwrap()["schema"]
+            .clone()
+    };
+    let hz = query("/api/v1/telemetry", "get", "hz");
+    let max_hz = skimmer_server::api::telemetry::MAX_HZ;
+    assert_eq!(
+        (&hz["minimum"], &hz["maximum"]),
+        (&json!(1), &json!(max_hz))
+    );
+    let robots = query("/api/v1/telemetry", "get", "robots");
+    assert_eq!(robots["pattern"], "^(r1|r2|r3)(,(r1|r2|r3))*$");
+    assert_eq!(robots["minLength"], 1);
+    for op in ["pause", "resume", "return"] {
+        let id = query(&format!("/api/v1/robots/{{id}}/{op}"), "post", "id");
+        assert_eq!(id["enum"], ids, "{op}");
+    }
+    assert_eq!(query("/api/v1/robots/{id}", "get", "id")["enum"], ids);
+    // ... and the server enforces it
+    let with = |f: &dyn Fn(&mut Value)| {
+        let mut b = mission_body();
+        f(&mut b);
+        b
+    };
+    for (what, body) in [
+        ("empty fleet", with(&|b| b["fleet"] = json!([]))),
+        ("unknown id", with(&|b| b["fleet"] = json!(["r4"]))),
+        (
+            "unknown spec",
+            with(&|b| b["fleet"] = json!([{"id": "r4"}])),
+        ),
+        (
+            "zero speed",
+            with(&|b| b["fleet"] = json!([{"id": "r1", "v_d": 0}])),
+        ),
+        ("zero l_max", with(&|b| b["params"] = json!({"l_max_m": 0}))),
+        (
+            "far point",
+            with(&|b| b["map"]["mothership"] = json!([2e8, 0])),
+        ),
+        (
+            "two-point ring",
+            with(&|b| b["map"]["regions"][0]["polygon"] = json!([[0, 0], [1, 1]])),
+        ),
+    ] {
+        let (st, e) = t.post("/plan", &body).await;
+        assert_eq!(st, 422, "{what}: {e}");
+    }
+    for q in ["?robots=", "?robots=r1,", "?robots=r4", "?hz=0", "?hz=101"] {
+        match tokio_tungstenite::connect_async(t.ws(q)).await {
+            Err(tokio_tungstenite::tungstenite::Error::Http(r)) => {
+                assert_eq!(r.status().as_u16(), 400, "{q}");
+            }
+            other => panic!("{q}: {:?}", other.map(|_| ())),
+        }
+    }
+    t.stop().await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn missions_survive_a_restart_and_finish() {
     let db = tmp_db("restart");
