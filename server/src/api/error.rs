@@ -11,6 +11,9 @@
 //! - 422 `invalid_body`: JSON of the wrong shape (wrong type, unknown or missing field);
 //! - 422 `invalid_input`: well-formed but out of range (the planner's validation, unknown robots);
 //! - 500 `internal` / 503 `unavailable`: the store or the fleet failed — never caused by input.
+//!
+//! The errors of the mission manager, the store, the fleet and the planner convert into these
+//! (`From`), so handlers use `?`.
 
 use axum::body::Bytes;
 use axum::extract::{FromRequest, Request};
