@@ -497,12 +497,6 @@ struct Collected {
     errors: Vec<String>,
 }
 
-fn unix_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64)
-}
-
 async fn ws_client(
     url: String,
     index: usize,
@@ -537,7 +531,7 @@ async fn ws_client(
             }
             Ok(Some(Ok(m))) => m,
         };
-        let arrived = unix_ns();
+        let arrived = skimmer_proto::shm::unix_ns();
         let Ok(text) = msg.to_text() else { continue };
         if !text.starts_with("{\"type\":\"state\"") || !measuring.load(Ordering::Relaxed) {
             continue;

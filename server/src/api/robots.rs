@@ -10,7 +10,7 @@ use super::AppState;
 use super::auth::WriteAuth;
 use super::error::{ApiError, ErrorBody, IdPath};
 use crate::fleet::{FleetError, RobotTelemetry};
-use crate::mission::{MissionError, OperatorCommand, RobotAssignment};
+use crate::mission::{OperatorCommand, RobotAssignment};
 
 /// A robot: spec, latest state, and what it does for the missions.
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
@@ -82,7 +82,7 @@ pub async fn get(
     let spec = state
         .fleet
         .robot(&id)
-        .ok_or_else(|| ApiError::not_found(format!("no robot {id:?}")))?;
+        .ok_or_else(|| FleetError::UnknownRobot(id.clone()))?;
     Ok(Json(info(&state, spec)))
 }
 
@@ -91,19 +91,7 @@ fn command(
     id: String,
     cmd: OperatorCommand,
 ) -> Result<(StatusCode, Json<CommandAccepted>), ApiError> {
-    match state.missions.command(&id, cmd) {
-        Ok(()) => {}
-        Err(MissionError::UnknownRobot(_) | MissionError::Fleet(FleetError::UnknownRobot(_))) => {
-            return Err(ApiError::not_found(format!("no robot {id:?}")));
-        }
-        Err(e) => {
-            return Err(ApiError::new(
-                StatusCode::SERVICE_UNAVAILABLE,
-                "unavailable",
-                e.to_string(),
-            ));
-        }
-    }
+    state.missions.command(&id, cmd)?;
     Ok((
         StatusCode::ACCEPTED,
         Json(CommandAccepted {

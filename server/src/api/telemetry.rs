@@ -17,7 +17,7 @@
 use std::collections::{HashMap, HashSet};
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 
 use axum::extract::ws::{Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
 use axum::extract::{RawQuery, State};
@@ -37,10 +37,9 @@ pub const DEFAULT_HZ: u32 = 20;
 /// Largest client rate [Hz].
 pub const MAX_HZ: u32 = 100;
 
+/// Wall clock [s since the Unix epoch], from the one clock helper every process uses.
 fn now_s() -> f64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0.0, |d| d.as_secs_f64())
+    skimmer_proto::shm::unix_ns() as f64 * 1e-9
 }
 
 #[derive(Serialize)]
@@ -248,7 +247,8 @@ pub fn parse_query(q: Option<&str>, fleet: &FleetHandle) -> Result<TelemetryQuer
 #[utoipa::path(get, path = "/api/v1/telemetry", tag = "telemetry",
     params(
         ("hz" = Option<u32>, Query, minimum = 1, maximum = 100, description = "state frames per second, 1..=100 (default 20)"),
-        ("robots" = Option<String>, Query, description = "comma-separated robot ids (default all)")),
+        ("robots" = Option<String>, Query, min_length = 1, pattern = r"^[^,]+(,[^,]+)*$",
+            description = "comma-separated ids of the mothership's robots, at least one (omit it for all)")),
     responses(
         (status = 101, description = "WebSocket upgrade; JSON text frames"),
         (status = 400, description = "bad query, or not a WebSocket upgrade", body = ErrorBody)))]
