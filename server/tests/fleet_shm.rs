@@ -5,6 +5,7 @@
 use skimmer_proto::RobotSpec;
 use skimmer_server::fleet::shm::{self, ShmFleetConfig};
 use skimmer_server::fleet::{self, FleetCommand, FleetEvent, Health, RunDispatch};
+use skimmer_server::ids::RunId;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -34,7 +35,7 @@ fn run(run_id: u64, y: f64) -> RunDispatch {
     // mothership (0,0) → lane (5,y)→(30,y) → (0,0)
     let waypoints = vec![[0.0, 0.0], [5.0, y], [30.0, y], [0.0, 0.0]];
     RunDispatch {
-        run_id,
+        run_id: RunId(run_id),
         density_kg_per_m2: vec![0.0, 0.1, 0.0, 0.0],
         waypoints,
         first_waypoint: 1,
@@ -126,7 +127,7 @@ async fn runs_finish_and_a_killed_worker_is_detected_and_restarted() {
         {
             // 25 m lane × 2 m × 0.1 kg/m² = 5 kg
             assert!((trash_kg - 5.0).abs() < 0.25, "{robot_id}: {trash_kg} kg");
-            finished.push((robot_id, run_id));
+            finished.push((robot_id, run_id.0));
         }
     }
     finished.sort();
@@ -171,7 +172,7 @@ async fn runs_finish_and_a_killed_worker_is_detected_and_restarted() {
             ..
         } => {
             assert_eq!(robot_id, "r1");
-            assert_eq!(run_id, Some(13));
+            assert_eq!(run_id.map(|r| r.0), Some(13));
             assert!(
                 detect < Duration::from_millis(500),
                 "detected after {detect:?}"

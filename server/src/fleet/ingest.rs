@@ -6,6 +6,7 @@
 use super::process::Worker;
 use super::shm::WorkerSpec;
 use super::{FleetBackend, FleetEvent, FleetSnapshot, Health, RobotTelemetry};
+use crate::ids::RunId;
 use skimmer_proto::RobotSpec;
 use skimmer_proto::shm::{BatchHeader, EventKind, RobotEvent, RobotMode, RobotState, UnknownMode};
 use std::sync::Arc;
@@ -238,7 +239,7 @@ fn update(r: &mut RobotTelemetry, s: &RobotState, m: RobotMode, publish_ns: u64,
     *u_right = s.u_right;
     *trash_on_board_kg = s.trash_on_board_kg;
     *capacity_kg = s.capacity_kg;
-    *run_id = (s.run_id != 0).then_some(s.run_id);
+    *run_id = (s.run_id != 0).then_some(RunId(s.run_id));
     *waypoint_index = s.waypoint_index;
     *waypoint_count = s.waypoint_count;
     *sim_time_s = s.sim_time_s;
@@ -337,7 +338,7 @@ pub(super) fn fleet_events(
         return Vec::new();
     };
     let robot_id = r.robot_id.clone();
-    let run_id = ev.run_id;
+    let run_id = RunId(ev.run_id);
     vec![match kind {
         EventKind::WorkerReady => unreachable!("handled above"),
         EventKind::RunStarted => FleetEvent::RunStarted { robot_id, run_id },

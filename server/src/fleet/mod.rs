@@ -17,6 +17,8 @@ pub mod supervisor;
 use serde::Serialize;
 use skimmer_proto::RobotSpec;
 use skimmer_proto::shm::RobotMode;
+
+use crate::ids::RunId;
 use std::collections::HashMap;
 use std::sync::Arc;
 use tokio::sync::{broadcast, mpsc, watch};
@@ -75,7 +77,7 @@ pub struct RobotTelemetry {
     /// hopper capacity [kg]
     pub capacity_kg: f64,
     /// run being flown
-    pub run_id: Option<u64>,
+    pub run_id: Option<RunId>,
     /// index of the target waypoint in the run
     pub waypoint_index: u32,
     /// waypoints in the run
@@ -118,7 +120,7 @@ pub enum FleetEvent {
         /// robot id
         robot_id: String,
         /// run it was flying
-        run_id: Option<u64>,
+        run_id: Option<RunId>,
         /// waypoint index it was heading for
         waypoint_index: u32,
         /// trash on board at its last state [kg]
@@ -131,14 +133,14 @@ pub enum FleetEvent {
         /// robot id
         robot_id: String,
         /// run id
-        run_id: u64,
+        run_id: RunId,
     },
     /// a waypoint was reached
     WaypointReached {
         /// robot id
         robot_id: String,
         /// run id
-        run_id: u64,
+        run_id: RunId,
         /// index in the run's waypoints
         waypoint: u32,
     },
@@ -147,7 +149,7 @@ pub enum FleetEvent {
         /// robot id
         robot_id: String,
         /// run id
-        run_id: u64,
+        run_id: RunId,
         /// trash unloaded [kg]
         trash_kg: f64,
     },
@@ -156,7 +158,7 @@ pub enum FleetEvent {
         /// robot id
         robot_id: String,
         /// run id
-        run_id: u64,
+        run_id: RunId,
         /// trash on board [kg]
         trash_kg: f64,
     },
@@ -175,7 +177,7 @@ pub enum FleetEvent {
         /// robot id
         robot_id: String,
         /// run id
-        run_id: u64,
+        run_id: RunId,
         /// trash on board [kg]
         trash_kg: f64,
     },
@@ -202,7 +204,7 @@ pub enum FleetEvent {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunDispatch {
     /// run id, unique in the mothership's store, never 0
-    pub run_id: u64,
+    pub run_id: RunId,
     /// path [m]; first and last are the mothership
     pub waypoints: Vec<[f64; 2]>,
     /// density swept on segment i → i+1 [kg/m²]; 0 on transits and turns; same length as

@@ -518,7 +518,7 @@ fn send_command(
     c.v_d_mps = spec.v_d;
     c.kind = match cmd {
         FleetCommand::StartRun { run, .. } => {
-            c.run_id = run.run_id;
+            c.run_id = run.run_id.0;
             c.v_d_mps = run.v_d_mps;
             c.l_min_m = run.l_min_m;
             c.l_max_m = run.l_max_m;

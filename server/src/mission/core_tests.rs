@@ -139,7 +139,7 @@ fn starts(fx: &Effects) -> Vec<(String, RunId)> {
     fx.iter()
         .filter_map(|e| match e {
             Effect::Command(FleetCommand::StartRun { robot_id, run }) => {
-                Some((robot_id.clone(), RunId(run.run_id)))
+                Some((robot_id.clone(), run.run_id))
             }
             _ => None,
         })
@@ -202,7 +202,7 @@ fn dispatch_gives_each_idle_robot_its_own_first_run_then_others_backlog() {
     t.event(
         FleetEvent::RunFinished {
             robot_id: "r2".into(),
-            run_id: r2_first.0,
+            run_id: r2_first,
             trash_kg: 2.0,
         },
         &idle(&["r2"]),
@@ -259,7 +259,7 @@ fn a_lost_robot_s_remainder_is_requeued_from_its_last_position_and_flown_by_anot
     let started = t.event(
         FleetEvent::RunStarted {
             robot_id: "r1".into(),
-            run_id: run.0,
+            run_id: run,
         },
         &idle(&[]),
     );
@@ -268,7 +268,7 @@ fn a_lost_robot_s_remainder_is_requeued_from_its_last_position_and_flown_by_anot
     t.event(
         FleetEvent::WaypointReached {
             robot_id: "r1".into(),
-            run_id: run.0,
+            run_id: run,
             waypoint: 2,
         },
         &idle(&[]),
@@ -276,12 +276,12 @@ fn a_lost_robot_s_remainder_is_requeued_from_its_last_position_and_flown_by_anot
     assert_eq!(t.run(run).last_waypoint, 2);
     // the robot is sampled mid-lane, then lost while heading for waypoint 3
     let mut at = bot("r1", RobotMode::Sweeping, [4.0, 1.0]);
-    at.run_id = Some(run.0);
+    at.run_id = Some(run);
     t.sample(&snap(vec![at]));
     let fx = t.event(
         FleetEvent::RobotLost {
             robot_id: "r1".into(),
-            run_id: Some(run.0),
+            run_id: Some(run),
             waypoint_index: 3,
             trash_on_board_kg: 0.7,
             detected_after_ms: 400.0,
@@ -360,7 +360,7 @@ fn restart_recovery_gives_runs_back_to_their_robots_and_requeues_the_rest() {
         t.event(
             FleetEvent::WaypointReached {
                 robot_id: robot.into(),
-                run_id: run.0,
+                run_id: run,
                 waypoint: wp,
             },
             &idle(&[]),
@@ -383,7 +383,7 @@ fn restart_recovery_gives_runs_back_to_their_robots_and_requeues_the_rest() {
     assert!(fx.is_empty(), "both runs have their robot");
     // r1 still flies its run; r2 shows idle without its run: within the grace nothing happens
     let mut r1 = bot("r1", RobotMode::Sweeping, [3.0, 1.0]);
-    r1.run_id = Some(r1_run.0);
+    r1.run_id = Some(r1_run);
     let s = snap(vec![r1, bot("r2", RobotMode::Idle, [-5.0, 0.0])]);
     assert!(published(&u.sample(&s)).is_empty());
     u.advance(GRACE);
@@ -434,7 +434,7 @@ fn cancel_during_a_loss_requeues_nothing() {
     t.event(
         FleetEvent::WaypointReached {
             robot_id: "r1".into(),
-            run_id: run.0,
+            run_id: run,
             waypoint: 2,
         },
         &idle(&[]),
@@ -454,7 +454,7 @@ fn cancel_during_a_loss_requeues_nothing() {
     let fx = t.event(
         FleetEvent::RobotLost {
             robot_id: "r1".into(),
-            run_id: Some(run.0),
+            run_id: Some(run),
             waypoint_index: 3,
             trash_on_board_kg: 0.4,
             detected_after_ms: 400.0,
@@ -528,7 +528,7 @@ fn an_aborted_run_after_return_is_requeued_from_where_the_robot_was() {
     let fx = t.event(
         FleetEvent::Aborted {
             robot_id: "r1".into(),
-            run_id: run.0,
+            run_id: run,
             trash_kg: 0.5,
         },
         &snap(vec![at]),
@@ -554,7 +554,7 @@ fn hopper_full_is_stored_and_changes_nothing() {
     let fx = t.event(
         FleetEvent::HopperFull {
             robot_id: "r1".into(),
-            run_id: run.0,
+            run_id: run,
             trash_kg: 3.0,
         },
         &idle(&[]),
@@ -578,7 +578,7 @@ fn the_last_run_finished_makes_the_mission_done_with_its_figures() {
         let fx = t.event(
             FleetEvent::RunFinished {
                 robot_id: "r1".into(),
-                run_id: run.0,
+                run_id: run,
                 trash_kg: 2.25,
             },
             &idle(&["r1"]),
@@ -610,7 +610,7 @@ fn sweeping_samples_sweep_the_raster_and_tracks_are_persisted() {
     let run = starts(&t.dispatch(&idle(&["r1"])))[0].1;
     let at = |x: f64, mode| {
         let mut b = bot("r1", mode, [x, 1.0]);
-        b.run_id = Some(run.0);
+        b.run_id = Some(run);
         snap(vec![b])
     };
     t.sample(&at(-1.0, RobotMode::Transiting));

@@ -25,7 +25,7 @@ impl Book {
             let Some(run_id) = entry.busy else { continue };
             if rt.health == Health::Up
                 && rt.mode == RobotMode::Idle
-                && rt.run_id != Some(run_id.0)
+                && rt.run_id != Some(run_id)
                 && entry
                     .since
                     .is_none_or(|s| now.at.duration_since(s) > self.config.dispatch_grace)
@@ -154,7 +154,7 @@ impl Book {
         }
         let params = m.record.request.params;
         let dispatch = RunDispatch {
-            run_id: run_id.0,
+            run_id,
             waypoints: run.waypoints.clone(),
             density_kg_per_m2: run.densities.clone(),
             first_waypoint: 1,

@@ -19,15 +19,15 @@ impl Book {
     ) {
         self.store_fleet_event(ev, now, fx);
         match ev {
-            FleetEvent::RunStarted { run_id, .. } => self.on_run_started(RunId(*run_id), now, fx),
+            FleetEvent::RunStarted { run_id, .. } => self.on_run_started(*run_id, now, fx),
             FleetEvent::WaypointReached {
                 run_id, waypoint, ..
-            } => self.on_waypoint(RunId(*run_id), *waypoint, fx),
+            } => self.on_waypoint(*run_id, *waypoint, fx),
             FleetEvent::RunFinished {
                 robot_id,
                 run_id,
                 trash_kg,
-            } => self.on_run_finished(robot_id, RunId(*run_id), *trash_kg, now, fx),
+            } => self.on_run_finished(robot_id, *run_id, *trash_kg, now, fx),
             FleetEvent::Aborted {
                 robot_id,
                 run_id,
@@ -38,7 +38,7 @@ impl Book {
                     .iter()
                     .find(|r| &r.robot_id == robot_id)
                     .map(|r| (r.waypoint_index, [r.x, r.y]));
-                let run_id = RunId(*run_id);
+                let run_id = *run_id;
                 if let Some(r) = self.runs.get_mut(&run_id) {
                     r.note_on_board(*trash_kg);
                     fx.push(Effect::UpdateRun(r.clone()));
@@ -53,7 +53,7 @@ impl Book {
                 ..
             } => self.on_robot_lost(
                 robot_id,
-                run_id.map(RunId),
+                *run_id,
                 *waypoint_index,
                 *trash_on_board_kg,
                 now,
@@ -87,7 +87,7 @@ impl Book {
     /// Stores `ev` (all but `waypoint_reached`, which the run's progress records), with the
     /// mission of its run when known.
     fn store_fleet_event(&self, ev: &FleetEvent, now: Now, fx: &mut Effects) {
-        let mission_of = |run_id: u64| self.runs.get(&RunId(run_id)).map(|r| r.mission_id);
+        let mission_of = |run_id: RunId| self.runs.get(&run_id).map(|r| r.mission_id);
         let (robot_id, mission) = match ev {
             FleetEvent::WaypointReached { .. } => return,
             FleetEvent::RunStarted { robot_id, run_id }

@@ -32,7 +32,7 @@ pub use self::views::{
     MissionDetail, MissionEvent, MissionSummary, RobotAssignment, RunView, TrashSummary, TrashView,
 };
 use crate::fleet::{FleetCommand, FleetError, FleetEvent, FleetHandle};
-use crate::ids::{MissionId, RunId};
+use crate::ids::MissionId;
 use crate::store::{Store, TrackRow};
 
 /// Tuning of the manager.
@@ -201,7 +201,7 @@ impl Missions {
                     tracing::warn!(robot = cmd.robot_id(), error = %err, "command not sent");
                     if let FleetCommand::StartRun { robot_id, run } = &cmd {
                         let mut more = Effects::new();
-                        book.start_failed(RunId(run.run_id), robot_id, &mut more);
+                        book.start_failed(run.run_id, robot_id, &mut more);
                         queue.extend(more);
                     }
                     refused.get_or_insert(err);
