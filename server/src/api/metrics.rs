@@ -93,97 +93,82 @@ pub async fn healthz(State(state): State<AppState>) -> Json<Healthz> {
 pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
     let snap = state.fleet.snapshot.borrow().clone();
     let m = &state.metrics;
-    let mut s = String::with_capacity(2048);
     let count = |h: Health| snap.robots.iter().filter(|r| r.health == h).count();
-    let _ = writeln!(s, "# HELP skimmer_robots Robots by link health.");
-    let _ = writeln!(s, "# TYPE skimmer_robots gauge");
-    let starting = state.fleet.robots.len() - count(Health::Up) - count(Health::Lost);
-    for (name, n) in [
-        ("starting", starting),
-        ("up", count(Health::Up)),
-        ("lost", count(Health::Lost)),
-    ] {
-        let _ = writeln!(s, "skimmer_robots{{health=\"{name}\"}} {n}");
+    let (up, lost) = (count(Health::Up), count(Health::Lost));
+    let starting = state.fleet.robots.len() - up - lost;
+    let mut s = String::with_capacity(2048);
+    let health = [("starting", starting), ("up", up), ("lost", lost)];
+    labelled(
+        &mut s,
+        "skimmer_robots",
+        "Robots by link health.",
+        "health",
+        health,
+    );
+    let load = |a: &AtomicU64| a.load(Ordering::Relaxed).to_string();
+    let states_per_s = f64::from_bits(m.states_per_s_bits.load(Ordering::Relaxed));
+    #[rustfmt::skip]
+    let series: [(&str, &str, &str, String); 7] = [
+        ("skimmer_robots_up", "Robots whose states arrive.", "gauge", up.to_string()),
+        ("skimmer_states_received_total", "State batches ingested.", "counter",
+            snap.states_received.to_string()),
+        ("skimmer_states_per_second", "State batches ingested per second, last second.",
+            "gauge", states_per_s.to_string()),
+        ("skimmer_state_batches_rejected_total",
+            "State batches dropped whole: a robot mode this build does not know.", "counter",
+            snap.bad_batches.to_string()),
+        ("skimmer_control_steps_total", "Control steps reported by the workers.", "counter",
+            snap.steps.to_string()),
+        ("skimmer_control_deadline_misses_total",
+            "Control-loop deadline misses reported by the workers.", "counter",
+            snap.deadline_misses.to_string()),
+        ("skimmer_ws_clients", "WebSocket telemetry clients connected.", "gauge",
+            m.ws_clients.load(Ordering::Relaxed).to_string()),
+    ];
+    for (name, help, kind, v) in &series {
+        single(&mut s, name, help, kind, v);
     }
-    let gauge = |s: &mut String, name: &str, help: &str, kind: &str, v: String| {
-        let _ = writeln!(s, "# HELP {name} {help}");
-        let _ = writeln!(s, "# TYPE {name} {kind}");
-        let _ = writeln!(s, "{name} {v}");
-    };
-    gauge(
+    let missions = state.missions.counts();
+    let missions = missions.iter().map(|(st, n)| (st.as_str(), *n));
+    labelled(
         &mut s,
-        "skimmer_robots_up",
-        "Robots whose states arrive.",
-        "gauge",
-        count(Health::Up).to_string(),
+        "skimmer_missions",
+        "Missions by status.",
+        "status",
+        missions,
     );
-    gauge(
-        &mut s,
-        "skimmer_states_received_total",
-        "State batches ingested.",
-        "counter",
-        snap.states_received.to_string(),
-    );
-    gauge(
-        &mut s,
-        "skimmer_states_per_second",
-        "State batches ingested per second, last second.",
-        "gauge",
-        f64::from_bits(m.states_per_s_bits.load(Ordering::Relaxed)).to_string(),
-    );
-    gauge(
-        &mut s,
-        "skimmer_state_batches_rejected_total",
-        "State batches dropped whole: a robot mode this build does not know.",
-        "counter",
-        snap.bad_batches.to_string(),
-    );
-    gauge(
-        &mut s,
-        "skimmer_control_steps_total",
-        "Control steps reported by the workers.",
-        "counter",
-        snap.steps.to_string(),
-    );
-    gauge(
-        &mut s,
-        "skimmer_control_deadline_misses_total",
-        "Control-loop deadline misses reported by the workers.",
-        "counter",
-        snap.deadline_misses.to_string(),
-    );
-    let _ = writeln!(s, "# HELP skimmer_missions Missions by status.");
-    let _ = writeln!(s, "# TYPE skimmer_missions gauge");
-    for (st, n) in state.missions.counts() {
-        let _ = writeln!(s, "skimmer_missions{{status=\"{}\"}} {n}", st.as_str());
+    #[rustfmt::skip]
+    let ws: [(&str, &str, String); 3] = [
+        ("skimmer_ws_frames_sent_total", "WebSocket messages sent.", load(&m.ws_frames_sent)),
+        ("skimmer_ws_clients_stalled_total", "WebSocket clients closed for stalling.",
+            load(&m.ws_clients_stalled)),
+        ("skimmer_ws_events_skipped_total", "Events skipped by lagging WebSocket clients.",
+            load(&m.ws_events_skipped)),
+    ];
+    for (name, help, v) in &ws {
+        single(&mut s, name, help, "counter", v);
     }
-    gauge(
-        &mut s,
-        "skimmer_ws_clients",
-        "WebSocket telemetry clients connected.",
-        "gauge",
-        m.ws_clients.load(Ordering::Relaxed).to_string(),
-    );
-    gauge(
-        &mut s,
-        "skimmer_ws_frames_sent_total",
-        "WebSocket messages sent.",
-        "counter",
-        m.ws_frames_sent.load(Ordering::Relaxed).to_string(),
-    );
-    gauge(
-        &mut s,
-        "skimmer_ws_clients_stalled_total",
-        "WebSocket clients closed for stalling.",
-        "counter",
-        m.ws_clients_stalled.load(Ordering::Relaxed).to_string(),
-    );
-    gauge(
-        &mut s,
-        "skimmer_ws_events_skipped_total",
-        "Events skipped by lagging WebSocket clients.",
-        "counter",
-        m.ws_events_skipped.load(Ordering::Relaxed).to_string(),
-    );
     ([(CONTENT_TYPE, "text/plain; version=0.0.4")], s)
+}
+
+/// One series without labels, with its HELP and TYPE lines.
+fn single(s: &mut String, name: &str, help: &str, kind: &str, v: &str) {
+    let _ = writeln!(s, "# HELP {name} {help}");
+    let _ = writeln!(s, "# TYPE {name} {kind}");
+    let _ = writeln!(s, "{name} {v}");
+}
+
+/// A gauge with one label, one line per value.
+fn labelled<'a>(
+    s: &mut String,
+    name: &str,
+    help: &str,
+    label: &str,
+    values: impl IntoIterator<Item = (&'a str, usize)>,
+) {
+    let _ = writeln!(s, "# HELP {name} {help}");
+    let _ = writeln!(s, "# TYPE {name} gauge");
+    for (v, n) in values {
+        let _ = writeln!(s, "{name}{{{label}=\"{v}\"}} {n}");
+    }
 }
