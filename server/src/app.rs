@@ -101,6 +101,7 @@ pub async fn build(
         hub,
         openapi_json,
         ws_send_timeout: config.ws_send_timeout,
+        store_health: store.health().clone(),
     };
     let router = api::router(state.clone(), config.body_limit_bytes).merge(crate::web::router());
     Ok((

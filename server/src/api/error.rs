@@ -103,10 +103,21 @@ impl From<MissionError> for ApiError {
     }
 }
 
-/// The store never fails because of the input: every error is a 500 (logged, not shown).
+/// The store never fails because of the input: a store that cannot write now (full disk, I/O
+/// error) is a 503 `storage_unavailable` (nothing was changed; try again later), anything else a
+/// 500 (logged, not shown).
 impl From<StoreError> for ApiError {
     fn from(e: StoreError) -> Self {
-        ApiError::internal(e)
+        if e.is_unavailable() {
+            tracing::warn!(error = %e, "a durable write was refused");
+            ApiError::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "storage_unavailable",
+                "the store cannot write now (see /api/v1/healthz); nothing was changed",
+            )
+        } else {
+            ApiError::internal(e)
+        }
     }
 }
 

@@ -63,8 +63,14 @@ impl Metrics {
 /// Liveness.
 #[derive(Debug, Serialize, utoipa::ToSchema)]
 pub struct Healthz {
-    /// always `ok`
+    /// `ok`, or `degraded` while the store cannot write (its writes are held back and retried;
+    /// new missions and cancels are refused with 503 `storage_unavailable`)
     pub status: String,
+    /// why it is degraded
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    /// store writes waiting to be written
+    pub store_backlog_rows: u64,
     /// robots with health `up`
     pub robots_up: usize,
     /// robots in the fleet
@@ -76,8 +82,11 @@ pub struct Healthz {
     responses((status = 200, description = "alive", body = Healthz)))]
 pub async fn healthz(State(state): State<AppState>) -> Json<Healthz> {
     let snap = state.fleet.snapshot.borrow().clone();
+    let reason = state.store_health.degraded();
     Json(Healthz {
-        status: "ok".into(),
+        status: if reason.is_some() { "degraded" } else { "ok" }.into(),
+        reason,
+        store_backlog_rows: state.store_health.backlog_rows(),
         robots_up: snap
             .robots
             .iter()
@@ -147,6 +156,20 @@ pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
     ];
     for (name, help, v) in &ws {
         single(&mut s, name, help, "counter", v);
+    }
+    let store = &state.store_health;
+    #[rustfmt::skip]
+    let store_series: [(&str, &str, &str, u64); 3] = [
+        ("skimmer_store_failures_total", "Store writes that failed (each retry counts).",
+            "counter", store.failures_total()),
+        ("skimmer_store_backlog_rows", "Store writes held back, waiting to be written.", "gauge",
+            store.backlog_rows()),
+        ("skimmer_store_dropped_rows_total",
+            "Events and track samples dropped from a full store backlog.", "counter",
+            store.dropped_rows()),
+    ];
+    for (name, help, kind, v) in &store_series {
+        single(&mut s, name, help, kind, &v.to_string());
     }
     ([(CONTENT_TYPE, "text/plain; version=0.0.4")], s)
 }

@@ -145,7 +145,8 @@ pub async fn plan(
         (status = 400, description = "malformed JSON", body = ErrorBody),
         (status = 401, description = "no or wrong token", body = ErrorBody),
         (status = 413, description = "body too large", body = ErrorBody),
-        (status = 422, description = "wrong shape or out-of-range input", body = ErrorBody)))]
+        (status = 422, description = "wrong shape or out-of-range input", body = ErrorBody),
+        (status = 503, description = "`storage_unavailable`: the store cannot write now; nothing stored", body = ErrorBody)))]
 pub async fn create(
     State(state): State<AppState>,
     _auth: WriteAuth,
@@ -241,12 +242,13 @@ pub async fn tracks(
         (status = 200, description = "cancelled", body = MissionSummary),
         (status = 401, description = "no or wrong token", body = ErrorBody),
         (status = 404, description = "no such mission", body = ErrorBody),
-        (status = 409, description = "already done or cancelled", body = ErrorBody)))]
+        (status = 409, description = "already done or cancelled", body = ErrorBody),
+        (status = 503, description = "`storage_unavailable`: the store cannot write now; nothing changed", body = ErrorBody)))]
 pub async fn cancel(
     State(state): State<AppState>,
     _auth: WriteAuth,
     IdPath(id): IdPath,
 ) -> Result<Json<MissionSummary>, ApiError> {
     let id = MissionId(parse_id(&id, "mission")?);
-    Ok(Json(state.missions.cancel(id)?))
+    Ok(Json(state.missions.cancel(id).await?))
 }

@@ -64,6 +64,8 @@ pub struct AppState {
     pub openapi_json: Arc<str>,
     /// a WebSocket client that cannot be sent to for this long is closed
     pub ws_send_timeout: Duration,
+    /// the store's failures and backlog
+    pub store_health: Arc<crate::store::StoreHealth>,
 }
 
 /// The routes with their OpenAPI document.

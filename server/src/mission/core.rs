@@ -303,6 +303,15 @@ impl Book {
         fx.push(Effect::Wake);
     }
 
+    /// Whether mission `id` can be cancelled: it exists and is not done or cancelled.
+    pub fn check_cancel(&self, id: MissionId) -> Result<(), MissionError> {
+        let m = self.missions.get(&id).ok_or(MissionError::NotFound(id))?;
+        if m.record.status.is_terminal() {
+            return Err(MissionError::Terminal(id, m.record.status.as_str()));
+        }
+        Ok(())
+    }
+
     /// Cancels mission `id`: its queued runs are dropped, robots flying its runs sent home.
     pub fn cancel(
         &mut self,

@@ -233,8 +233,11 @@ impl Missions {
         self.summary(id).ok_or(MissionError::NotFound(id))
     }
 
-    /// Cancels a mission: its queued runs are dropped, robots flying its runs are sent home.
-    pub fn cancel(&self, id: MissionId) -> Result<MissionSummary, MissionError> {
+    /// Cancels a mission: its queued runs are dropped, robots flying its runs are sent home. The
+    /// cancel is durable before anything changes (a store that cannot write refuses it).
+    pub async fn cancel(&self, id: MissionId) -> Result<MissionSummary, MissionError> {
+        self.lock().check_cancel(id)?;
+        self.store.cancel_mission(id.0).await?;
         let (r, _refused) = self.apply(|b, fx| b.cancel(id, now(), fx));
         r?;
         self.summary(id).ok_or(MissionError::NotFound(id))
