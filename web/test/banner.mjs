@@ -5,21 +5,16 @@
 // reconnects by itself, and saves a screenshot of the banner.
 //
 //   node web/test/banner.mjs BASE_URL OUT.png [SECS=4]
-import { chromium } from 'playwright-core';
+import { launch } from './browser.mjs';
 
 const [base, png, secs = '4'] = process.argv.slice(2);
 if (!base || !png) {
   console.error('usage: node banner.mjs BASE_URL OUT.png [SECS=4]');
   process.exit(2);
 }
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
-  headless: true,
-  args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync'],
-});
+const { browser, page } = await launch();
 let ok = false;
 try {
-  const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
   // window.__dropTelemetry(secs): closes the open WebSockets; new ones fail for secs
   await page.addInitScript(() => {
     const Real = window.WebSocket;

@@ -6,7 +6,7 @@
 // Opens the page, draws a polygon next to the robots, plans (entering the token in the dialog),
 // dispatches, checks that the robots' drawn positions change between two screenshots, waits for the
 // mission to reach "done", tries a replay, and saves screenshots into OUT_DIR. Exits 1 on failure.
-import { chromium } from 'playwright-core';
+import { launch } from './browser.mjs';
 import fs from 'node:fs';
 import path from 'node:path';
 
@@ -20,14 +20,7 @@ fs.mkdirSync(outDir, { recursive: true });
 const shot = (page, name) => page.screenshot({ path: path.join(outDir, name) });
 const log = (...a) => console.log(`[e2e ${new Date().toISOString().slice(11, 19)}]`, ...a);
 
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
-  headless: true,
-  args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync'],
-});
-const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
-const pageErrors = [];
-page.on('pageerror', (e) => pageErrors.push(String(e)));
+const { browser, page, pageErrors } = await launch();
 page.on('console', (m) => m.type() === 'error' && log('console error:', m.text()));
 
 let failed = false;

@@ -6,7 +6,7 @@
 // (seek, play / pause, back to live). Exits 1 on a failure or a page error.
 //
 //   node web/test/panels.mjs BASE_URL TOKEN OUT_DIR
-import { chromium } from 'playwright-core';
+import { launch } from './browser.mjs';
 import fs from 'node:fs';
 import path from 'node:path';
 
@@ -17,14 +17,7 @@ if (!base || !token || !outDir) {
 }
 fs.mkdirSync(outDir, { recursive: true });
 const log = (...a) => console.log(`[panels ${new Date().toISOString().slice(11, 19)}]`, ...a);
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
-  headless: true,
-  args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync'],
-});
-const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
-const pageErrors = [];
-page.on('pageerror', (e) => pageErrors.push(String(e)));
+const { browser, page, pageErrors } = await launch();
 const text = (sel) => page.textContent(sel).then((t) => t.trim());
 const expect = (ok, what) => {
   if (!ok) throw new Error(what);

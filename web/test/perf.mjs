@@ -3,15 +3,10 @@
 // for SECONDS and prints skimmerDebug.frameStats() as JSON.
 //
 //   node web/test/perf.mjs BASE_URL [SECONDS=20] [SCREENSHOT.png]
-import { chromium } from 'playwright-core';
+import { launch } from './browser.mjs';
 
 const [base, secs = '20', png] = process.argv.slice(2);
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
-  headless: true,
-  args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync'],
-});
-const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
+const { browser, page } = await launch();
 await page.goto(base);
 await page.waitForSelector('#ws-status[data-state="open"]', { timeout: 20000 });
 await page.waitForFunction(() => skimmerDebug.robots().length > 0);

@@ -99,6 +99,21 @@ impl T {
         fx
     }
 
+    /// What the store would hold of this book.
+    fn stored(&self) -> Restored {
+        Restored {
+            missions: self
+                .book
+                .missions
+                .values()
+                .map(|e| e.record.clone())
+                .collect(),
+            runs: self.book.runs.values().cloned().collect(),
+            max_mission_id: self.book.missions.keys().max().map_or(0, |m| m.0),
+            max_run_id: self.book.runs.keys().max().map_or(0, |r| r.0),
+        }
+    }
+
     fn run(&self, id: RunId) -> &RunRecord {
         &self.book.runs[&id]
     }
@@ -353,7 +368,7 @@ fn a_dispatched_run_never_started_is_queued_again_as_it_was() {
 #[test]
 fn restart_recovery_gives_runs_back_to_their_robots_and_requeues_the_rest() {
     let mut t = T::new(2);
-    let (m, _) = t.submit(&["r1", "r2"]);
+    t.submit(&["r1", "r2"]);
     let sent = starts(&t.dispatch(&idle(&["r1", "r2"])));
     let (r1_run, r2_run) = (sent[0].1, sent[1].1);
     for (robot, run, wp) in [("r1", r1_run, 2), ("r2", r2_run, 1)] {
@@ -367,12 +382,7 @@ fn restart_recovery_gives_runs_back_to_their_robots_and_requeues_the_rest() {
         );
     }
     // what the store would hold; a new mothership (r3 gone from its fleet) takes it up
-    let stored = Restored {
-        missions: t.book.missions.values().map(|e| e.record.clone()).collect(),
-        runs: t.book.runs.values().cloned().collect(),
-        max_mission_id: m.0,
-        max_run_id: t.book.runs.keys().max().unwrap().0,
-    };
+    let stored = t.stored();
     let mut u = T::new(2);
     u.now = t.now;
     u.book.restore(stored, u.now);
@@ -412,12 +422,7 @@ fn restart_recovery_requeues_a_run_whose_robot_left_the_fleet() {
     t.submit(&["r1", "r2"]);
     let sent = starts(&t.dispatch(&idle(&["r1", "r2"])));
     let r2_run = sent[1].1;
-    let stored = Restored {
-        missions: t.book.missions.values().map(|e| e.record.clone()).collect(),
-        runs: t.book.runs.values().cloned().collect(),
-        max_mission_id: 1,
-        max_run_id: t.book.runs.keys().max().unwrap().0,
-    };
+    let stored = t.stored();
     let mut u = T::new(1); // r2 is not in the new fleet
     u.book.restore(stored, u.now);
     let mut fx = Effects::new();
