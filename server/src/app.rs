@@ -21,7 +21,7 @@ use tokio::task::JoinHandle;
 use crate::api::{self, AppState, metrics::Metrics, telemetry::Hub};
 use crate::fleet::{FleetEvent, FleetHandle};
 use crate::mission::{MissionConfig, Missions};
-use crate::store::Store;
+use crate::store::{Retention, Store};
 
 /// How the service is set up.
 #[derive(Debug, Clone)]
@@ -36,7 +36,12 @@ pub struct AppConfig {
     pub ws_send_timeout: Duration,
     /// mission manager tuning
     pub mission: MissionConfig,
+    /// what the store keeps (applied at start and every [`HOUSEKEEPING_PERIOD`])
+    pub retention: Retention,
 }
+
+/// How often the retention policy runs.
+pub const HOUSEKEEPING_PERIOD: Duration = Duration::from_secs(3600);
 
 impl AppConfig {
     /// Defaults with a token and a database file.
@@ -47,6 +52,7 @@ impl AppConfig {
             body_limit_bytes: api::error::DEFAULT_BODY_LIMIT_BYTES,
             ws_send_timeout: Duration::from_secs(10),
             mission: MissionConfig::default(),
+            retention: Retention::default(),
         }
     }
 }
@@ -85,7 +91,8 @@ pub async fn build(
         .await
         .context("loading missions")?;
     let (stop, stop_rx) = watch::channel(false);
-    let manager = tokio::spawn(missions.clone().run(mission_events, stop_rx));
+    let manager = tokio::spawn(missions.clone().run(mission_events, stop_rx.clone()));
+    tokio::spawn(housekeeping(store.clone(), config.retention, stop_rx));
     let metrics = Arc::new(Metrics::default());
     metrics.spawn_rate_sampler(fleet.clone());
     let hub = Hub::new(fleet.clone(), &missions);
@@ -113,6 +120,28 @@ pub async fn build(
             stop,
         },
     ))
+}
+
+/// Applies the retention policy at start and every [`HOUSEKEEPING_PERIOD`] until `stop`.
+async fn housekeeping(store: Store, policy: Retention, mut stop: watch::Receiver<bool>) {
+    let mut every = tokio::time::interval(HOUSEKEEPING_PERIOD);
+    loop {
+        tokio::select! {
+            _ = stop.changed() => return,
+            _ = every.tick() => {}
+        }
+        let now_ms = (skimmer_proto::shm::unix_ns() / 1_000_000) as i64;
+        match store.housekeep(policy, now_ms).await {
+            Ok(h) if h != crate::store::Housekept::default() => tracing::info!(
+                tracks_thinned = h.tracks_thinned,
+                tracks_dropped = h.tracks_dropped,
+                events_dropped = h.events_dropped,
+                "housekeeping"
+            ),
+            Ok(_) => {}
+            Err(e) => tracing::warn!(error = %e, "housekeeping skipped"),
+        }
+    }
 }
 
 /// Serves `router` on `listener` until `shutdown` completes (then open connections finish).

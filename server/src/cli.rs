@@ -2,6 +2,7 @@
 
 use std::io::Write;
 use std::process::ExitCode;
+use std::time::Duration;
 
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
@@ -66,6 +67,36 @@ pub struct ServeArgs {
     /// an extra argument for every worker, e.g. --worker-arg=--link-return-after-s=60 (repeatable)
     #[arg(long = "worker-arg", allow_hyphen_values = true)]
     pub worker_args: Vec<String>,
+    /// retention: track samples of finished missions older than this are thinned to one per
+    /// --thin-tracks-every-s per robot [h]
+    #[arg(long, default_value_t = 24.0, value_parser = positive_f64)]
+    pub thin_tracks_after_h: f64,
+    /// retention: the spacing of thinned track samples [s]
+    #[arg(long, default_value_t = 10.0, value_parser = positive_f64)]
+    pub thin_tracks_every_s: f64,
+    /// retention: track samples of finished missions older than this are dropped [days]
+    #[arg(long, default_value_t = 30.0, value_parser = positive_f64)]
+    pub keep_tracks_days: f64,
+    /// retention: events older than this are dropped [days]
+    #[arg(long, default_value_t = 90.0, value_parser = positive_f64)]
+    pub keep_events_days: f64,
+}
+
+fn positive_f64(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v < 1e6 => Ok(v),
+        _ => Err(format!("{s:?} is not a positive number below 1e6")),
+    }
+}
+
+/// `mothership backup`
+#[derive(Debug, Args)]
+pub struct BackupArgs {
+    /// the database to copy (a running mothership may be writing to it)
+    #[arg(long, default_value = "mothership.db")]
+    pub db: std::path::PathBuf,
+    /// the new file to write (never overwritten)
+    pub out: std::path::PathBuf,
 }
 
 /// Subcommands.
@@ -73,6 +104,9 @@ pub struct ServeArgs {
 pub enum Command {
     /// Plan coverage runs for a trash map and print them
     Plan(PlanArgs),
+    /// Copy the database, consistently, while a mothership may be running on it (SQLite's online
+    /// backup), and check the copy
+    Backup(BackupArgs),
 }
 
 /// `mothership plan`
@@ -115,7 +149,37 @@ pub fn main(cli: Cli) -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        Some(Command::Backup(args)) => match run_backup(&args) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
     }
+}
+
+/// `mothership backup`: copies the database, showing progress on stderr.
+fn run_backup(args: &BackupArgs) -> anyhow::Result<()> {
+    let bar = indicatif::ProgressBar::new(0).with_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} pages")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let done = crate::store::backup(&args.db, &args.out, |remaining, total| {
+        bar.set_length(total);
+        bar.set_position(total - remaining.min(total));
+    })
+    .with_context(|| format!("backing up {}", args.db.display()))?;
+    bar.finish_and_clear();
+    println!(
+        "backed up {} to {}: {} pages, {:.1} MB, {:.2} s, integrity ok",
+        args.db.display(),
+        args.out.display(),
+        done.pages,
+        done.bytes as f64 / 1e6,
+        done.took.as_secs_f64()
+    );
+    Ok(())
 }
 
 /// The server: resolve the options, bind, run until SIGINT/SIGTERM.
@@ -161,6 +225,12 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         mothership: [0.0, 0.0],
         demo: args.demo,
         worker_args: args.worker_args,
+        retention: crate::store::Retention {
+            thin_tracks_after: Duration::from_secs_f64(args.thin_tracks_after_h * 3600.0),
+            thin_tracks_every: Duration::from_secs_f64(args.thin_tracks_every_s),
+            keep_tracks: Duration::from_secs_f64(args.keep_tracks_days * 86_400.0),
+            keep_events: Duration::from_secs_f64(args.keep_events_days * 86_400.0),
+        },
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

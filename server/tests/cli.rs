@@ -69,3 +69,34 @@ fn no_subcommand_is_the_server_and_its_bad_options_fail_before_it_starts() {
     );
     assert!(String::from_utf8_lossy(&out.stdout).is_empty());
 }
+
+#[test]
+fn backup_copies_a_database_checks_it_and_never_overwrites() {
+    let dir = std::env::temp_dir().join(format!("skimmer-cli-backup-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let db = dir.join("m.db");
+    let c = skimmer_server::store::open_connection(&db).unwrap();
+    c.execute(
+        "INSERT INTO events (t_unix_ms, kind, body_json) VALUES (1, 'robot_up', '{}')",
+        [],
+    )
+    .unwrap();
+    let out = dir.join("copy.db");
+    let (db_s, out_s) = (db.to_str().unwrap(), out.to_str().unwrap());
+    let r = mothership(&["backup", "--db", db_s, out_s]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let said = String::from_utf8_lossy(&r.stdout);
+    assert!(said.contains("integrity ok"), "{said}");
+    let copy = rusqlite::Connection::open(&out).unwrap();
+    let n: i64 = copy
+        .query_row("SELECT COUNT(*) FROM events", [], |r| r.get(0))
+        .unwrap();
+    assert_eq!(n, 1);
+    // an existing file is refused, on one line, with status 1
+    let again = mothership(&["backup", "--db", db_s, out_s]);
+    assert_eq!(again.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(err.contains("never overwrites"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

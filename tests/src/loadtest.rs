@@ -222,6 +222,11 @@ pub struct Report {
     pub ws_frames_per_s: f64,
     /// mean sim time advanced per wall second (robot sim seconds / wall seconds)
     pub sim_to_wall: f64,
+    /// growth of the mothership's database (file and WAL) over the window [bytes]
+    pub db_growth_bytes: u64,
+    /// that growth per robot and hour of wall time (track samples are taken in wall time, so
+    /// at time scale 1 this is the size a day of work costs) [bytes]
+    pub db_bytes_per_robot_hour: f64,
     /// missions submitted
     pub missions: usize,
     /// missions done at the end
@@ -357,6 +362,11 @@ impl Report {
             self.batches_per_s, self.states_per_s, self.ws_frames_per_s
         );
         s += &format!("  sim/wall          {:.1}×\n", self.sim_to_wall);
+        s += &format!(
+            "  database          +{:.2} MB in the window, {:.0} kB per robot-hour\n",
+            self.db_growth_bytes as f64 / 1e6,
+            self.db_bytes_per_robot_hour / 1e3
+        );
         s += &format!(
             "  missions          {} of {} done, {} runs finished\n",
             self.missions_done, self.missions, self.runs_finished
@@ -726,6 +736,7 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
         ticks_of(&me),
     );
     let c0 = counters(&m).await?;
+    let db0 = db_bytes(&m.db);
     measuring.store(true, Ordering::Relaxed);
     let t0 = Instant::now();
     let probe_stop = Arc::new(AtomicBool::new(false));
@@ -773,6 +784,7 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
     }
     let window_s = t0.elapsed().as_secs_f64();
     let c1 = counters(&m).await?;
+    let db_growth_bytes = db_bytes(&m.db).saturating_sub(db0);
     probe_stop.store(true, Ordering::Relaxed);
     let stall_probe = probe.join().unwrap_or_default();
     measuring.store(false, Ordering::Relaxed);
@@ -831,6 +843,8 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
         ws_frames_per_s: col.frames as f64 / window_s,
         // each worker step advances its robots by one 5 ms control period
         sim_to_wall: steps as f64 * 0.005 / procs as f64 / window_s,
+        db_growth_bytes,
+        db_bytes_per_robot_hour: db_growth_bytes as f64 / cfg.robots as f64 / (window_s / 3600.0),
         missions: ids.len(),
         missions_done: done_runs.0,
         runs_finished: done_runs.1,
@@ -844,4 +858,19 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
     report.check(cfg);
     drop(m);
     Ok(report)
+}
+
+/// Logical size of the database `db` [bytes]: its pages, those still in the WAL included (the
+/// files' sizes would count the WAL's reused space twice). 0 if it cannot be read.
+fn db_bytes(db: &std::path::Path) -> u64 {
+    let flags = rusqlite::OpenFlags::SQLITE_OPEN_READ_ONLY;
+    rusqlite::Connection::open_with_flags(db, flags)
+        .and_then(|c| {
+            c.query_row(
+                "SELECT page_count * page_size FROM pragma_page_count(), pragma_page_size()",
+                [],
+                |r| r.get::<_, i64>(0),
+            )
+        })
+        .map_or(0, |v| v.max(0) as u64)
 }

@@ -24,6 +24,7 @@
 //! `add_event`, `add_tracks`, `load_open`, `tracks`, `counts`, `health`); another backend implements those over its own
 //! transactions, with the same rule that `insert_mission` returns only once the mission is durable.
 
+mod keep;
 mod rows;
 mod schema;
 mod writes;
@@ -37,6 +38,7 @@ use serde::Serialize;
 use tokio::sync::oneshot;
 
 use crate::mission::{MissionRecord, Restored, RunRecord, RunStatus};
+pub use keep::{BackedUp, Housekept, Retention, backup};
 pub use schema::{MIGRATIONS, open_connection};
 use writes::{Job, Msg, Write};
 pub use writes::{MAX_BACKLOG_EVENTS, MAX_BACKLOG_TRACKS, RETRY_PERIOD, StoreHealth};
@@ -310,6 +312,17 @@ impl Store {
         if !rows.is_empty() {
             self.write(Write::Tracks(rows));
         }
+    }
+
+    /// One pass of the retention policy (in one transaction, in order with the other writes;
+    /// skipped while writes are held back).
+    pub async fn housekeep(
+        &self,
+        policy: Retention,
+        now_unix_ms: i64,
+    ) -> Result<Housekept, StoreError> {
+        self.durable(move |c| keep::housekeep(c, &policy, now_unix_ms))
+            .await
     }
 
     /// Fault injection for tests: caps the database at `pages` pages (SQLite's
