@@ -6,6 +6,7 @@
 //! shared-memory files.
 
 pub mod loadtest;
+pub mod soak;
 
 use anyhow::{Context, Result, bail};
 use futures_util::StreamExt;
@@ -343,7 +344,15 @@ pub struct Telemetry {
 impl Telemetry {
     /// Connects to `m`'s telemetry at `hz` frames per second.
     pub async fn connect(m: &Mothership, hz: u32) -> Result<Self> {
-        let url = format!("ws://127.0.0.1:{}/api/v1/telemetry?hz={hz}", m.port());
+        Self::connect_url(&m.base, hz).await
+    }
+
+    /// Connects to the telemetry of the mothership at `base` (`http://127.0.0.1:PORT`).
+    pub async fn connect_url(base: &str, hz: u32) -> Result<Self> {
+        let url = format!(
+            "{}/api/v1/telemetry?hz={hz}",
+            base.replacen("http://", "ws://", 1)
+        );
         let (mut ws, _) = tokio_tungstenite::connect_async(&url)
             .await
             .with_context(|| format!("connecting {url}"))?;

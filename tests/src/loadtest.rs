@@ -397,7 +397,7 @@ pub fn load_avg() -> f64 {
 }
 
 /// (utime + stime [ticks], VmRSS [kB], VmHWM [kB]) of `pid`.
-fn proc_sample(pid: u32) -> Option<(u64, u64, u64)> {
+pub(crate) fn proc_sample(pid: u32) -> Option<(u64, u64, u64)> {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
     // fields after the command name, which is in parentheses and may hold spaces
     let rest = stat.rsplit_once(')')?.1;
@@ -449,15 +449,15 @@ fn ticks_of(pids: &[u32]) -> HashMap<u32, u64> {
 
 /// The counters of `/api/v1/metrics` this test reads.
 #[derive(Debug, Clone, Copy, Default)]
-struct Counters {
-    steps: f64,
-    misses: f64,
-    batches: f64,
-    lost: f64,
-    stalled: f64,
+pub(crate) struct Counters {
+    pub(crate) steps: f64,
+    pub(crate) misses: f64,
+    pub(crate) batches: f64,
+    pub(crate) lost: f64,
+    pub(crate) stalled: f64,
 }
 
-async fn counters(m: &Mothership) -> Result<Counters> {
+pub(crate) async fn counters(m: &Mothership) -> Result<Counters> {
     let text = m
         .http
         .get(format!("{}/api/v1/metrics", m.base))
@@ -862,7 +862,7 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
 
 /// Logical size of the database `db` [bytes]: its pages, those still in the WAL included (the
 /// files' sizes would count the WAL's reused space twice). 0 if it cannot be read.
-fn db_bytes(db: &std::path::Path) -> u64 {
+pub(crate) fn db_bytes(db: &std::path::Path) -> u64 {
     let flags = rusqlite::OpenFlags::SQLITE_OPEN_READ_ONLY;
     rusqlite::Connection::open_with_flags(db, flags)
         .and_then(|c| {

@@ -1,0 +1,40 @@
+//! A short soak (90 s of wall time at time scale 10, so 15 min of the fleet's time): missions
+//! submitted without pause and WebSocket clients coming and going, the server's memory and
+//! descriptors sampled every 10 s and held to their bands. The hour-long soak is the `soak`
+//! command (RELIABILITY.md).
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use clap::Parser;
+use skimmer_tests::soak::{self, SoakConfig};
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_short_soak_keeps_memory_and_descriptors_flat() {
+    let cfg = SoakConfig::parse_from([
+        "soak",
+        "--robots",
+        "12",
+        "--procs",
+        "2",
+        "--time-scale",
+        "10",
+        "--duration-min",
+        "1.5",
+        "--sample-s",
+        "10",
+        "--map-side-m",
+        "60",
+        "--clients",
+        "2",
+    ]);
+    let report = soak::run(&cfg, |s| eprintln!("{s:?}")).await.unwrap();
+    eprintln!("{}", report.text());
+    assert!(report.failures.is_empty(), "{}", report.text());
+    assert!(report.samples.len() >= 8, "{}", report.text());
+    assert!(report.missions_done >= 1, "{}", report.text());
+    assert!(
+        report.samples.last().unwrap().ws_connections >= 10,
+        "clients came and went: {}",
+        report.text()
+    );
+}
