@@ -93,7 +93,7 @@ pub(super) struct RobotEntry {
     pub(super) spec: RobotSpec,
     /// our run it is flying
     pub(super) busy: Option<RunId>,
-    /// when that run was dispatched (or taken back up after a restart)
+    /// when that run was dispatched (or given back to it after a restart)
     pub(super) since: Option<Instant>,
     /// held at home by an operator (`return`) until `resume`
     pub(super) held: bool,
@@ -228,7 +228,7 @@ impl Book {
             .map(|r| r.id)
             .collect();
         for id in orphans {
-            self.take_back(id, None, None, now, fx);
+            self.requeue(id, None, None, now, fx);
         }
     }
 

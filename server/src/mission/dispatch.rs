@@ -61,7 +61,7 @@ impl Book {
             fx.push(Effect::Warn(format!(
                 "robot idle but not flying its run {run_id}: requeued"
             )));
-            self.take_back(run_id, None, None, now, fx);
+            self.requeue(run_id, None, None, now, fx);
         }
     }
 

@@ -43,7 +43,7 @@ impl Book {
                     r.note_on_board(*trash_kg);
                     fx.push(Effect::UpdateRun(r.clone()));
                 }
-                self.take_back(run_id, at.map(|a| a.0), at.map(|a| a.1), now, fx);
+                self.requeue(run_id, at.map(|a| a.0), at.map(|a| a.1), now, fx);
             }
             FleetEvent::RobotLost {
                 robot_id,
@@ -70,7 +70,7 @@ impl Book {
                     fx.push(Effect::Warn(format!(
                         "robot {robot_id} refused run {run_id} (command kind {command}); requeued"
                     )));
-                    self.take_back(run_id, None, None, now, fx);
+                    self.requeue(run_id, None, None, now, fx);
                 }
             }
             // the robot flies on with a full hopper (its run ends at the mothership anyway); the
@@ -200,14 +200,14 @@ impl Book {
             r.note_on_board(on_board_kg);
         }
         let heading = (heading_for > 0).then_some(heading_for);
-        self.take_back(run_id, heading, at, now, fx);
+        self.requeue(run_id, heading, at, now, fx);
     }
 
     /// Marks run `run_id` lost and requeues its unswept remainder, from the robot's target
     /// waypoint `heading_for` and last position `at`, or from its last reached waypoint. A run that
     /// was never started is simply queued again; one of a finished or cancelled mission is
     /// cancelled.
-    pub(super) fn take_back(
+    pub(super) fn requeue(
         &mut self,
         run_id: RunId,
         heading_for: Option<u32>,
