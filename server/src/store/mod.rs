@@ -251,15 +251,20 @@ impl Store {
         .await
     }
 
-    /// Marks mission `id` and its runs not yet over cancelled, in one transaction; returns once it
-    /// is durable (refused while writes are held back).
+    /// Marks mission `id` (unless it is done) and its runs not yet over cancelled, in one
+    /// transaction; returns once it is durable (refused while writes are held back).
     pub async fn cancel_mission(&self, id: u64) -> Result<(), StoreError> {
         self.durable(move |c| {
             let tx = c.transaction()?;
-            tx.execute(
-                "UPDATE missions SET status='cancelled' WHERE id=?1",
+            // a mission that finished meanwhile stays done (the cancel is then refused as such)
+            let n = tx.execute(
+                "UPDATE missions SET status='cancelled' WHERE id=?1 \
+                 AND status NOT IN ('done', 'cancelled')",
                 params![id as i64],
             )?;
+            if n == 0 {
+                return Ok(());
+            }
             tx.execute(
                 "UPDATE runs SET status=?2 WHERE mission_id=?1 AND status IN (?3, ?4, ?5)",
                 params![
