@@ -3,7 +3,10 @@
 
 use proptest::prelude::*;
 use skimmer_proto::{Fleet, Frame, Plan, PlannerParams, Region, RobotSpec, TrashMap};
-use skimmer_server::plan::geometry::{in_ring, ring_boundary_dist, seg_dist};
+use skimmer_server::plan::geometry::{
+    clean_ring, first_meeting, in_ring, ring_boundary_dist, rings_meet, seg_dist,
+    self_intersection, self_intersection_naive,
+};
 use skimmer_server::plan::scenes::{Rng, star};
 use skimmer_server::plan::{plan_map, validate};
 
@@ -356,4 +359,111 @@ fn unknown_fields_are_rejected() {
     let f = fleet_from_str(r#"{"robots": [{"id": "r1"}]}"#).unwrap();
     assert_eq!(f.robots[0].intake_width_m, 2.0);
     assert_eq!(f.robots[0].v_d, 2.0);
+}
+
+/// Points on a 7 × 7 integer grid: collinear edges, shared vertices, touching and overlapping
+/// edges are common, and every orientation is computed exactly.
+fn grid_ring() -> impl Strategy<Value = Vec<[f64; 2]>> {
+    prop::collection::vec((0..7i32, 0..7i32), 3..12).prop_map(|v| {
+        let pts: Vec<[f64; 2]> = v
+            .into_iter()
+            .map(|(x, y)| [f64::from(x), f64::from(y)])
+            .collect();
+        clean_ring(&pts)
+    })
+}
+
+/// A star-shaped ring (often simple) with the radii of `scenes::star`, or a random point list.
+fn float_ring() -> impl Strategy<Value = Vec<[f64; 2]>> {
+    (any::<u64>(), 3..40usize, any::<bool>()).prop_map(|(seed, n, starlike)| {
+        let mut rng = Rng(seed);
+        if starlike {
+            star(&mut rng, [0.0, 0.0], n, 20.0, 100.0)
+        } else {
+            (0..n)
+                .map(|_| [rng.range(0.0, 100.0), rng.range(0.0, 100.0)])
+                .collect()
+        }
+    })
+}
+
+/// A simple ring: a triangle or a rectangle on the 7 × 7 grid (touching and overlapping edges
+/// between two of them are common), or a star-shaped ring anywhere in 100 m × 100 m.
+fn simple_ring() -> impl Strategy<Value = Vec<[f64; 2]>> {
+    let g = || (0..7i32).prop_map(f64::from);
+    prop_oneof![
+        (g(), g(), g(), g(), g(), g())
+            .prop_filter("collinear", |&(a, b, c, d, e, f)| (c - a) * (f - b)
+                != (d - b) * (e - a))
+            .prop_map(|(a, b, c, d, e, f)| vec![[a, b], [c, d], [e, f]]),
+        (g(), g(), 1..4i32, 1..4i32).prop_map(|(x, y, w, h)| {
+            let (w, h) = (f64::from(w), f64::from(h));
+            vec![[x, y], [x + w, y], [x + w, y + h], [x, y + h]]
+        }),
+        (any::<u64>(), 3..30usize).prop_map(|(seed, n)| {
+            let mut rng = Rng(seed);
+            let c = [rng.range(0.0, 100.0), rng.range(0.0, 100.0)];
+            star(&mut rng, c, n, 5.0, 40.0)
+        }),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+
+    /// The sweep-line self-intersection check agrees with the all-pairs one, and the pair it
+    /// reports does meet.
+    #[test]
+    fn sweep_self_intersection_agrees_with_all_pairs(r in prop_oneof![grid_ring(), float_ring()]) {
+        prop_assume!(r.len() >= 3);
+        let naive = self_intersection_naive(&r);
+        let sweep = self_intersection(&r);
+        prop_assert_eq!(naive.is_some(), sweep.is_some(), "naive {:?}, sweep {:?} on {:?}", naive, sweep, r);
+        if let Some((i, j)) = sweep {
+            prop_assert!(i < j && j < r.len());
+            // the reported pair meets: it is the first meeting pair of the ring without the
+            // edges before i
+            prop_assert!(self_intersection_naive(&r).is_some_and(|(a, _)| a <= i));
+        }
+    }
+
+    /// Between two simple rings, the sweep finds a meeting pair exactly when the all-pairs check
+    /// does.
+    #[test]
+    fn sweep_ring_crossing_agrees_with_all_pairs(a in simple_ring(), b in simple_ring()) {
+        prop_assume!(self_intersection_naive(&a).is_none() && self_intersection_naive(&b).is_none());
+        let sweep = first_meeting(&[&a, &b]);
+        prop_assert_eq!(rings_meet(&a, &b), sweep.is_some(), "sweep {:?} on {:?} and {:?}", sweep, a, b);
+        if let Some(((ra, _), (rb, _))) = sweep {
+            prop_assert_eq!((ra, rb), (0, 1));
+        }
+    }
+}
+
+#[test]
+fn sweep_finds_touching_and_pinched_rings() {
+    // a figure eight pinched at (1, 1): non-adjacent edges share only a vertex
+    let eight = [
+        [0.0, 0.0],
+        [1.0, 1.0],
+        [2.0, 0.0],
+        [2.0, 2.0],
+        [1.0, 1.0],
+        [0.0, 2.0],
+    ];
+    assert!(self_intersection_naive(&eight).is_some());
+    assert!(self_intersection(&eight).is_some());
+    // a vertex on another edge (a T), with vertical edges
+    let t = [[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [2.0, 0.0], [0.0, 4.0]];
+    assert!(self_intersection(&t).is_some());
+    // a fold-back of adjacent edges
+    let fold = [[0.0, 0.0], [4.0, 0.0], [2.0, 0.0], [2.0, 3.0]];
+    assert!(self_intersection(&fold).is_some());
+    let sq = [[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0]];
+    assert_eq!(self_intersection(&sq), None);
+    // a hole touching its outline at one vertex meets it
+    let hole = [[2.0, 0.0], [3.0, 1.0], [1.0, 1.0]];
+    assert!(first_meeting(&[&sq, &hole]).is_some());
+    let inner = [[1.0, 1.0], [3.0, 1.0], [2.0, 3.0]];
+    assert_eq!(first_meeting(&[&sq, &inner]), None);
 }

@@ -40,6 +40,16 @@ pub enum Problem {
     /// region too large to plan
     #[error("area {0:.0} m² exceeds the limit of 100 km²")]
     TooLarge(f64),
+    /// more vertices than a limit of [`crate::plan::validate::Limits`]
+    #[error("has {count} vertices, more than the limit of {limit} per {scope}")]
+    TooManyVertices {
+        /// vertices sent
+        count: usize,
+        /// the limit
+        limit: usize,
+        /// what the limit is per: `ring`, `region (outline and holes)`, `map`
+        scope: &'static str,
+    },
     /// a quantity that must be strictly positive and finite
     #[error("{field} must be positive and finite, got {value}")]
     NotPositive {

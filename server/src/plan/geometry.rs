@@ -134,40 +134,145 @@ pub fn segments_meet(a: P, b: P, c: P, d: P) -> bool {
         || (o4 == 0.0 && on_segment(c, d, b))
 }
 
-/// First pair of edges `(i, j)` of a ring that meet other than at a shared vertex
-/// (adjacent edges count when they fold back onto each other). O(n²) with a bounding-box filter.
-pub fn self_intersection(ring: &[P]) -> Option<(usize, usize)> {
+/// Whether edges `i < j` of a ring of `n` points meet in a way that makes the ring invalid:
+/// non-adjacent edges that share any point, or adjacent edges that fold back onto each other
+/// (collinear and overlapping beyond their shared vertex).
+fn ring_edges_meet(ring: &[P], i: usize, j: usize) -> bool {
     let n = ring.len();
-    for i in 0..n {
-        let (a, b) = (ring[i], ring[(i + 1) % n]);
-        for j in i + 1..n {
-            let (c, d) = (ring[j], ring[(j + 1) % n]);
-            let adjacent = j == i + 1 || (i == 0 && j == n - 1);
-            if adjacent {
-                // shared vertex: only a fold-back (collinear, opposite) is an intersection
-                let (u, v) = if j == i + 1 {
-                    (sub(a, b), sub(d, b))
-                } else {
-                    (sub(b, a), sub(c, a))
-                };
-                if cross(u, v) == 0.0 && u[0] * v[0] + u[1] * v[1] > 0.0 {
-                    return Some((i, j));
-                }
-            } else if segments_meet(a, b, c, d) {
-                return Some((i, j));
-            }
-        }
+    let (a, b) = (ring[i], ring[(i + 1) % n]);
+    let (c, d) = (ring[j], ring[(j + 1) % n]);
+    if j == i + 1 || (i == 0 && j == n - 1) {
+        // shared vertex: only a fold-back (collinear, opposite) is an intersection
+        let (u, v) = if j == i + 1 {
+            (sub(a, b), sub(d, b))
+        } else {
+            (sub(b, a), sub(c, a))
+        };
+        cross(u, v) == 0.0 && u[0] * v[0] + u[1] * v[1] > 0.0
+    } else {
+        segments_meet(a, b, c, d)
     }
-    None
 }
 
-/// Whether any edge of ring `r` meets any edge of ring `s`.
+/// First pair of edges `(i, j)` of a ring that meet other than at a shared vertex
+/// (adjacent edges count when they fold back onto each other), comparing every pair: O(n²).
+/// The reference for [`self_intersection`] (tests compare the two).
+pub fn self_intersection_naive(ring: &[P]) -> Option<(usize, usize)> {
+    let n = ring.len();
+    (0..n).find_map(|i| {
+        (i + 1..n)
+            .find(|&j| ring_edges_meet(ring, i, j))
+            .map(|j| (i, j))
+    })
+}
+
+/// A pair of edges `(i, j)`, `i < j`, of a ring that meet other than at a shared vertex (adjacent
+/// edges count when they fold back onto each other), or `None` for a simple ring. A sweep line
+/// (Shamos–Hoey): O(n log n) comparisons. Finds one when [`self_intersection_naive`] does, not
+/// necessarily the same pair.
+pub fn self_intersection(ring: &[P]) -> Option<(usize, usize)> {
+    first_meeting(&[ring]).map(|((_, i), (_, j))| (i.min(j), i.max(j)))
+}
+
+/// Whether any edge of ring `r` meets any edge of ring `s` (every pair: O(n·m); the reference for
+/// [`first_meeting`]).
 pub fn rings_meet(r: &[P], s: &[P]) -> bool {
     let (n, m) = (r.len(), s.len());
     (0..n).any(|i| {
         let (a, b) = (r[i], r[(i + 1) % n]);
         (0..m).any(|j| segments_meet(a, b, s[j], s[(j + 1) % m]))
     })
+}
+
+/// An edge: (ring index, edge index in its ring).
+pub type Edge = (usize, usize);
+
+/// One pair of edges of `rings` that meet, each as (ring, edge): two edges of different rings
+/// that share any point, or two edges of one ring as in [`self_intersection`]; `None` if no two
+/// edges meet. The pair is ordered by ring, then edge.
+///
+/// Shamos–Hoey: the edges' endpoints are swept left to right (lexicographic x, y); the edges
+/// crossing the sweep line are kept in their order along it, and an edge is tested against its
+/// neighbours when it enters and the two edges around it are tested when it leaves. Before the
+/// leftmost meeting point, two edges that meet there become neighbours, so the first meeting is
+/// found, after O(n log n) comparisons (the order is a sorted vector: an insertion moves the ids
+/// of the edges crossing the sweep line, a memmove).
+pub fn first_meeting(rings: &[&[P]]) -> Option<(Edge, Edge)> {
+    struct Seg {
+        l: P,
+        r: P,
+        id: Edge,
+    }
+    let lex = |a: &P, b: &P| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1]));
+    let mut segs: Vec<Seg> = Vec::new();
+    for (k, ring) in rings.iter().enumerate() {
+        let n = ring.len();
+        for i in 0..n {
+            let (a, b) = (ring[i], ring[(i + 1) % n]);
+            let (l, r) = if lex(&a, &b).is_le() { (a, b) } else { (b, a) };
+            segs.push(Seg { l, r, id: (k, i) });
+        }
+    }
+    let meet = |s: usize, t: usize| -> Option<(Edge, Edge)> {
+        let (x, y) = (segs[s].id.min(segs[t].id), segs[s].id.max(segs[t].id));
+        let hit = if x.0 == y.0 {
+            ring_edges_meet(rings[x.0], x.1, y.1)
+        } else {
+            segments_meet(segs[s].l, segs[s].r, segs[t].l, segs[t].r)
+        };
+        hit.then_some((x, y))
+    };
+    // events: (segment, entering); at one point, entries before exits, so that edges that only
+    // touch there (one ending, one starting) are neighbours once
+    let mut events: Vec<(usize, bool)> = (0..segs.len())
+        .flat_map(|s| [(s, true), (s, false)])
+        .collect();
+    let at = |e: &(usize, bool)| if e.1 { segs[e.0].l } else { segs[e.0].r };
+    events.sort_by(|a, b| lex(&at(a), &at(b)).then(b.1.cmp(&a.1)));
+    // `s` below `t` where `s` enters (at its left end `p`): by the side of `p` from `t`'s line,
+    // then by the side of `s`'s other end
+    let below = |s: usize, t: usize| -> bool {
+        let (tl, tr) = (segs[t].l, segs[t].r);
+        let o = orient(tl, tr, segs[s].l);
+        if o != 0.0 {
+            return o < 0.0;
+        }
+        orient(tl, tr, segs[s].r) < 0.0
+    };
+    let mut status: Vec<usize> = Vec::new();
+    for (s, entering) in events {
+        if entering {
+            let pos = status.partition_point(|&t| !below(s, t));
+            status.insert(pos, s);
+            for q in [pos.checked_sub(1), Some(pos + 1)].into_iter().flatten() {
+                if let Some(&t) = status.get(q)
+                    && let Some(hit) = meet(s, t)
+                {
+                    return Some(hit);
+                }
+            }
+        } else {
+            // found near where its right end falls in the order; else anywhere
+            let p = segs[s].r;
+            let start = status
+                .partition_point(|&t| t != s && orient(segs[t].l, segs[t].r, p) > 0.0)
+                .saturating_sub(1);
+            let pos = status[start..]
+                .iter()
+                .position(|&t| t == s)
+                .map(|q| q + start)
+                .or_else(|| status.iter().position(|&t| t == s));
+            let Some(pos) = pos else { continue };
+            status.remove(pos);
+            if pos > 0
+                && let (Some(&a), Some(&b)) = (status.get(pos - 1), status.get(pos))
+                && let Some(hit) = meet(a, b)
+            {
+                return Some(hit);
+            }
+        }
+    }
+    None
 }
 
 /// Convex hull (Andrew's monotone chain), counter-clockwise, no collinear points.

@@ -114,12 +114,21 @@ pub fn swath_m(fleet: &skimmer_proto::Fleet) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-/// Plans a request; `label(i)` names region `i` in errors.
+/// Plans a request within the default [`validate::Limits`]; `label(i)` names region `i` in errors.
 pub fn plan_detailed(
     req: &PlanRequest,
     label: &dyn Fn(usize) -> String,
 ) -> Result<Planned, PlanError> {
-    let regions = validate::map(&req.map, label)?;
+    plan_with(req, label, &validate::Limits::DEFAULT)
+}
+
+/// Plans a request within `limits`.
+pub fn plan_with(
+    req: &PlanRequest,
+    label: &dyn Fn(usize) -> String,
+    limits: &validate::Limits,
+) -> Result<Planned, PlanError> {
+    let regions = validate::map_with(&req.map, label, limits)?;
     validate::fleet(&req.fleet)?;
     validate::params(&req.params)?;
     let robots = &req.fleet.robots;

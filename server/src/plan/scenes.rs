@@ -80,3 +80,40 @@ pub fn random_map(seed: u64, n_regions: usize, side_m: f64) -> TrashMap {
         regions,
     }
 }
+
+/// A regular `n`-gon of radius `r` around `c` [m] (a fine circle: convex, one cell).
+pub fn circle(c: [f64; 2], r: f64, n: usize) -> Vec<[f64; 2]> {
+    (0..n)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / n as f64;
+            [c[0] + r * a.cos(), c[1] + r * a.sin()]
+        })
+        .collect()
+}
+
+/// A smooth non-convex ring of `n` vertices around `c`: radius `r·(1 + 0.2·sin(lobes·θ))` [m]
+/// (a coastline-like outline whose cell count does not grow with `n`).
+pub fn wavy(c: [f64; 2], r: f64, n: usize, lobes: u32) -> Vec<[f64; 2]> {
+    (0..n)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / n as f64;
+            let rr = r * (1.0 + 0.2 * (f64::from(lobes) * a).sin());
+            [c[0] + rr * a.cos(), c[1] + rr * a.sin()]
+        })
+        .collect()
+}
+
+/// A map of one region with the given outline, 0.05 kg/m², mothership 50 m west of its
+/// bounding box.
+pub fn one_region(polygon: Vec<[f64; 2]>) -> TrashMap {
+    let x0 = polygon.iter().map(|p| p[0]).fold(f64::INFINITY, f64::min);
+    TrashMap {
+        frame: Frame::Local,
+        mothership: [x0 - 50.0, 0.0],
+        regions: vec![Region {
+            polygon,
+            holes: vec![],
+            density_kg_per_m2: 0.05,
+        }],
+    }
+}

@@ -4,11 +4,90 @@ use skimmer_proto::{Fleet, PlannerParams, TrashMap};
 
 use super::error::{PlanError, Problem};
 use super::geometry::{
-    P, clean_ring, convex_hull, in_ring, rings_meet, self_intersection, signed_area,
+    P, clean_ring, convex_hull, first_meeting, in_ring, self_intersection, signed_area,
 };
+
+/// Bounding box `[x0, y0, x1, y1]` of a ring.
+fn bbox(r: &[P]) -> [f64; 4] {
+    r.iter().fold(
+        [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ],
+        |b, p| {
+            [
+                b[0].min(p[0]),
+                b[1].min(p[1]),
+                b[2].max(p[0]),
+                b[3].max(p[1]),
+            ]
+        },
+    )
+}
+
+fn in_box(p: P, b: &[f64; 4]) -> bool {
+    p[0] >= b[0] && p[0] <= b[2] && p[1] >= b[1] && p[1] <= b[3]
+}
 
 /// Largest region (and map) area accepted [m²] (100 km²).
 pub const MAX_AREA_M2: f64 = 100e6;
+
+/// Most vertices of one ring (a polygon's outline or one hole), as sent (closing point included).
+pub const MAX_RING_VERTICES: usize = 20_000;
+/// Most vertices of one region: its outline and all its holes.
+pub const MAX_REGION_VERTICES: usize = 20_000;
+/// Most vertices of a whole map (every region, every hole).
+pub const MAX_MAP_VERTICES: usize = 50_000;
+
+/// Bounds on the input's size, checked before any geometry: they bound the planner's work
+/// (docs/planner.md, "Limits").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Limits {
+    /// most vertices per ring
+    pub ring_vertices: usize,
+    /// most vertices per region (outline + holes)
+    pub region_vertices: usize,
+    /// most vertices per map
+    pub map_vertices: usize,
+}
+
+impl Limits {
+    /// The limits of `POST /plan`, `POST /missions` and `mothership plan`.
+    pub const DEFAULT: Limits = Limits {
+        ring_vertices: MAX_RING_VERTICES,
+        region_vertices: MAX_REGION_VERTICES,
+        map_vertices: MAX_MAP_VERTICES,
+    };
+    /// No limit (benchmarks that draw the curve past the limits).
+    pub const NONE: Limits = Limits {
+        ring_vertices: usize::MAX,
+        region_vertices: usize::MAX,
+        map_vertices: usize::MAX,
+    };
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits::DEFAULT
+    }
+}
+
+fn within(at: &str, scope: &'static str, count: usize, limit: usize) -> Result<(), PlanError> {
+    if count > limit {
+        Err(PlanError::invalid(
+            at,
+            Problem::TooManyVertices {
+                count,
+                limit,
+                scope,
+            },
+        ))
+    } else {
+        Ok(())
+    }
+}
 
 /// A validated region: cleaned rings (no duplicate or closing points).
 #[derive(Debug, Clone)]
@@ -62,8 +141,48 @@ fn ring(at: &str, r: &[P]) -> Result<Vec<P>, PlanError> {
     Ok(c)
 }
 
-/// Validates the map; `label(i)` names region `i` in errors (`regions[i]`, or a GeoJSON feature).
+/// Validates the map within the default [`Limits`]; `label(i)` names region `i` in errors
+/// (`regions[i]`, or a GeoJSON feature).
 pub fn map(m: &TrashMap, label: &dyn Fn(usize) -> String) -> Result<Vec<CleanRegion>, PlanError> {
+    map_with(m, label, &Limits::DEFAULT)
+}
+
+/// Validates the map within `limits`.
+pub fn map_with(
+    m: &TrashMap,
+    label: &dyn Fn(usize) -> String,
+    limits: &Limits,
+) -> Result<Vec<CleanRegion>, PlanError> {
+    // sizes first, before any work that grows with them
+    let sizes: Vec<usize> = m
+        .regions
+        .iter()
+        .map(|r| r.polygon.len() + r.holes.iter().map(Vec::len).sum::<usize>())
+        .collect();
+    within(
+        "regions",
+        "map",
+        sizes.iter().sum::<usize>(),
+        limits.map_vertices,
+    )?;
+    for (i, r) in m.regions.iter().enumerate() {
+        let at = label(i);
+        within(
+            &at,
+            "region (outline and holes)",
+            sizes[i],
+            limits.region_vertices,
+        )?;
+        within(&at, "ring", r.polygon.len(), limits.ring_vertices)?;
+        for (k, h) in r.holes.iter().enumerate() {
+            within(
+                &format!("{at}.holes[{k}]"),
+                "ring",
+                h.len(),
+                limits.ring_vertices,
+            )?;
+        }
+    }
     if !m.mothership.iter().all(|v| v.is_finite()) {
         return Err(PlanError::invalid(
             "mothership",
@@ -94,28 +213,49 @@ pub fn map(m: &TrashMap, label: &dyn Fn(usize) -> String) -> Result<Vec<CleanReg
         let mut holes: Vec<Vec<P>> = Vec::with_capacity(r.holes.len());
         let mut area = outer_area;
         for (k, h) in r.holes.iter().enumerate() {
-            let hat = format!("{at}.holes[{k}]");
-            let h = ring(&hat, h)?;
-            if rings_meet(&outer, &h) {
-                return Err(PlanError::invalid(hat, Problem::Crosses(at.clone())));
-            }
-            if !in_ring(h[0], &outer) {
-                return Err(PlanError::invalid(hat, Problem::HoleOutside));
-            }
-            for (q, other) in holes.iter().enumerate() {
-                let oat = format!("{at}.holes[{q}]");
-                if rings_meet(other, &h) {
-                    return Err(PlanError::invalid(hat, Problem::Crosses(oat)));
-                }
-                if in_ring(h[0], other) {
-                    return Err(PlanError::invalid(hat, Problem::Nested(oat)));
-                }
-                if in_ring(other[0], &h) {
-                    return Err(PlanError::invalid(oat, Problem::Nested(hat)));
-                }
-            }
+            let h = ring(&format!("{at}.holes[{k}]"), h)?;
             area -= signed_area(&h).abs();
             holes.push(h);
+        }
+        let ring_at = |q: usize| {
+            if q == 0 {
+                at.clone()
+            } else {
+                format!("{at}.holes[{}]", q - 1)
+            }
+        };
+        // one sweep over every ring of the region finds any two that meet: O(n log n)
+        if !holes.is_empty() {
+            let rings: Vec<&[P]> = std::iter::once(outer.as_slice())
+                .chain(holes.iter().map(Vec::as_slice))
+                .collect();
+            if let Some(((qa, _), (qb, _))) = first_meeting(&rings) {
+                return Err(PlanError::invalid(
+                    ring_at(qb),
+                    Problem::Crosses(ring_at(qa)),
+                ));
+            }
+        }
+        // no two rings meet: containment is decided by one point of each
+        let boxes: Vec<[f64; 4]> = holes.iter().map(|h| bbox(h)).collect();
+        for (k, h) in holes.iter().enumerate() {
+            if !in_ring(h[0], &outer) {
+                return Err(PlanError::invalid(ring_at(k + 1), Problem::HoleOutside));
+            }
+            for (q, other) in holes[..k].iter().enumerate() {
+                if in_box(h[0], &boxes[q]) && in_ring(h[0], other) {
+                    return Err(PlanError::invalid(
+                        ring_at(k + 1),
+                        Problem::Nested(ring_at(q + 1)),
+                    ));
+                }
+                if in_box(other[0], &boxes[k]) && in_ring(other[0], h) {
+                    return Err(PlanError::invalid(
+                        ring_at(q + 1),
+                        Problem::Nested(ring_at(k + 1)),
+                    ));
+                }
+            }
         }
         total += area;
         out.push(CleanRegion {
