@@ -36,6 +36,16 @@ pub struct AppConfig {
     pub ws_send_timeout: Duration,
     /// mission manager tuning
     pub mission: MissionConfig,
+    /// most plans computed at once (`POST /plan` and `POST /missions`); past it, 503 `busy`
+    /// with `Retry-After` (default: [`default_max_concurrent_plans`])
+    pub max_concurrent_plans: usize,
+}
+
+/// The default cap on concurrent plans: the number of cores, at least 1 (a plan is one core busy
+/// for up to about a second; more at once would only queue for the cores the robots' control
+/// threads need).
+pub fn default_max_concurrent_plans() -> usize {
+    std::thread::available_parallelism().map_or(2, std::num::NonZero::get)
 }
 
 impl AppConfig {
@@ -47,6 +57,7 @@ impl AppConfig {
             body_limit_bytes: api::error::DEFAULT_BODY_LIMIT_BYTES,
             ws_send_timeout: Duration::from_secs(10),
             mission: MissionConfig::default(),
+            max_concurrent_plans: default_max_concurrent_plans(),
         }
     }
 }
@@ -79,6 +90,10 @@ pub async fn build(
     mission_events: mpsc::UnboundedReceiver<FleetEvent>,
 ) -> anyhow::Result<(axum::Router, App)> {
     anyhow::ensure!(!config.token.is_empty(), "the API token must not be empty");
+    anyhow::ensure!(
+        config.max_concurrent_plans >= 1,
+        "max_concurrent_plans must be at least 1"
+    );
     let store = Store::open(&config.db_path)
         .with_context(|| format!("opening the store {}", config.db_path.display()))?;
     let missions = Missions::load(store.clone(), fleet.clone(), config.mission.clone())
@@ -101,6 +116,7 @@ pub async fn build(
         hub,
         openapi_json,
         ws_send_timeout: config.ws_send_timeout,
+        plan_slots: Arc::new(tokio::sync::Semaphore::new(config.max_concurrent_plans)),
     };
     let router = api::router(state.clone(), config.body_limit_bytes).merge(crate::web::router());
     Ok((

@@ -63,6 +63,10 @@ pub struct ServeArgs {
     /// $SKIMMER_IOX_INSTANCE, else "mothership")
     #[arg(long)]
     pub instance: Option<String>,
+    /// most plans computed at once (`POST /plan` and `POST /missions` together); past it, 503
+    /// `busy` with `Retry-After` (default: the number of cores)
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=1024))]
+    pub max_concurrent_plans: Option<u16>,
     /// an extra argument for every worker, e.g. --worker-arg=--link-return-after-s=60 (repeatable)
     #[arg(long = "worker-arg", allow_hyphen_values = true)]
     pub worker_args: Vec<String>,
@@ -161,6 +165,9 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         mothership: [0.0, 0.0],
         demo: args.demo,
         worker_args: args.worker_args,
+        max_concurrent_plans: args
+            .max_concurrent_plans
+            .map_or_else(crate::app::default_max_concurrent_plans, usize::from),
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

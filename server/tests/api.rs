@@ -647,3 +647,117 @@ async fn a_slow_client_skips_frames_never_blocks_others_and_is_closed() {
     drop(slow);
     t.stop().await;
 }
+
+/// A map of one regular polygon of `n` vertices, radius 300 m, coordinates to the millimetre.
+fn polygon_body(n: usize) -> Vec<u8> {
+    let pts: Vec<String> = (0..n)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / n as f64;
+            format!("[{:.3},{:.3}]", 300.0 * a.cos(), 300.0 * a.sin())
+        })
+        .collect();
+    format!(
+        r#"{{"map": {{"frame": "local", "mothership": [-350, 0], "regions": [{{"polygon": [{}], "density_kg_per_m2": 0.05}}]}}}}"#,
+        pts.join(",")
+    )
+    .into_bytes()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_200000_vertex_polygon_on_the_open_plan_route_is_refused_within_2_s() {
+    // the issue's request: one 200 000-vertex polygon under the body limit took 4 min 22 s
+    let mut fake = fake_fleet::start(1, HOME, 100.0, true);
+    let t = TestApp::start(config("huge"), &mut fake).await;
+    let body = polygon_body(200_000);
+    assert!(body.len() < 8 * 1024 * 1024, "{} bytes", body.len());
+    let t0 = Instant::now();
+    let answer = tokio::time::timeout(
+        Duration::from_secs(20),
+        t.post_raw("/plan", None, body.clone()),
+    )
+    .await;
+    let took = t0.elapsed();
+    let (s, e) = answer.expect("no answer within 20 s");
+    assert!(took < Duration::from_secs(2), "answered after {took:?}");
+    assert_eq!(s, 422, "{e}");
+    assert_eq!(e["error"]["code"], "invalid_input", "{e}");
+    let m = e["error"]["message"].as_str().unwrap();
+    assert!(
+        m.contains("200000 vertices") && m.contains("limit of 50000 per map"),
+        "{m}"
+    );
+    // the same through the mission route, which stores nothing
+    let (s, e) = t.post_raw("/missions", Some(TOKEN), body).await;
+    assert_eq!(s, 422, "{e}");
+    assert_eq!(t.get("/missions").await.1, json!([]));
+    // at the per-ring limit a polygon is planned
+    let (s, p) = t
+        .post_raw(
+            "/plan",
+            None,
+            polygon_body(skimmer_server::plan::validate::MAX_RING_VERTICES),
+        )
+        .await;
+    assert_eq!(s, 200, "{p}");
+    assert!(p["totals"]["run_count"].as_u64().unwrap() >= 1);
+    // the OpenAPI document states the per-ring limit
+    let (_, doc) = t.get("/openapi.json").await;
+    assert_eq!(
+        doc["components"]["schemas"]["Region"]["properties"]["polygon"]["maxItems"],
+        json!(skimmer_server::plan::validate::MAX_RING_VERTICES)
+    );
+    eprintln!("FIGURE 200 000-vertex polygon on /plan refused after {took:?}");
+    t.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn plans_past_the_cap_get_503_busy_with_retry_after() {
+    let mut fake = fake_fleet::start(2, HOME, 100.0, true);
+    let mut c = config("busy");
+    c.max_concurrent_plans = 1;
+    let t = TestApp::start(c, &mut fake).await;
+    let busy = |r: &reqwest::Response| {
+        r.headers()
+            .get("retry-after")
+            .and_then(|v| v.to_str().ok())
+            .map(str::to_string)
+    };
+    // the one slot taken (a plan in progress): both planning routes are busy, nothing is stored
+    let slots = t.app.as_ref().unwrap().state.plan_slots.clone();
+    let held = slots.clone().try_acquire_owned().unwrap();
+    for (route, token) in [("/plan", None), ("/missions", Some(TOKEN))] {
+        let mut rq = t.http.post(t.url(route)).json(&mission_body());
+        if let Some(tk) = token {
+            rq = rq.bearer_auth(tk);
+        }
+        let r = rq.send().await.unwrap();
+        assert_eq!(r.status().as_u16(), 503, "{route}");
+        assert_eq!(busy(&r).as_deref(), Some("1"), "{route}");
+        let e: Value = r.json().await.unwrap();
+        assert_eq!(e["error"]["code"], "busy", "{e}");
+    }
+    assert_eq!(t.get("/missions").await.1, json!([]));
+    drop(held);
+    let (s, p) = t
+        .post_raw("/plan", None, mission_body().to_string().into_bytes())
+        .await;
+    assert_eq!(s, 200, "{p}");
+    assert_eq!(slots.available_permits(), 1, "the slot is given back");
+
+    // K + 1 = 2 slow plans at once (a 1 km² square at a 5 cm swath: 20 000 lanes): one is
+    // planned, the other is refused at once
+    let slow = json!({"map": {"frame": "local", "mothership": [-10, 0],
+        "regions": [{"polygon": [[0, 0], [1000, 0], [1000, 1000], [0, 1000]], "density_kg_per_m2": 0.0001}]},
+        "fleet": [{"id": "r1", "intake_width_m": 0.05}]});
+    let send = || t.http.post(t.url("/plan")).json(&slow).send();
+    let t0 = Instant::now();
+    let (a, b) = tokio::join!(send(), send());
+    let (a, b) = (a.unwrap(), b.unwrap());
+    let mut codes = [a.status().as_u16(), b.status().as_u16()];
+    codes.sort_unstable();
+    assert_eq!(codes, [200, 503], "after {:?}", t0.elapsed());
+    let refused = if a.status() == 503 { &a } else { &b };
+    assert_eq!(busy(refused).as_deref(), Some("1"));
+    assert_eq!(slots.available_permits(), 1);
+    t.stop().await;
+}

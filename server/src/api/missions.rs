@@ -3,7 +3,7 @@
 use axum::Json;
 use axum::extract::{Query, State};
 use axum::http::StatusCode;
-use axum::http::header::LOCATION;
+use axum::http::header::{LOCATION, RETRY_AFTER};
 use axum::response::IntoResponse;
 use serde::{Deserialize, Serialize};
 use skimmer_proto::{Fleet, Plan, PlanRequest, PlannerParams, RobotSpec, TrashMap};
@@ -128,11 +128,64 @@ fn resolve(state: &AppState, req: MissionRequest) -> Result<(PlanRequest, Vec<St
     ))
 }
 
-async fn run_planner(req: PlanRequest) -> Result<(PlanRequest, Plan), ApiError> {
-    tokio::task::spawn_blocking(move || plan::plan(&req).map(|p| (req, p)))
-        .await
-        .map_err(ApiError::internal)?
-        .map_err(plan_error)
+/// Seconds a client is asked to wait when every plan slot is taken (a plan within the vertex
+/// limits takes about a second at most).
+pub const BUSY_RETRY_AFTER_S: u32 = 1;
+
+/// An error of a route that plans: an API error, or every plan slot taken (503 `busy` with
+/// `Retry-After`).
+#[derive(Debug)]
+pub enum PlanFailure {
+    /// any other error
+    Api(ApiError),
+    /// `max_concurrent_plans` plans are running
+    Busy,
+}
+
+impl From<ApiError> for PlanFailure {
+    fn from(e: ApiError) -> Self {
+        PlanFailure::Api(e)
+    }
+}
+
+impl IntoResponse for PlanFailure {
+    fn into_response(self) -> axum::response::Response {
+        match self {
+            PlanFailure::Api(e) => e.into_response(),
+            PlanFailure::Busy => (
+                [(RETRY_AFTER, BUSY_RETRY_AFTER_S.to_string())],
+                ApiError::new(
+                    StatusCode::SERVICE_UNAVAILABLE,
+                    "busy",
+                    format!(
+                        "as many plans as the server computes at once are running (--max-concurrent-plans); retry after {BUSY_RETRY_AFTER_S} s"
+                    ),
+                ),
+            )
+                .into_response(),
+        }
+    }
+}
+
+/// Plans on a blocking thread, holding one of the plan slots until the planner returns (even if
+/// the client has gone: the core is busy until then); none free: [`PlanFailure::Busy`] at once.
+async fn run_planner(
+    state: &AppState,
+    req: PlanRequest,
+) -> Result<(PlanRequest, Plan), PlanFailure> {
+    let slot = state
+        .plan_slots
+        .clone()
+        .try_acquire_owned()
+        .map_err(|_| PlanFailure::Busy)?;
+    tokio::task::spawn_blocking(move || {
+        let out = plan::plan(&req).map(|p| (req, p));
+        drop(slot);
+        out
+    })
+    .await
+    .map_err(ApiError::internal)?
+    .map_err(|e| plan_error(e).into())
 }
 
 /// Plans a map without dispatching anything (no state change; open like the reads).
@@ -141,13 +194,15 @@ async fn run_planner(req: PlanRequest) -> Result<(PlanRequest, Plan), ApiError> 
         (status = 200, description = "the plan", body = Plan),
         (status = 400, description = "malformed JSON", body = ErrorBody),
         (status = 413, description = "body too large", body = ErrorBody),
-        (status = 422, description = "wrong shape or out-of-range input", body = ErrorBody)))]
+        (status = 422, description = "wrong shape or out-of-range input (a vertex limit: `invalid_input` naming the limit and the count)", body = ErrorBody),
+        (status = 503, description = "`busy`: as many plans as the server computes at once are running; retry after `Retry-After` seconds", body = ErrorBody,
+            headers(("Retry-After" = u32, description = "seconds to wait")))))]
 pub async fn plan(
     State(state): State<AppState>,
     ApiJson(req): ApiJson<MissionRequest>,
-) -> Result<Json<Plan>, ApiError> {
+) -> Result<Json<Plan>, PlanFailure> {
     let (req, _) = resolve(&state, req)?;
-    Ok(Json(run_planner(req).await?.1))
+    Ok(Json(run_planner(&state, req).await?.1))
 }
 
 /// Submits a mission: planned, stored (durable before the answer), its runs queued for the robots.
@@ -158,14 +213,16 @@ pub async fn plan(
         (status = 400, description = "malformed JSON", body = ErrorBody),
         (status = 401, description = "no or wrong token", body = ErrorBody),
         (status = 413, description = "body too large", body = ErrorBody),
-        (status = 422, description = "wrong shape or out-of-range input", body = ErrorBody)))]
+        (status = 422, description = "wrong shape or out-of-range input (a vertex limit: `invalid_input` naming the limit and the count)", body = ErrorBody),
+        (status = 503, description = "`busy`: as many plans as the server computes at once are running; retry after `Retry-After` seconds", body = ErrorBody,
+            headers(("Retry-After" = u32, description = "seconds to wait")))))]
 pub async fn create(
     State(state): State<AppState>,
     _auth: WriteAuth,
     ApiJson(req): ApiJson<MissionRequest>,
-) -> Result<impl IntoResponse, ApiError> {
+) -> Result<impl IntoResponse, PlanFailure> {
     let (req, ids) = resolve(&state, req)?;
-    let (req, plan) = run_planner(req).await?;
+    let (req, plan) = run_planner(&state, req).await?;
     let s = state
         .missions
         .submit(req, plan.clone(), ids)

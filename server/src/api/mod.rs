@@ -64,6 +64,8 @@ pub struct AppState {
     pub openapi_json: Arc<str>,
     /// a WebSocket client that cannot be sent to for this long is closed
     pub ws_send_timeout: Duration,
+    /// one permit per plan that may run at once (`POST /plan` and `POST /missions` share them)
+    pub plan_slots: Arc<tokio::sync::Semaphore>,
 }
 
 /// The routes with their OpenAPI document.
