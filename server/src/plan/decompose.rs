@@ -105,15 +105,55 @@ pub fn decompose(outer: &[P], holes: &[Vec<P>], phi: f64) -> Vec<Cell> {
         let touching = |t: &Trap, u: &Trap| {
             (t.y1 - u.y0).abs() <= tol && t.xr1.min(u.xr0) - t.xl1.max(u.xl0) > tol
         };
+        // the trapezoids of a strip are disjoint and sorted left to right, so each one's
+        // neighbours across the line are a run of the other strip's, found by binary search:
+        // O(k log k) a strip instead of all pairs
+        // (a margin of 2·tol past the overlap test keeps rounding in the order harmless)
+        let neighbours = |lo: f64,
+                          hi: f64,
+                          left: &dyn Fn(usize) -> f64,
+                          right: &dyn Fn(usize) -> f64,
+                          len: usize| {
+            let (mut a, mut b) = (0, len);
+            while a < b {
+                let m = a + (b - a) / 2;
+                if right(m) <= lo - tol {
+                    a = m + 1;
+                } else {
+                    b = m;
+                }
+            }
+            let mut end = a;
+            while end < len && left(end) < hi + tol {
+                end += 1;
+            }
+            a..end
+        };
         let up: Vec<usize> = prev
             .iter()
-            .map(|(t, _)| traps.iter().filter(|u| touching(t, u)).count())
+            .map(|(t, _)| {
+                neighbours(
+                    t.xl1,
+                    t.xr1,
+                    &|j| traps[j].xl0,
+                    &|j| traps[j].xr0,
+                    traps.len(),
+                )
+                .filter(|&j| touching(t, &traps[j]))
+                .count()
+            })
             .collect();
         let mut now = Vec::with_capacity(traps.len());
-        for u in traps {
-            let below: Vec<usize> = (0..prev.len())
-                .filter(|&i| touching(&prev[i].0, &u))
-                .collect();
+        for u in traps.iter().copied() {
+            let below: Vec<usize> = neighbours(
+                u.xl0,
+                u.xr0,
+                &|i| prev[i].0.xl1,
+                &|i| prev[i].0.xr1,
+                prev.len(),
+            )
+            .filter(|&i| touching(&prev[i].0, &u))
+            .collect();
             let cell = match below.as_slice() {
                 [i] if up[*i] == 1 => prev[*i].1,
                 _ => {

@@ -332,6 +332,42 @@ pub fn hull_directions(points: &[P]) -> Vec<f64> {
     dirs
 }
 
+/// The candidate lane directions of a point set with its width across each: `(phi, width)` for
+/// the directions of [`hull_directions`], in the same order [rad, m]. Rotating calipers over the
+/// hull: O(n log n) for the hull, O(h) for the widths (the extent of every point along every
+/// direction would be O(h·n)).
+pub fn hull_widths(points: &[P]) -> Vec<(f64, f64)> {
+    let hull = convex_hull(points);
+    let m = hull.len();
+    if m < 3 {
+        return hull_directions(points)
+            .into_iter()
+            .map(|phi| {
+                let (lo, hi) = extent_y(points, phi);
+                (phi, hi - lo)
+            })
+            .collect();
+    }
+    let mut out: Vec<(f64, f64)> = Vec::with_capacity(m);
+    let mut k = 1;
+    for i in 0..m {
+        let (a, b) = (hull[i], hull[(i + 1) % m]);
+        let d = sub(b, a);
+        // the vertex farthest left of the edge (the hull is counter-clockwise); it only moves on
+        let h = |q: usize| cross(d, sub(hull[q % m], a));
+        let mut steps = 0;
+        while steps < m && h(k + 1) > h(k) {
+            k = (k + 1) % m;
+            steps += 1;
+        }
+        let width = h(k) / d[0].hypot(d[1]);
+        out.push((d[1].atan2(d[0]).rem_euclid(std::f64::consts::PI), width));
+    }
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    out.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-12);
+    out
+}
+
 /// Whether every line of direction `phi` meets the ring in at most one interval, i.e. the ring's
 /// frame-y has one local minimum and one local maximum along the ring.
 pub fn is_monotone(ring: &[P], phi: f64) -> bool {

@@ -10,25 +10,36 @@
 //! (the extent is that of a connected set). A lane that would run over a neighbouring hole is
 //! trimmed at the hole; only that trimmed sliver can stay unswept, and it is measured.
 
-use super::geometry::{P, extent_y, from_frame, hull_directions, in_ring, is_monotone, to_frame};
+use super::geometry::{P, extent_y, from_frame, hull_widths, in_ring, is_monotone, to_frame};
 
 /// Lane direction [rad] for a cell: fewest lanes among monotone directions, then `preferred`
 /// (the region's direction), then the smallest width.
+///
+/// The candidates are ranked first (widths by rotating calipers, [`hull_widths`]) and tested for
+/// monotonicity best first, so a convex cell costs one O(n) test, not one per hull edge.
 pub fn cell_direction(ring: &[P], preferred: f64, w: f64) -> f64 {
-    let mut best = (usize::MAX, 1, f64::INFINITY, preferred);
-    let cands = std::iter::once(preferred).chain(hull_directions(ring));
-    for phi in cands {
-        if !is_monotone(ring, phi) {
-            continue;
-        }
-        let (lo, hi) = extent_y(ring, phi);
-        let lanes = lane_count(hi - lo, w);
+    let (lo, hi) = extent_y(ring, preferred);
+    // (lanes, not the preferred, width, direction), in the order of the old search: preferred
+    // first, then the hull's directions; a stable sort keeps the first of equals
+    let mut cands: Vec<(usize, usize, f64, f64)> =
+        vec![(lane_count(hi - lo, w), 0, hi - lo, preferred)];
+    for (phi, width) in hull_widths(ring) {
         let pref = usize::from((phi - preferred).abs() > 1e-12);
-        if (lanes, pref, hi - lo) < (best.0, best.1, best.2) {
-            best = (lanes, pref, hi - lo, phi);
-        }
+        // the preferred direction again (a region edge the cell kept), up to rounding: its
+        // extent, as the preferred's, so that rounding of the calipers decides no tie
+        let width = if pref == 0 {
+            let (lo, hi) = extent_y(ring, phi);
+            hi - lo
+        } else {
+            width
+        };
+        cands.push((lane_count(width, w), pref, width, phi));
     }
-    best.3
+    cands.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)).then(a.2.total_cmp(&b.2)));
+    cands
+        .into_iter()
+        .find(|c| is_monotone(ring, c.3))
+        .map_or(preferred, |c| c.3)
 }
 
 /// Lanes needed for a width [m] at swath `w` [m].

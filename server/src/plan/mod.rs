@@ -24,7 +24,7 @@ use skimmer_proto::{
 };
 
 pub use error::{PlanError, Problem};
-use geometry::{dist, extent_y, hull_directions};
+use geometry::{dist, extent_y, hull_widths};
 use split::{Piece, SweepCell};
 
 /// Limit on the number of lanes of one plan.
@@ -61,10 +61,9 @@ pub fn plan_map(map: &TrashMap, fleet: &Fleet, params: PlannerParams) -> Result<
 /// Lane direction of a region [rad]: along the hull edge of minimum width (fewest lanes).
 fn region_direction(outer: &[geometry::P]) -> f64 {
     let mut best = (f64::INFINITY, 0.0);
-    for phi in hull_directions(outer) {
-        let (lo, hi) = extent_y(outer, phi);
-        if hi - lo < best.0 - 1e-9 {
-            best = (hi - lo, phi);
+    for (phi, width) in hull_widths(outer) {
+        if width < best.0 - 1e-9 {
+            best = (width, phi);
         }
     }
     best.1

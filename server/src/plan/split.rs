@@ -55,27 +55,140 @@ fn variant(cell: &SweepCell, v: usize) -> impl Iterator<Item = Piece> + '_ {
     })
 }
 
+/// The cells' entry corners in a uniform grid of buckets (about two a bucket), for the tour's
+/// nearest-corner queries: a query looks at rings of buckets around the query point until no
+/// unseen bucket can hold a nearer corner, so a tour of C cells costs about O(C) queries of a few
+/// buckets each, not O(C²) distances.
+struct Corners {
+    origin: P,
+    size: f64,
+    nx: i64,
+    ny: i64,
+    buckets: Vec<Vec<(usize, usize, P)>>, // (cell, variant, corner)
+}
+
+impl Corners {
+    fn new(pts: Vec<(usize, usize, P)>) -> Corners {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for &(_, _, p) in &pts {
+            lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+            hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+        }
+        let (w, h) = ((hi[0] - lo[0]).max(0.0), (hi[1] - lo[1]).max(0.0));
+        let target = (pts.len() / 2).max(1) as f64;
+        let mut size = if w > 0.0 && h > 0.0 {
+            (w * h / target).sqrt()
+        } else {
+            w.max(h) / target
+        };
+        if !(size.is_finite() && size > 0.0) {
+            size = 1.0;
+        }
+        // at most 2048 buckets a side
+        size = size.max(w / 2048.0).max(h / 2048.0);
+        let nx = ((w / size).floor() as i64 + 1).clamp(1, 2049);
+        let ny = ((h / size).floor() as i64 + 1).clamp(1, 2049);
+        let mut buckets = vec![Vec::new(); (nx * ny) as usize];
+        let mut g = Corners {
+            origin: lo,
+            size,
+            nx,
+            ny,
+            buckets: Vec::new(),
+        };
+        for (c, v, p) in pts {
+            let (ix, iy) = g.cell_of(p);
+            let (ix, iy) = (ix.clamp(0, nx - 1), iy.clamp(0, ny - 1));
+            buckets[(iy * nx + ix) as usize].push((c, v, p));
+        }
+        g.buckets = buckets;
+        g
+    }
+
+    fn cell_of(&self, p: P) -> (i64, i64) {
+        let f = |v: f64, o: f64| {
+            let x = ((v - o) / self.size).floor();
+            if x.is_finite() {
+                x.clamp(-1e15, 1e15) as i64
+            } else {
+                0
+            }
+        };
+        (f(p[0], self.origin[0]), f(p[1], self.origin[1]))
+    }
+
+    /// The nearest corner of a cell not done, ties to the smallest (cell, variant), as the scan of
+    /// every corner in that order would find it.
+    fn nearest(&mut self, at: P, done: &[bool]) -> Option<(f64, usize, usize)> {
+        let (qx, qy) = self.cell_of(at);
+        let (nx, ny) = (self.nx, self.ny);
+        // rings nearer than the grid hold no bucket; past the farthest bucket there is nothing
+        let r0 = [-qx, qx - (nx - 1), -qy, qy - (ny - 1), 0]
+            .into_iter()
+            .max()
+            .unwrap_or(0);
+        let r_max = [qx, nx - 1 - qx, qy, ny - 1 - qy]
+            .into_iter()
+            .map(i64::abs)
+            .max()
+            .unwrap_or(0)
+            .max(r0);
+        let mut best: Option<(f64, usize, usize)> = None;
+        let visit = |b: &mut Vec<(usize, usize, P)>, best: &mut Option<(f64, usize, usize)>| {
+            b.retain(|&(c, _, _)| !done[c]);
+            for &(c, v, p) in b.iter() {
+                let d = dist(at, p);
+                if best.is_none_or(|(bd, bc, bv)| d < bd || (d == bd && (c, v) < (bc, bv))) {
+                    *best = Some((d, c, v));
+                }
+            }
+        };
+        for r in r0..=r_max {
+            // every corner in a ring beyond r is at least r·size away
+            if let Some((bd, _, _)) = best
+                && bd < (r - 1) as f64 * self.size * (1.0 - 1e-9)
+            {
+                break;
+            }
+            let (x0, x1) = ((qx - r).max(0), (qx + r).min(nx - 1));
+            let (y0, y1) = ((qy - r).max(0), (qy + r).min(ny - 1));
+            for iy in y0..=y1 {
+                let edge_row = iy == qy - r || iy == qy + r;
+                let mut ix = x0;
+                while ix <= x1 {
+                    if edge_row || ix == qx - r || ix == qx + r {
+                        visit(&mut self.buckets[(iy * nx + ix) as usize], &mut best);
+                        ix += 1;
+                    } else {
+                        // inside the ring: jump to its right side
+                        ix = ix.max(qx + r);
+                    }
+                }
+            }
+        }
+        best
+    }
+}
+
 /// Nearest-first boustrophedon tour over all cells, starting from `start`.
 pub fn tour(cells: &[SweepCell], start: P) -> Vec<Piece> {
     let mut done = vec![false; cells.len()];
     let mut at = start;
     let mut out = Vec::new();
+    let mut corners = Corners::new(
+        cells
+            .iter()
+            .enumerate()
+            .filter(|(_, cell)| !cell.lanes.is_empty())
+            .flat_map(|(c, cell)| {
+                (0..4).filter_map(move |v| variant(cell, v).next().map(|first| (c, v, first.a)))
+            })
+            .collect(),
+    );
     for _ in 0..cells.len() {
-        let mut best: Option<(f64, usize, usize)> = None;
-        for (c, cell) in cells.iter().enumerate() {
-            if done[c] || cell.lanes.is_empty() {
-                continue;
-            }
-            for v in 0..4 {
-                if let Some(first) = variant(cell, v).next() {
-                    let d = dist(at, first.a);
-                    if best.is_none_or(|b| d < b.0) {
-                        best = Some((d, c, v));
-                    }
-                }
-            }
-        }
-        let Some((_, c, v)) = best else { break };
+        let Some((_, c, v)) = corners.nearest(at, &done) else {
+            break;
+        };
         done[c] = true;
         out.extend(variant(&cells[c], v));
         if let Some(last) = out.last() {
@@ -134,6 +247,75 @@ pub fn split(tour: &[Piece], n: usize) -> Vec<Vec<Piece>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::plan::scenes::Rng;
+
+    /// The tour as it was: every remaining corner compared at every step, O(C²).
+    fn tour_all_pairs(cells: &[SweepCell], start: P) -> Vec<Piece> {
+        let mut done = vec![false; cells.len()];
+        let mut at = start;
+        let mut out = Vec::new();
+        for _ in 0..cells.len() {
+            let mut best: Option<(f64, usize, usize)> = None;
+            for (c, cell) in cells.iter().enumerate() {
+                if done[c] || cell.lanes.is_empty() {
+                    continue;
+                }
+                for v in 0..4 {
+                    if let Some(first) = variant(cell, v).next() {
+                        let d = dist(at, first.a);
+                        if best.is_none_or(|b| d < b.0) {
+                            best = Some((d, c, v));
+                        }
+                    }
+                }
+            }
+            let Some((_, c, v)) = best else { break };
+            done[c] = true;
+            out.extend(variant(&cells[c], v));
+            if let Some(last) = out.last() {
+                at = last.b;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn grid_tour_equals_the_all_pairs_tour() {
+        for seed in 0..200u64 {
+            let mut rng = Rng(seed);
+            let n = 1 + (rng.next_u64() % 60) as usize;
+            // some scenes on a coarse grid, where equal distances (ties) are common
+            let coarse = seed % 3 == 0;
+            let pt = |rng: &mut Rng| {
+                if coarse {
+                    [(rng.next_u64() % 5) as f64, (rng.next_u64() % 5) as f64]
+                } else {
+                    [rng.range(-100.0, 100.0), rng.range(-100.0, 100.0)]
+                }
+            };
+            let cells: Vec<SweepCell> = (0..n)
+                .map(|c| {
+                    let k = (rng.next_u64() % 4) as usize; // 0: a cell without lanes
+                    let lanes: Vec<[P; 2]> = (0..k).map(|_| [pt(&mut rng), pt(&mut rng)]).collect();
+                    SweepCell {
+                        region: c % 3,
+                        lane_mass_kg: vec![1.0; lanes.len()],
+                        lanes,
+                    }
+                })
+                .collect();
+            let start = if seed % 2 == 0 {
+                [-500.0, 30.0]
+            } else {
+                pt(&mut rng)
+            };
+            assert_eq!(
+                tour(&cells, start),
+                tour_all_pairs(&cells, start),
+                "seed {seed}"
+            );
+        }
+    }
 
     #[test]
     fn split_cuts_inside_lanes_by_mass() {
