@@ -56,10 +56,10 @@ impl utoipa::ToSchema for PointSchema {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Region {
-    /// outer ring, `[x, y]` [m], either orientation, closing point optional; at most 20 000
-    /// points per ring (holes too), 20 000 per region with its holes, 50 000 per map (the
+    /// outer ring, `[x, y]` [m], either orientation, closing point optional; at most 5 000
+    /// points per ring (holes too), 5 000 per region with its holes, 10 000 per map (the
     /// planner's vertex limits, docs/planner.md)
-    #[schema(value_type = Vec<PointSchema>, max_items = 20000)]
+    #[schema(value_type = Vec<PointSchema>, max_items = 5000)]
     pub polygon: Vec<Waypoint>,
     /// rings that hold no trash and must not be crossed by lanes (islands, moored boats) [m]
     #[serde(default, skip_serializing_if = "Vec::is_empty")]

@@ -4,7 +4,8 @@
 //!
 //! Three outlines of radius 300 m, 0.05 kg/m², three default robots: `circle` (a regular N-gon),
 //! `wavy` (16 smooth lobes) and `star` (random radii in [0.55 r, r], `scenes::star`, the jagged
-//! worst case). For each: the validation alone (`validate::map`) and the whole planner
+//! worst case), and `two stars` (two such regions of N/2 vertices each: the worst map at the map
+//! limit). For each: the validation alone (`validate::map`) and the whole planner
 //! (`plan_detailed`, validation included), the median of 3 runs (1 run above 1 s). The vertex
 //! limits are lifted (`Limits::NONE`) so that the curve can be drawn past them. A shape stops
 //! growing N once one figure exceeds `--max-s` (default 30 s).
@@ -48,15 +49,32 @@ fn main() {
     }
     println!("| shape | vertices | validate [ms] | plan [ms] | runs | lanes |");
     println!("|---|---|---|---|---|---|");
-    for shape in ["circle", "wavy", "star"] {
+    for shape in ["circle", "wavy", "star", "two stars"] {
         for &n in &ns {
             let polygon = match shape {
                 "circle" => scenes::circle([0.0, 0.0], 300.0, n),
                 "wavy" => scenes::wavy([0.0, 0.0], 300.0, n, 16),
                 _ => scenes::star(&mut scenes::Rng(7), [0.0, 0.0], n, 165.0, 300.0),
             };
+            let mut map = scenes::one_region(polygon);
+            if shape == "two stars" {
+                // the worst case at the map limit: two jagged regions of n/2 vertices side by side
+                map.regions = (0..2)
+                    .map(|i| skimmer_proto::Region {
+                        polygon: scenes::star(
+                            &mut scenes::Rng(7 + i),
+                            [700.0 * i as f64, 0.0],
+                            n / 2,
+                            165.0,
+                            300.0,
+                        ),
+                        holes: vec![],
+                        density_kg_per_m2: 0.05,
+                    })
+                    .collect();
+            }
             let req = PlanRequest {
-                map: scenes::one_region(polygon),
+                map,
                 fleet: Fleet::default(),
                 params: PlannerParams::default(),
             };

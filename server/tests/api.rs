@@ -682,8 +682,9 @@ async fn a_200000_vertex_polygon_on_the_open_plan_route_is_refused_within_2_s() 
     assert_eq!(s, 422, "{e}");
     assert_eq!(e["error"]["code"], "invalid_input", "{e}");
     let m = e["error"]["message"].as_str().unwrap();
+    let limit = skimmer_server::plan::validate::MAX_MAP_VERTICES;
     assert!(
-        m.contains("200000 vertices") && m.contains("limit of 50000 per map"),
+        m.contains("200000 vertices") && m.contains(&format!("limit of {limit} per map")),
         "{m}"
     );
     // the same through the mission route, which stores nothing

@@ -467,3 +467,64 @@ fn sweep_finds_touching_and_pinched_rings() {
     let inner = [[1.0, 1.0], [3.0, 1.0], [2.0, 3.0]];
     assert_eq!(first_meeting(&[&sq, &inner]), None);
 }
+
+#[test]
+fn vertex_limits_name_the_limit_and_the_count() {
+    use skimmer_server::plan::scenes::{circle, one_region};
+    use skimmer_server::plan::validate::{
+        MAX_MAP_VERTICES, MAX_REGION_VERTICES, MAX_RING_VERTICES,
+    };
+    let err = |m: &TrashMap| {
+        plan_map(m, &Fleet::default(), PlannerParams::default())
+            .unwrap_err()
+            .to_string()
+    };
+    // at the ring limit: planned
+    let m = one_region(circle([0.0, 0.0], 100.0, MAX_RING_VERTICES));
+    assert!(plan_map(&m, &Fleet::default(), PlannerParams::default()).is_ok());
+    let n = MAX_RING_VERTICES + 1;
+    let m = one_region(circle([0.0, 0.0], 100.0, n));
+    assert_eq!(
+        err(&m),
+        format!(
+            "regions[0]: has {n} vertices, more than the limit of {MAX_RING_VERTICES} per ring"
+        )
+    );
+    // a hole over the ring limit is named
+    let mut m = one_region(circle([0.0, 0.0], 100.0, 8));
+    m.regions[0].holes = vec![circle([0.0, 0.0], 10.0, 3), circle([0.0, 0.0], 10.0, n)];
+    assert_eq!(
+        err(&m),
+        format!(
+            "regions[0].holes[1]: has {n} vertices, more than the limit of {MAX_RING_VERTICES} per ring"
+        )
+    );
+    // outline and holes within the ring limit, over the region's
+    let mut m = one_region(circle([0.0, 0.0], 100.0, MAX_REGION_VERTICES / 2 + 1));
+    m.regions[0].holes = vec![circle([0.0, 0.0], 10.0, MAX_REGION_VERTICES / 2)];
+    let total = MAX_REGION_VERTICES + 1;
+    assert_eq!(
+        err(&m),
+        format!(
+            "regions[0]: has {total} vertices, more than the limit of {MAX_REGION_VERTICES} per region (outline and holes)"
+        )
+    );
+    // regions within their limits, the map over its own
+    let per = MAX_REGION_VERTICES;
+    let k = MAX_MAP_VERTICES / per + 1;
+    let mut m = one_region(circle([0.0, 0.0], 100.0, per));
+    m.regions = (0..k)
+        .map(|i| Region {
+            polygon: circle([300.0 * i as f64, 0.0], 100.0, per),
+            holes: vec![],
+            density_kg_per_m2: 0.05,
+        })
+        .collect();
+    assert_eq!(
+        err(&m),
+        format!(
+            "regions: has {} vertices, more than the limit of {MAX_MAP_VERTICES} per map",
+            k * per
+        )
+    );
+}

@@ -35,14 +35,17 @@ fn in_box(p: P, b: &[f64; 4]) -> bool {
 pub const MAX_AREA_M2: f64 = 100e6;
 
 /// Most vertices of one ring (a polygon's outline or one hole), as sent (closing point included).
-pub const MAX_RING_VERTICES: usize = 20_000;
+/// The planner's worst case, a jagged outline whose every vertex is a critical point of the
+/// decomposition (`plan_scaling`'s `star`), takes about 0.3 s at 5 000 vertices and grows with
+/// the square of the count; smooth outlines of 100 000 vertices plan in about a second.
+pub const MAX_RING_VERTICES: usize = 5_000;
 /// Most vertices of one region: its outline and all its holes.
-pub const MAX_REGION_VERTICES: usize = 20_000;
-/// Most vertices of a whole map (every region, every hole).
-pub const MAX_MAP_VERTICES: usize = 50_000;
+pub const MAX_REGION_VERTICES: usize = 5_000;
+/// Most vertices of a whole map (every region, every hole): two worst-case regions, about 0.6 s.
+pub const MAX_MAP_VERTICES: usize = 10_000;
 
 /// Bounds on the input's size, checked before any geometry: they bound the planner's work
-/// (docs/planner.md, "Limits").
+/// (docs/planner.md, "Bounded work").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Limits {
     /// most vertices per ring
@@ -167,12 +170,6 @@ pub fn map_with(
     )?;
     for (i, r) in m.regions.iter().enumerate() {
         let at = label(i);
-        within(
-            &at,
-            "region (outline and holes)",
-            sizes[i],
-            limits.region_vertices,
-        )?;
         within(&at, "ring", r.polygon.len(), limits.ring_vertices)?;
         for (k, h) in r.holes.iter().enumerate() {
             within(
@@ -182,6 +179,12 @@ pub fn map_with(
                 limits.ring_vertices,
             )?;
         }
+        within(
+            &at,
+            "region (outline and holes)",
+            sizes[i],
+            limits.region_vertices,
+        )?;
     }
     if !m.mothership.iter().all(|v| v.is_finite()) {
         return Err(PlanError::invalid(
