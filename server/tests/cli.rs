@@ -68,4 +68,10 @@ fn no_subcommand_is_the_server_and_its_bad_options_fail_before_it_starts() {
         "{err}"
     );
     assert!(String::from_utf8_lossy(&out.stdout).is_empty());
+    // the plan cap is at least 1
+    let out = mothership(&["--port", "0", "--max-concurrent-plans", "0"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--max-concurrent-plans"), "{err}");
+    assert!(String::from_utf8_lossy(&out.stdout).is_empty());
 }
