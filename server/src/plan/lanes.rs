@@ -81,36 +81,74 @@ pub fn cell_lanes(ring: &[P], phi: f64, w: f64, holes: &[&[P]]) -> CellLanes {
     let m = r.len();
     let mut out = CellLanes::default();
     let mut xs = Vec::new();
-    for k in 0..n {
-        let y = ymid + (k as f64 - 0.5 * (n as f64 - 1.0)) * w;
-        let (b0, b1) = (y - half, y + half);
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for i in 0..m {
-            let (a, b) = (r[i], r[(i + 1) % m]);
-            if a[1] >= b0 && a[1] <= b1 {
-                lo = lo.min(a[0]);
-                hi = hi.max(a[0]);
-            }
-            for yl in [b0, b1] {
+    // band k is [b0[k], b1[k]] around lane y[k]; both ends grow with k (exactly: the same
+    // expression of a growing k), so the bands that hold a vertex, or whose end an edge crosses,
+    // are a run found by binary search: O((m + n) log n) for the cell, not O(m·n)
+    let y_of = |k: usize| ymid + (k as f64 - 0.5 * (n as f64 - 1.0)) * w;
+    let b0: Vec<f64> = (0..n).map(|k| y_of(k) - half).collect();
+    let b1: Vec<f64> = (0..n).map(|k| y_of(k) + half).collect();
+    let mut lo_k = vec![f64::INFINITY; n];
+    let mut hi_k = vec![f64::NEG_INFINITY; n];
+    for i in 0..m {
+        let (a, b) = (r[i], r[(i + 1) % m]);
+        // the vertex a in every band that holds it
+        let first = b1.partition_point(|&v| v < a[1]);
+        let end = b0.partition_point(|&v| v <= a[1]);
+        for k in first..end.max(first) {
+            lo_k[k] = lo_k[k].min(a[0]);
+            hi_k[k] = hi_k[k].max(a[0]);
+        }
+        // the edge's crossings of the band ends strictly between its end heights
+        let (e0, e1) = (a[1].min(b[1]), a[1].max(b[1]));
+        for ends in [&b0, &b1] {
+            let first = ends.partition_point(|&v| v <= e0);
+            let end = ends.partition_point(|&v| v < e1);
+            for k in first..end.max(first) {
+                let yl = ends[k];
                 if (a[1] - yl) * (b[1] - yl) < 0.0 {
                     let x = a[0] + (yl - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
-                    lo = lo.min(x);
-                    hi = hi.max(x);
+                    lo_k[k] = lo_k[k].min(x);
+                    hi_k[k] = hi_k[k].max(x);
                 }
             }
         }
+    }
+    // with holes: the cell's crossings of each lane line (min and max), by the same search, and
+    // the holes' heights, so that a lane looks only at the holes it meets
+    let mut c0_k = vec![f64::INFINITY; if hs.is_empty() { 0 } else { n }];
+    let mut c1_k = vec![f64::NEG_INFINITY; c0_k.len()];
+    if !hs.is_empty() {
+        let ys: Vec<f64> = (0..n).map(y_of).collect();
+        for i in 0..m {
+            let (a, b) = (r[i], r[(i + 1) % m]);
+            let first = ys.partition_point(|&v| v < a[1].min(b[1]));
+            let end = ys.partition_point(|&v| v <= a[1].max(b[1]));
+            for k in first..end.max(first) {
+                let y = ys[k];
+                if (a[1] > y) != (b[1] > y) {
+                    let x = a[0] + (y - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
+                    c0_k[k] = c0_k[k].min(x);
+                    c1_k[k] = c1_k[k].max(x);
+                }
+            }
+        }
+    }
+    let h_span: Vec<(f64, f64)> = hs.iter().map(|h| extent_y(h, 0.0)).collect();
+    for k in 0..n {
+        let y = y_of(k);
+        let (mut lo, mut hi) = (lo_k[k], hi_k[k]);
         if lo > hi || lo.is_nan() {
             continue;
         }
         let (elo, ehi) = (lo, hi);
         if !hs.is_empty() {
             // the cell's own interval on the lane line is hole-free; keep the piece around it
-            xs.clear();
-            crossings(&r, y, &mut xs);
-            let c0 = xs.iter().copied().fold(f64::INFINITY, f64::min);
-            let c1 = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let (c0, c1) = (c0_k[k], c1_k[k]);
             if c0 <= c1 {
-                for h in &hs {
+                for (h, &(h0, h1)) in hs.iter().zip(&h_span) {
+                    if y < h0 || y > h1 {
+                        continue; // no crossing
+                    }
                     xs.clear();
                     crossings(h, y, &mut xs);
                     xs.sort_by(f64::total_cmp);
