@@ -36,12 +36,12 @@ pub const MAX_AREA_M2: f64 = 100e6;
 
 /// Most vertices of one ring (a polygon's outline or one hole), as sent (closing point included).
 /// The planner's worst case, a jagged outline whose every vertex is a critical point of the
-/// decomposition (`plan_scaling`'s `star`), takes about 0.3 s at 5 000 vertices and grows with
-/// the square of the count; smooth outlines of 100 000 vertices plan in about a second.
+/// decomposition (`plan_scaling`'s `star`), takes about 0.2 s at 5 000 vertices and grows with
+/// the square of the count; smooth outlines of 100 000 vertices plan in under a second.
 pub const MAX_RING_VERTICES: usize = 5_000;
 /// Most vertices of one region: its outline and all its holes.
 pub const MAX_REGION_VERTICES: usize = 5_000;
-/// Most vertices of a whole map (every region, every hole): two worst-case regions, about 0.6 s.
+/// Most vertices of a whole map (every region, every hole): two worst-case regions, about 0.4 s.
 pub const MAX_MAP_VERTICES: usize = 10_000;
 
 /// Bounds on the input's size, checked before any geometry: they bound the planner's work
