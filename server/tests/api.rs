@@ -745,20 +745,32 @@ async fn plans_past_the_cap_get_503_busy_with_retry_after() {
     assert_eq!(s, 200, "{p}");
     assert_eq!(slots.available_permits(), 1, "the slot is given back");
 
-    // K + 1 = 2 slow plans at once (a 1 km² square at a 5 cm swath: 20 000 lanes): one is
-    // planned, the other is refused at once
-    let slow = json!({"map": {"frame": "local", "mothership": [-10, 0],
-        "regions": [{"polygon": [[0, 0], [1000, 0], [1000, 1000], [0, 1000]], "density_kg_per_m2": 0.0001}]},
-        "fleet": [{"id": "r1", "intake_width_m": 0.05}]});
+    // K + 1 = 2 slow plans (a jagged 3 000-vertex outline: about 1 s in a debug build): the
+    // second, sent while the first holds the slot, is refused at once; the first is planned
+    let mut rng = skimmer_server::plan::scenes::Rng(7);
+    let star = skimmer_server::plan::scenes::star(&mut rng, [0.0, 0.0], 3000, 165.0, 300.0);
+    let slow = json!({"map": {"frame": "local", "mothership": [-350, 0],
+        "regions": [{"polygon": star, "density_kg_per_m2": 0.05}]}});
     let send = || t.http.post(t.url("/plan")).json(&slow).send();
     let t0 = Instant::now();
-    let (a, b) = tokio::join!(send(), send());
-    let (a, b) = (a.unwrap(), b.unwrap());
-    let mut codes = [a.status().as_u16(), b.status().as_u16()];
-    codes.sort_unstable();
-    assert_eq!(codes, [200, 503], "after {:?}", t0.elapsed());
-    let refused = if a.status() == 503 { &a } else { &b };
-    assert_eq!(busy(refused).as_deref(), Some("1"));
+    let first = tokio::spawn(send());
+    while slots.available_permits() > 0 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "the first plan never started"
+        );
+        tokio::time::sleep(Duration::from_millis(1)).await;
+    }
+    let second = send().await.unwrap();
+    assert_eq!(second.status().as_u16(), 503);
+    assert_eq!(busy(&second).as_deref(), Some("1"));
+    let refused_after = t0.elapsed();
+    let first = first.await.unwrap().unwrap();
+    assert_eq!(first.status().as_u16(), 200);
+    eprintln!(
+        "FIGURE busy answer after {refused_after:?}, the slow plan after {:?}",
+        t0.elapsed()
+    );
     assert_eq!(slots.available_permits(), 1);
     t.stop().await;
 }
