@@ -56,7 +56,12 @@ impl utoipa::PartialSchema for PointSchema {
     }
 }
 
-/// A ring `[[x, y], ...]` [m] (the OpenAPI form of a polygon or hole): at least 3 points.
+/// Most points in one ring (an outline or a hole): the planner refuses more (422), and the OpenAPI
+/// document says so.
+pub const MAX_RING_VERTICES: usize = 5_000;
+
+/// A ring `[[x, y], ...]` [m] (the OpenAPI form of a polygon or hole): 3 to
+/// [`MAX_RING_VERTICES`] points.
 /// That they are distinct, span an area and do not cross is checked by the planner (422).
 #[derive(Debug)]
 pub struct RingSchema;
@@ -67,6 +72,7 @@ impl utoipa::PartialSchema for RingSchema {
         ArrayBuilder::new()
             .items(utoipa::openapi::Ref::from_schema_name("Point"))
             .min_items(Some(3))
+            .max_items(Some(MAX_RING_VERTICES))
             .description(Some(
                 "a simple ring of at least 3 distinct points, `[x, y]` [m], either orientation, \
                  closing point optional",
@@ -91,7 +97,9 @@ impl utoipa::ToSchema for PointSchema {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Region {
-    /// outer ring, `[x, y]` [m], either orientation, closing point optional
+    /// outer ring, `[x, y]` [m], either orientation, closing point optional; at most
+    /// [`MAX_RING_VERTICES`] points per ring (holes too), and the planner's limits per region and
+    /// map (docs/planner.md)
     #[schema(value_type = RingSchema)]
     pub polygon: Vec<Waypoint>,
     /// rings that hold no trash and must not be crossed by lanes (islands, moored boats) [m]

@@ -38,6 +38,8 @@ pub struct ServerConfig {
     pub worker_args: Vec<String>,
     /// what the store keeps
     pub retention: crate::store::Retention,
+    /// most plans computed at once (`AppConfig::max_concurrent_plans`)
+    pub max_concurrent_plans: usize,
 }
 
 /// The mothership's robots: `r1`…`rN` with the default spec.
@@ -94,6 +96,7 @@ pub async fn run(
         .context("fleet start")??;
     let mut app_config = AppConfig::new(config.token.clone(), config.db_path.clone());
     app_config.retention = config.retention;
+    app_config.max_concurrent_plans = config.max_concurrent_plans;
     let (router, app) = app::build(app_config, handle.clone(), mission_events).await?;
     let url = format!("http://{addr}/");
     tracing::info!(%url, robots = config.robots, "mothership up");

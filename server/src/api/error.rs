@@ -10,7 +10,10 @@
 //! - 413 `payload_too_large`: the body is over the limit;
 //! - 422 `invalid_body`: JSON of the wrong shape (wrong type, unknown or missing field);
 //! - 422 `invalid_input`: well-formed but out of range (the planner's validation, unknown robots);
-//! - 500 `internal` / 503 `unavailable`: the store or the fleet failed — never caused by input.
+//! - 500 `internal` / 503 `unavailable`: the store or the fleet failed — never caused by input;
+//! - 503 `storage_unavailable`: a durable write (a mission, a cancel) while the store cannot
+//!   write (a full disk); nothing changed;
+//! - 503 `busy` with `Retry-After`: every plan slot is taken (`--max-concurrent-plans`).
 //!
 //! The errors of the mission manager, the store, the fleet and the planner convert into these
 //! (`From`), so handlers use `?`.
@@ -49,7 +52,8 @@ pub struct ErrorBody {
 #[derive(Debug, Serialize, utoipa::ToSchema)]
 pub struct ErrorDetail {
     /// `bad_json`, `unauthorized`, `not_found`, `method_not_allowed`, `conflict`,
-    /// `payload_too_large`, `invalid_body`, `invalid_input`, `internal`, `unavailable`
+    /// `payload_too_large`, `invalid_body`, `invalid_input`, `internal`, `unavailable`,
+    /// `storage_unavailable`, `busy`
     pub code: String,
     /// human-readable explanation
     pub message: String,

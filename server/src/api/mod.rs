@@ -66,6 +66,8 @@ pub struct AppState {
     pub ws_send_timeout: Duration,
     /// the store's failures and backlog
     pub store_health: Arc<crate::store::StoreHealth>,
+    /// one permit per plan that may run at once (`POST /plan` and `POST /missions` share them)
+    pub plan_slots: Arc<tokio::sync::Semaphore>,
 }
 
 /// The routes with their OpenAPI document.

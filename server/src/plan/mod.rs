@@ -24,7 +24,7 @@ use skimmer_proto::{
 };
 
 pub use error::{PlanError, Problem};
-use geometry::{dist, extent_y, hull_directions};
+use geometry::{dist, extent_y, hull_widths};
 use split::{Piece, SweepCell};
 
 /// Limit on the number of lanes of one plan.
@@ -61,10 +61,9 @@ pub fn plan_map(map: &TrashMap, fleet: &Fleet, params: PlannerParams) -> Result<
 /// Lane direction of a region [rad]: along the hull edge of minimum width (fewest lanes).
 fn region_direction(outer: &[geometry::P]) -> f64 {
     let mut best = (f64::INFINITY, 0.0);
-    for phi in hull_directions(outer) {
-        let (lo, hi) = extent_y(outer, phi);
-        if hi - lo < best.0 - 1e-9 {
-            best = (hi - lo, phi);
+    for (phi, width) in hull_widths(outer) {
+        if width < best.0 - 1e-9 {
+            best = (width, phi);
         }
     }
     best.1
@@ -114,12 +113,21 @@ pub fn swath_m(fleet: &skimmer_proto::Fleet) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-/// Plans a request; `label(i)` names region `i` in errors.
+/// Plans a request within the default [`validate::Limits`]; `label(i)` names region `i` in errors.
 pub fn plan_detailed(
     req: &PlanRequest,
     label: &dyn Fn(usize) -> String,
 ) -> Result<Planned, PlanError> {
-    let regions = validate::map(&req.map, label)?;
+    plan_with(req, label, &validate::Limits::DEFAULT)
+}
+
+/// Plans a request within `limits`.
+pub fn plan_with(
+    req: &PlanRequest,
+    label: &dyn Fn(usize) -> String,
+    limits: &validate::Limits,
+) -> Result<Planned, PlanError> {
+    let regions = validate::map_with(&req.map, label, limits)?;
     validate::fleet(&req.fleet)?;
     validate::params(&req.params)?;
     let robots = &req.fleet.robots;
