@@ -5,7 +5,7 @@
 //! // … start the fleet backend with `backend` …
 //! let (router, app) = app::build(config, handle, mission_events).await?;
 //! let listener = tokio::net::TcpListener::bind("127.0.0.1:8080").await?;
-//! app::serve(listener, router, shutdown_signal).await?;
+//! app::serve(listener, router, app.serving(), shutdown_signal).await?;
 //! app.shutdown().await;
 //! ```
 
@@ -20,6 +20,7 @@ use tokio::task::JoinHandle;
 
 use crate::api::{self, AppState, metrics::Metrics, telemetry::Hub};
 use crate::fleet::{FleetEvent, FleetHandle};
+use crate::http::HttpLimits;
 use crate::mission::{MissionConfig, Missions};
 use crate::store::Store;
 
@@ -36,6 +37,8 @@ pub struct AppConfig {
     pub ws_send_timeout: Duration,
     /// mission manager tuning
     pub mission: MissionConfig,
+    /// timeouts and limits on slow and many clients (see [`crate::http`])
+    pub http: HttpLimits,
 }
 
 impl AppConfig {
@@ -47,6 +50,7 @@ impl AppConfig {
             body_limit_bytes: api::error::DEFAULT_BODY_LIMIT_BYTES,
             ws_send_timeout: Duration::from_secs(10),
             mission: MissionConfig::default(),
+            http: HttpLimits::default(),
         }
     }
 }
@@ -60,9 +64,27 @@ pub struct App {
     pub store: Store,
     manager: JoinHandle<()>,
     stop: watch::Sender<bool>,
+    http: HttpLimits,
+}
+
+/// What [`serve`] needs of the app: its limits and its counters.
+#[derive(Debug, Clone)]
+pub struct Serving {
+    /// timeouts and limits
+    pub limits: HttpLimits,
+    /// where the connection counters go
+    pub metrics: Arc<Metrics>,
 }
 
 impl App {
+    /// The limits and counters to serve this app's router with.
+    pub fn serving(&self) -> Serving {
+        Serving {
+            limits: self.http.clone(),
+            metrics: Arc::clone(&self.state.metrics),
+        }
+    }
+
     /// Stops the mission manager (its last progress is written) and closes the store.
     pub async fn shutdown(self) {
         let _ = self.stop.send(true);
@@ -79,6 +101,10 @@ pub async fn build(
     mission_events: mpsc::UnboundedReceiver<FleetEvent>,
 ) -> anyhow::Result<(axum::Router, App)> {
     anyhow::ensure!(!config.token.is_empty(), "the API token must not be empty");
+    anyhow::ensure!(
+        config.http.max_connections >= 1 && config.http.max_ws_clients >= 1,
+        "the connection and WebSocket client limits must be at least 1"
+    );
     let store = Store::open(&config.db_path)
         .with_context(|| format!("opening the store {}", config.db_path.display()))?;
     let missions = Missions::load(store.clone(), fleet.clone(), config.mission.clone())
@@ -101,8 +127,15 @@ pub async fn build(
         hub,
         openapi_json,
         ws_send_timeout: config.ws_send_timeout,
+        ws_slots: api::telemetry::WsSlots::new(config.http.max_ws_clients),
     };
-    let router = api::router(state.clone(), config.body_limit_bytes).merge(crate::web::router());
+    let body_timeout = api::error::BodyTimeout {
+        timeout: config.http.body_read_timeout,
+        metrics: Arc::clone(&state.metrics),
+    };
+    let router = api::router(state.clone(), config.body_limit_bytes)
+        .layer(axum::Extension(body_timeout))
+        .merge(crate::web::router());
     Ok((
         router,
         App {
@@ -110,18 +143,20 @@ pub async fn build(
             store,
             manager,
             stop,
+            http: config.http,
         },
     ))
 }
 
-/// Serves `router` on `listener` until `shutdown` completes (then open connections finish).
+/// Serves `router` on `listener` with the app's limits ([`App::serving`]) until `shutdown`
+/// completes (then requests in flight finish; see [`crate::http`]).
 pub async fn serve(
     listener: tokio::net::TcpListener,
     router: axum::Router,
+    serving: Serving,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<()> {
-    axum::serve(listener, router)
-        .with_graceful_shutdown(shutdown)
+    crate::http::serve(listener, router, serving.limits, serving.metrics, shutdown)
         .await
         .context("serving the API")
 }

@@ -66,6 +66,41 @@ pub struct ServeArgs {
     /// an extra argument for every worker, e.g. --worker-arg=--link-return-after-s=60 (repeatable)
     #[arg(long = "worker-arg", allow_hyphen_values = true)]
     pub worker_args: Vec<String>,
+    /// a request head must be complete within this long of the server waiting for it [s]
+    #[arg(long, default_value_t = crate::http::DEFAULT_HEADER_READ_TIMEOUT.as_secs_f64(), value_parser = seconds)]
+    pub header_read_timeout_s: f64,
+    /// a request body must arrive whole within this long of its handler reading it, else 408 [s]
+    #[arg(long, default_value_t = crate::http::DEFAULT_BODY_READ_TIMEOUT.as_secs_f64(), value_parser = seconds)]
+    pub body_read_timeout_s: f64,
+    /// a connection with no request in a handler and no byte moving for this long is closed [s]
+    #[arg(long, default_value_t = crate::http::DEFAULT_IDLE_TIMEOUT.as_secs_f64(), value_parser = seconds)]
+    pub idle_timeout_s: f64,
+    /// open connections at most (WebSockets included); past it new ones are closed at once
+    #[arg(long, default_value_t = crate::http::DEFAULT_MAX_CONNECTIONS, value_parser = at_least_one)]
+    pub max_connections: usize,
+    /// WebSocket telemetry clients at most; past it 503 before the upgrade
+    #[arg(long, default_value_t = crate::http::DEFAULT_MAX_WS_CLIENTS, value_parser = at_least_one)]
+    pub max_ws_clients: usize,
+}
+
+/// A timeout in seconds: finite, > 0, at most a day.
+fn seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
+    if v.is_finite() && v > 0.0 && v <= 86_400.0 {
+        Ok(v)
+    } else {
+        Err(format!(
+            "must be a number of seconds in (0, 86400], got {s}"
+        ))
+    }
+}
+
+/// A limit: an integer ≥ 1.
+fn at_least_one(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err(format!("must be an integer ≥ 1, got {s}")),
+    }
 }
 
 /// Subcommands.
@@ -161,6 +196,13 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         mothership: [0.0, 0.0],
         demo: args.demo,
         worker_args: args.worker_args,
+        http: crate::http::HttpLimits {
+            header_read_timeout: std::time::Duration::from_secs_f64(args.header_read_timeout_s),
+            body_read_timeout: std::time::Duration::from_secs_f64(args.body_read_timeout_s),
+            idle_timeout: std::time::Duration::from_secs_f64(args.idle_timeout_s),
+            max_connections: args.max_connections,
+            max_ws_clients: args.max_ws_clients,
+        },
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

@@ -6,6 +6,7 @@ pub mod api;
 pub mod app;
 pub mod cli;
 pub mod fleet;
+pub mod http;
 pub mod ids;
 pub mod mission;
 pub mod plan;

@@ -36,6 +36,8 @@ pub struct ServerConfig {
     pub demo: bool,
     /// extra arguments passed to every worker
     pub worker_args: Vec<String>,
+    /// timeouts and limits on slow and many clients
+    pub http: crate::http::HttpLimits,
 }
 
 /// The mothership's robots: `r1`…`rN` with the default spec.
@@ -90,12 +92,9 @@ pub async fn run(
     let fleet = tokio::task::spawn_blocking(move || fleet_shm::spawn(fleet_cfg, backend))
         .await
         .context("fleet start")??;
-    let (router, app) = app::build(
-        AppConfig::new(config.token.clone(), config.db_path.clone()),
-        handle.clone(),
-        mission_events,
-    )
-    .await?;
+    let mut app_config = AppConfig::new(config.token.clone(), config.db_path.clone());
+    app_config.http = config.http.clone();
+    let (router, app) = app::build(app_config, handle.clone(), mission_events).await?;
     let url = format!("http://{addr}/");
     tracing::info!(%url, robots = config.robots, "mothership up");
     if config.demo {
@@ -128,7 +127,7 @@ pub async fn run(
             }
         });
     }
-    let served = app::serve(listener, router, shutdown).await;
+    let served = app::serve(listener, router, app.serving(), shutdown).await;
     app.shutdown().await;
     tokio::task::spawn_blocking(move || fleet.stop())
         .await

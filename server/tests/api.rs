@@ -16,6 +16,7 @@ const TOKEN: &str = "test-token-123";
 const HOME: [f64; 2] = [-5.0, 0.0];
 
 struct TestApp {
+    addr: std::net::SocketAddr,
     base: String,
     app: Option<App>,
     stop: Option<tokio::sync::oneshot::Sender<()>>,
@@ -32,10 +33,11 @@ impl TestApp {
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
         let addr = listener.local_addr().unwrap();
         let (tx, rx) = tokio::sync::oneshot::channel::<()>();
-        let server = tokio::spawn(app::serve(listener, router, async {
+        let server = tokio::spawn(app::serve(listener, router, app.serving(), async {
             let _ = rx.await;
         }));
         TestApp {
+            addr,
             base: format!("http://{addr}/api/v1"),
             app: Some(app),
             stop: Some(tx),
@@ -775,5 +777,256 @@ async fn a_slow_client_skips_frames_never_blocks_others_and_is_closed() {
         start.elapsed()
     );
     drop(slow);
+    t.stop().await;
+}
+
+/// A raw TCP connection that has sent `bytes`.
+async fn raw(addr: std::net::SocketAddr, bytes: &[u8]) -> tokio::net::TcpStream {
+    use tokio::io::AsyncWriteExt;
+    let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+    s.write_all(bytes).await.unwrap();
+    s
+}
+
+/// Reads until the server closes the connection (EOF or reset) or `limit` passes: what it
+/// sent, or `None` if the connection was still open.
+async fn closed_within(mut s: tokio::net::TcpStream, limit: Duration) -> Option<Vec<u8>> {
+    use tokio::io::AsyncReadExt;
+    let mut got = Vec::new();
+    let mut buf = [0u8; 4096];
+    let deadline = tokio::time::Instant::now() + limit;
+    loop {
+        match tokio::time::timeout_at(deadline, s.read(&mut buf)).await {
+            Err(_) => return None,
+            Ok(Ok(0) | Err(_)) => return Some(got),
+            Ok(Ok(n)) => got.extend_from_slice(&buf[..n]),
+        }
+    }
+}
+
+/// One GET on a raw keep-alive connection: the status line's code, within 5 s.
+async fn raw_get(s: &mut tokio::net::TcpStream, path: &str) -> Option<u16> {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let req = format!("GET {path} HTTP/1.1\r\nhost: x\r\n\r\n");
+    s.write_all(req.as_bytes()).await.ok()?;
+    let mut got = Vec::new();
+    let mut buf = [0u8; 4096];
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(5);
+    // the head, then Content-Length bytes of body
+    loop {
+        let n = tokio::time::timeout_at(deadline, s.read(&mut buf))
+            .await
+            .ok()?
+            .ok()?;
+        if n == 0 {
+            return None;
+        }
+        got.extend_from_slice(&buf[..n]);
+        let text = String::from_utf8_lossy(&got);
+        if let Some(end) = text.find("\r\n\r\n") {
+            let len: usize = text[..end]
+                .lines()
+                .find_map(|l| {
+                    let (k, v) = l.split_once(':')?;
+                    k.eq_ignore_ascii_case("content-length")
+                        .then(|| v.trim().parse().ok())?
+                })
+                .unwrap_or(0);
+            if got.len() >= end + 4 + len {
+                return text.get(9..12)?.parse().ok();
+            }
+        }
+    }
+}
+
+fn slow_limits() -> skimmer_server::http::HttpLimits {
+    skimmer_server::http::HttpLimits {
+        header_read_timeout: Duration::from_millis(1500),
+        body_read_timeout: Duration::from_millis(1000),
+        idle_timeout: Duration::from_millis(1000),
+        max_connections: 64,
+        max_ws_clients: 64,
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn slow_clients_are_closed_within_the_timeouts() {
+    let mut fake = fake_fleet::start(3, HOME, 30.0, true);
+    let mut c = config("slowloris");
+    c.http = slow_limits();
+    let t = TestApp::start(c, &mut fake).await;
+    let t0 = Instant::now();
+    // 20 request heads promising 100 kB and sending nothing of it, on an open and a token route
+    let mut promised = Vec::new();
+    for i in 0..20 {
+        let head = if i % 2 == 0 {
+            "POST /api/v1/plan HTTP/1.1\r\nhost: x\r\ncontent-type: application/json\r\n\
+             content-length: 100000\r\n\r\n"
+                .to_string()
+        } else {
+            format!(
+                "POST /api/v1/missions HTTP/1.1\r\nhost: x\r\ncontent-type: application/json\r\n\
+                 authorization: Bearer {TOKEN}\r\ncontent-length: 100000\r\n\r\n{{\"map\": "
+            )
+        };
+        promised.push(raw(t.addr, head.as_bytes()).await);
+    }
+    // 10 half request heads, then nothing
+    let mut half = Vec::new();
+    for _ in 0..10 {
+        half.push(raw(t.addr, b"GET /api/v1/robots HTTP/1.1\r\nhost: x\r\n").await);
+    }
+    // one head trickled a byte every 200 ms: never idle, never complete
+    let mut trickle = raw(t.addr, b"GET /api/v1/robots HTTP/1.1\r\nx-slow: ").await;
+    let trickler = tokio::spawn(async move {
+        use tokio::io::AsyncWriteExt;
+        let start = Instant::now();
+        for _ in 0..50 {
+            tokio::time::sleep(Duration::from_millis(200)).await;
+            if trickle.write_all(b"a").await.is_err() {
+                return Some(start.elapsed());
+            }
+        }
+        None
+    });
+    // the server keeps serving meanwhile
+    let (s, _) = t.get("/robots").await;
+    assert_eq!(s, 200);
+
+    let limit = Duration::from_secs(6);
+    let waits = promised
+        .into_iter()
+        .map(|s| tokio::spawn(closed_within(s, limit)));
+    for (i, w) in waits.enumerate() {
+        let got = w.await.unwrap();
+        let got = got.unwrap_or_else(|| panic!("promised body {i}: still open after {limit:?}"));
+        let text = String::from_utf8_lossy(&got);
+        assert!(
+            text.starts_with("HTTP/1.1 408"),
+            "promised body {i}: {text}"
+        );
+        assert!(text.contains("request_timeout"), "{text}");
+    }
+    let promised_closed = t0.elapsed();
+    for (i, s) in half.into_iter().enumerate() {
+        let got = closed_within(s, limit).await;
+        assert!(got.is_some(), "half head {i}: still open after {limit:?}");
+    }
+    let trickled = trickler.await.unwrap();
+    let trickled = trickled.expect("the trickled head was still open after 10 s");
+    assert!(
+        trickled < Duration::from_secs(6),
+        "trickle closed after {trickled:?}"
+    );
+    assert!(metric(&t, "skimmer_http_body_timeouts_total").await >= 20.0);
+    assert!(metric(&t, "skimmer_http_connections_timed_out_total").await >= 11.0);
+    eprintln!(
+        "FIGURE 20 promised bodies answered 408 and closed {promised_closed:?} after opening \
+         (body timeout 1 s); 10 half heads closed (idle 1 s); trickled head closed after \
+         {trickled:?} (header timeout 1.5 s)"
+    );
+    t.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn past_the_connection_limit_new_connections_are_closed_at_once() {
+    let mut fake = fake_fleet::start(3, HOME, 30.0, true);
+    let mut c = config("connlimit");
+    c.http = skimmer_server::http::HttpLimits {
+        header_read_timeout: Duration::from_secs(30),
+        idle_timeout: Duration::from_secs(30),
+        max_connections: 8,
+        ..slow_limits()
+    };
+    let t = TestApp::start(c, &mut fake).await;
+    // one served keep-alive connection and 7 silent ones: the limit
+    let mut served = raw(t.addr, b"").await;
+    assert_eq!(raw_get(&mut served, "/api/v1/robots").await, Some(200));
+    let mut silent = Vec::new();
+    for _ in 0..7 {
+        silent.push(raw(t.addr, b"").await);
+    }
+    tokio::time::sleep(Duration::from_millis(200)).await; // all accepted
+    // past the limit: closed at once (with a 503 when it gets there first)
+    for i in 0..5 {
+        let start = Instant::now();
+        let s = raw(t.addr, b"GET /api/v1/robots HTTP/1.1\r\nhost: x\r\n\r\n").await;
+        let got = closed_within(s, Duration::from_secs(2))
+            .await
+            .unwrap_or_else(|| panic!("connection {i} past the limit still open after 2 s"));
+        let text = String::from_utf8_lossy(&got);
+        assert!(
+            text.is_empty() || text.starts_with("HTTP/1.1 503"),
+            "past the limit: {text}"
+        );
+        eprintln!("past the limit {i}: closed after {:?}", start.elapsed());
+    }
+    // the existing connection is still served
+    assert_eq!(raw_get(&mut served, "/api/v1/robots").await, Some(200));
+    // two silent ones leave: new connections are served again
+    drop(silent.drain(..2));
+    let start = Instant::now();
+    loop {
+        let mut s = raw(t.addr, b"").await;
+        if raw_get(&mut s, "/api/v1/robots").await == Some(200) {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "no slot freed 5 s after two clients left"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    drop(silent);
+    drop(served);
+    assert!(metric(&t, "skimmer_http_connections_refused_total").await >= 5.0);
+    t.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn past_the_websocket_limit_a_client_gets_503_before_the_upgrade() {
+    let mut fake = fake_fleet::start(3, HOME, 30.0, true);
+    let mut c = config("wslimit");
+    c.http.max_ws_clients = 3;
+    let t = TestApp::start(c, &mut fake).await;
+    let mut clients = Vec::new();
+    for _ in 0..3 {
+        let (ws, _) = tokio_tungstenite::connect_async(t.ws("?hz=5"))
+            .await
+            .unwrap();
+        clients.push(ws);
+    }
+    match tokio_tungstenite::connect_async(t.ws("?hz=5")).await {
+        Err(tokio_tungstenite::tungstenite::Error::Http(r)) => {
+            assert_eq!(r.status().as_u16(), 503);
+            assert_eq!(r.headers()["retry-after"], "1");
+            let body: Value = serde_json::from_slice(r.body().as_deref().unwrap()).unwrap();
+            assert_eq!(body["error"]["code"], "unavailable", "{body}");
+        }
+        other => panic!("the 4th client: {:?}", other.map(|_| ())),
+    }
+    assert_eq!(metric(&t, "skimmer_ws_clients_refused_total").await, 1.0);
+    // the three still get frames
+    for ws in &mut clients {
+        let got = tokio::time::timeout(Duration::from_secs(5), ws.next()).await;
+        assert!(matches!(got, Ok(Some(Ok(Message::Text(_))))), "{got:?}");
+    }
+    // one leaves: a new client is served
+    let mut gone = clients.pop().unwrap();
+    gone.close(None).await.unwrap();
+    drop(gone);
+    let start = Instant::now();
+    loop {
+        if let Ok((ws, _)) = tokio_tungstenite::connect_async(t.ws("?hz=5")).await {
+            clients.push(ws);
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "no WebSocket slot freed 5 s after a client left"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    drop(clients);
     t.stop().await;
 }

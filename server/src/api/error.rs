@@ -7,6 +7,8 @@
 //! - 404 `not_found`: no such route, mission or robot (a malformed id is an unknown one);
 //! - 405 `method_not_allowed`;
 //! - 409 `conflict`: the mission is already done or cancelled;
+//! - 408 `request_timeout`: the body did not arrive whole within the body read timeout (the
+//!   connection is closed after the answer);
 //! - 413 `payload_too_large`: the body is over the limit;
 //! - 422 `invalid_body`: JSON of the wrong shape (wrong type, unknown or missing field);
 //! - 422 `invalid_input`: well-formed but out of range (the planner's validation, unknown robots);
@@ -49,7 +51,7 @@ pub struct ErrorBody {
 #[derive(Debug, Serialize, utoipa::ToSchema)]
 pub struct ErrorDetail {
     /// `bad_json`, `unauthorized`, `not_found`, `method_not_allowed`, `conflict`,
-    /// `payload_too_large`, `invalid_body`, `invalid_input`, `internal`, `unavailable`
+    /// `request_timeout`, `payload_too_large`, `invalid_body`, `invalid_input`, `internal`, `unavailable`
     pub code: String,
     /// human-readable explanation
     pub message: String,
@@ -157,8 +159,12 @@ impl From<tokio::task::JoinError> for ApiError {
 
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
+        // the client is somewhere in its body: the connection cannot carry another request
+        let close = (self.status == StatusCode::REQUEST_TIMEOUT)
+            .then_some([(axum::http::header::CONNECTION, "close")]);
         (
             self.status,
+            close,
             axum::Json(ErrorBody {
                 error: ErrorDetail {
                     code: self.code.to_string(),
@@ -182,27 +188,53 @@ pub struct ApiJson<T>(pub T);
 #[derive(Debug, Clone, Copy)]
 pub struct BodyLimit(pub usize);
 
-/// Reads the body as bytes within the limit.
+/// The body read timeout in force and the counter of its 408s, set as a request extension by
+/// the app (without it: [`crate::http::DEFAULT_BODY_READ_TIMEOUT`], uncounted).
+#[derive(Debug, Clone)]
+pub struct BodyTimeout {
+    /// the whole body is read within this long
+    pub timeout: std::time::Duration,
+    /// counts the 408s
+    pub metrics: std::sync::Arc<crate::api::metrics::Metrics>,
+}
+
+/// Reads the body as bytes within the limit and the body read timeout (408 past it: a client
+/// that promises a body and sends it slowly or not at all does not hold its handler).
 pub async fn read_body(req: Request) -> Result<Bytes, ApiError> {
     let limit = req
         .extensions()
         .get::<BodyLimit>()
         .map_or(DEFAULT_BODY_LIMIT_BYTES, |l| l.0);
-    axum::body::to_bytes(req.into_body(), limit)
-        .await
-        .map_err(|e| {
-            let too_big = std::error::Error::source(&e)
-                .is_some_and(|s| s.is::<http_body_util::LengthLimitError>());
-            if too_big {
-                ApiError::new(
-                    StatusCode::PAYLOAD_TOO_LARGE,
-                    "payload_too_large",
-                    format!("the body exceeds {limit} bytes"),
-                )
-            } else {
-                ApiError::bad_request(format!("cannot read the body: {e}"))
-            }
-        })
+    let timeout = req.extensions().get::<BodyTimeout>().cloned();
+    let wait = timeout
+        .as_ref()
+        .map_or(crate::http::DEFAULT_BODY_READ_TIMEOUT, |t| t.timeout);
+    let read = tokio::time::timeout(wait, axum::body::to_bytes(req.into_body(), limit)).await;
+    let Ok(read) = read else {
+        if let Some(t) = &timeout {
+            t.metrics
+                .http_body_timeouts
+                .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+        return Err(ApiError::new(
+            StatusCode::REQUEST_TIMEOUT,
+            "request_timeout",
+            format!("the body did not arrive within {wait:?}"),
+        ));
+    };
+    read.map_err(|e| {
+        let too_big = std::error::Error::source(&e)
+            .is_some_and(|s| s.is::<http_body_util::LengthLimitError>());
+        if too_big {
+            ApiError::new(
+                StatusCode::PAYLOAD_TOO_LARGE,
+                "payload_too_large",
+                format!("the body exceeds {limit} bytes"),
+            )
+        } else {
+            ApiError::bad_request(format!("cannot read the body: {e}"))
+        }
+    })
 }
 
 /// Parses JSON strictly, classifying errors.

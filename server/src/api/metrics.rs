@@ -5,7 +5,9 @@
 //! `skimmer_control_steps_total`,
 //! `skimmer_control_deadline_misses_total`, `skimmer_missions{status}`,
 //! `skimmer_ws_clients`, `skimmer_ws_frames_sent_total`, `skimmer_ws_clients_stalled_total`,
-//! `skimmer_ws_events_skipped_total`.
+//! `skimmer_ws_events_skipped_total`, `skimmer_ws_clients_refused_total`,
+//! `skimmer_http_connections`, `skimmer_http_connections_refused_total`,
+//! `skimmer_http_connections_timed_out_total`, `skimmer_http_body_timeouts_total`.
 
 use std::fmt::Write;
 use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
@@ -30,6 +32,16 @@ pub struct Metrics {
     pub ws_clients_stalled: AtomicU64,
     /// events skipped by lagging WebSocket clients
     pub ws_events_skipped: AtomicU64,
+    /// WebSocket clients refused at the limit (503)
+    pub ws_clients_refused: AtomicU64,
+    /// open HTTP connections (WebSockets included)
+    pub http_connections: AtomicI64,
+    /// connections refused at the connection limit
+    pub http_connections_refused: AtomicU64,
+    /// connections closed by the header read or idle timeout
+    pub http_connections_timed_out: AtomicU64,
+    /// requests answered 408: the body did not arrive within the body read timeout
+    pub http_body_timeouts: AtomicU64,
     /// states ingested per second over the last second, as f64 bits
     pub states_per_s_bits: AtomicU64,
 }
@@ -108,7 +120,7 @@ pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
     let load = |a: &AtomicU64| a.load(Ordering::Relaxed).to_string();
     let states_per_s = f64::from_bits(m.states_per_s_bits.load(Ordering::Relaxed));
     #[rustfmt::skip]
-    let series: [(&str, &str, &str, String); 7] = [
+    let series: [(&str, &str, &str, String); 8] = [
         ("skimmer_robots_up", "Robots whose states arrive.", "gauge", up.to_string()),
         ("skimmer_states_received_total", "State batches ingested.", "counter",
             snap.states_received.to_string()),
@@ -124,6 +136,8 @@ pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
             snap.deadline_misses.to_string()),
         ("skimmer_ws_clients", "WebSocket telemetry clients connected.", "gauge",
             m.ws_clients.load(Ordering::Relaxed).to_string()),
+        ("skimmer_http_connections", "Open HTTP connections, WebSockets included.", "gauge",
+            m.http_connections.load(Ordering::Relaxed).to_string()),
     ];
     for (name, help, kind, v) in &series {
         single(&mut s, name, help, kind, v);
@@ -138,12 +152,24 @@ pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
         missions,
     );
     #[rustfmt::skip]
-    let ws: [(&str, &str, String); 3] = [
+    let ws: [(&str, &str, String); 7] = [
         ("skimmer_ws_frames_sent_total", "WebSocket messages sent.", load(&m.ws_frames_sent)),
         ("skimmer_ws_clients_stalled_total", "WebSocket clients closed for stalling.",
             load(&m.ws_clients_stalled)),
         ("skimmer_ws_events_skipped_total", "Events skipped by lagging WebSocket clients.",
             load(&m.ws_events_skipped)),
+        ("skimmer_ws_clients_refused_total",
+            "WebSocket clients refused (503) at the telemetry client limit.",
+            load(&m.ws_clients_refused)),
+        ("skimmer_http_connections_refused_total",
+            "Connections closed at once at the connection limit.",
+            load(&m.http_connections_refused)),
+        ("skimmer_http_connections_timed_out_total",
+            "Connections closed by the header read or idle timeout.",
+            load(&m.http_connections_timed_out)),
+        ("skimmer_http_body_timeouts_total",
+            "Requests answered 408: the body did not arrive within the body read timeout.",
+            load(&m.http_body_timeouts)),
     ];
     for (name, help, v) in &ws {
         single(&mut s, name, help, "counter", v);

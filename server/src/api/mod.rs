@@ -64,6 +64,8 @@ pub struct AppState {
     pub openapi_json: Arc<str>,
     /// a WebSocket client that cannot be sent to for this long is closed
     pub ws_send_timeout: Duration,
+    /// one permit per WebSocket telemetry client (`HttpLimits::max_ws_clients` in all)
+    pub ws_slots: telemetry::WsSlots,
 }
 
 /// The routes with their OpenAPI document.

@@ -13,6 +13,10 @@
 //! (latest wins): a slow client skips frames and never holds back the others or the fleet.
 //! Events are serialised once into a `broadcast`; a client that lags past its buffer skips them.
 //! A client that cannot be sent to for `ws_send_timeout` (10 s by default) is closed.
+//!
+//! At most `max_ws_clients` clients (64 by default, `mothership --max-ws-clients`) are served at
+//! once: past it the request is a 503 JSON error (`unavailable`, with `Retry-After: 1`) before
+//! the upgrade, counted in `skimmer_ws_clients_refused_total`.
 
 use std::collections::{HashMap, HashSet};
 use std::sync::atomic::Ordering;
@@ -24,7 +28,7 @@ use axum::extract::{RawQuery, State};
 use axum::response::{IntoResponse, Response};
 use futures_util::{SinkExt, StreamExt};
 use serde::Serialize;
-use tokio::sync::{broadcast, watch};
+use tokio::sync::{OwnedSemaphorePermit, Semaphore, broadcast, watch};
 
 use super::AppState;
 use super::error::{ApiError, ErrorBody};
@@ -189,6 +193,43 @@ fn state_frame(fleet: &FleetHandle, only: Option<&HashSet<String>>, seq: u64) ->
     Utf8Bytes::from(serde_json::to_string(&frame).unwrap_or_default())
 }
 
+/// The WebSocket client slots: a client holds one from before its upgrade to its end.
+#[derive(Debug, Clone)]
+pub struct WsSlots {
+    slots: Arc<Semaphore>,
+    max: usize,
+}
+
+impl WsSlots {
+    /// `max` clients at most.
+    pub fn new(max: usize) -> WsSlots {
+        WsSlots {
+            slots: Arc::new(Semaphore::new(max)),
+            max,
+        }
+    }
+
+    /// A slot, or the 503 to answer.
+    fn take(&self) -> Result<OwnedSemaphorePermit, Response> {
+        Arc::clone(&self.slots).try_acquire_owned().map_err(|_| {
+            let mut r = ApiError::new(
+                axum::http::StatusCode::SERVICE_UNAVAILABLE,
+                "unavailable",
+                format!(
+                    "{} telemetry clients are connected, the most this server serves; retry later",
+                    self.max
+                ),
+            )
+            .into_response();
+            r.headers_mut().insert(
+                axum::http::header::RETRY_AFTER,
+                axum::http::HeaderValue::from_static("1"),
+            );
+            r
+        })
+    }
+}
+
 /// Parsed `?hz=&robots=`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TelemetryQuery {
@@ -251,7 +292,8 @@ pub fn parse_query(q: Option<&str>, fleet: &FleetHandle) -> Result<TelemetryQuer
             description = "comma-separated ids of the mothership's robots, at least one (omit it for all)")),
     responses(
         (status = 101, description = "WebSocket upgrade; JSON text frames"),
-        (status = 400, description = "bad query, or not a WebSocket upgrade", body = ErrorBody)))]
+        (status = 400, description = "bad query, or not a WebSocket upgrade", body = ErrorBody),
+        (status = 503, description = "as many telemetry clients as the server serves (`--max-ws-clients`) are connected", body = ErrorBody)))]
 pub async fn telemetry(
     State(state): State<AppState>,
     RawQuery(q): RawQuery,
@@ -268,6 +310,16 @@ pub async fn telemetry(
                 .into_response();
         }
     };
+    let slot = match state.ws_slots.take() {
+        Ok(slot) => slot,
+        Err(busy) => {
+            state
+                .metrics
+                .ws_clients_refused
+                .fetch_add(1, Ordering::Relaxed);
+            return busy;
+        }
+    };
     let frames = match &q.robots {
         None => state.hub.frames(q.hz),
         Some(r) => state.hub.filtered_frames(q.hz, r.clone()),
@@ -276,7 +328,10 @@ pub async fn telemetry(
     let metrics = Arc::clone(&state.metrics);
     let timeout = state.ws_send_timeout;
     ws.max_message_size(64 * 1024)
-        .on_upgrade(move |socket| client(socket, frames, events, q.robots, timeout, metrics))
+        .on_upgrade(move |socket| async move {
+            client(socket, frames, events, q.robots, timeout, metrics).await;
+            drop(slot);
+        })
 }
 
 async fn client(
