@@ -86,6 +86,11 @@ pub struct LoadConfig {
     /// print the report as JSON on stdout
     #[arg(long)]
     pub json: bool,
+    /// a flood of slow clients during the window: N connections that each send a request
+    /// head promising a 100 kB body and then nothing, each reconnecting 100 ms after the
+    /// server closes it (0: none)
+    #[arg(long, default_value_t = 0)]
+    pub slow_clients: usize,
 }
 
 impl Default for LoadConfig {
@@ -240,6 +245,78 @@ pub struct Report {
     pub errors: Vec<String>,
     /// targets missed
     pub failures: Vec<String>,
+    /// what the slow clients of `--slow-clients` saw
+    #[serde(default)]
+    pub flood: FloodStats,
+}
+
+/// What the slow clients of `--slow-clients` saw, summed over them.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct FloodStats {
+    /// slow clients
+    pub clients: usize,
+    /// connections opened
+    pub connections: u64,
+    /// closed by the server after a 408 (the body read timeout)
+    pub answered_408: u64,
+    /// closed by the server after a 503 (the connection limit)
+    pub answered_503: u64,
+    /// closed by the server without an answer (the limit, when the 503 was lost)
+    pub closed_silently: u64,
+    /// connect or send failed
+    pub failed: u64,
+    /// the longest any connection stayed open [s]
+    pub longest_open_s: f64,
+}
+
+/// One slow client: connects, promises a body, waits for the server to close, again.
+async fn slow_client(addr: String, stop: Arc<AtomicBool>) -> FloodStats {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    const HEAD: &[u8] = b"POST /api/v1/plan HTTP/1.1\r\nhost: x\r\n\
+content-type: application/json\r\ncontent-length: 100000\r\n\r\n";
+    let mut st = FloodStats {
+        clients: 1,
+        ..FloodStats::default()
+    };
+    while !stop.load(Ordering::Relaxed) {
+        st.connections += 1;
+        let opened = Instant::now();
+        let mut s = match tokio::net::TcpStream::connect(&addr).await {
+            Ok(s) => s,
+            Err(_) => {
+                st.failed += 1;
+                tokio::time::sleep(Duration::from_millis(100)).await;
+                continue;
+            }
+        };
+        if s.write_all(HEAD).await.is_err() {
+            st.failed += 1;
+            tokio::time::sleep(Duration::from_millis(100)).await;
+            continue;
+        }
+        let mut got = Vec::new();
+        let mut buf = [0u8; 1024];
+        loop {
+            if stop.load(Ordering::Relaxed) {
+                return st;
+            }
+            match tokio::time::timeout(Duration::from_millis(250), s.read(&mut buf)).await {
+                Err(_) => continue,
+                Ok(Ok(0) | Err(_)) => break,
+                Ok(Ok(n)) => got.extend_from_slice(&buf[..n.min(64)]),
+            }
+        }
+        st.longest_open_s = st.longest_open_s.max(opened.elapsed().as_secs_f64());
+        if got.starts_with(b"HTTP/1.1 408") {
+            st.answered_408 += 1;
+        } else if got.starts_with(b"HTTP/1.1 503") {
+            st.answered_503 += 1;
+        } else {
+            st.closed_silently += 1;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    st
 }
 
 impl Report {
@@ -357,6 +434,20 @@ impl Report {
             self.batches_per_s, self.states_per_s, self.ws_frames_per_s
         );
         s += &format!("  sim/wall          {:.1}×\n", self.sim_to_wall);
+        if self.flood.clients > 0 {
+            let f = &self.flood;
+            s += &format!(
+                "  slow clients      {} promising 100 kB bodies: {} connections, {} answered 408, \
+                 {} answered 503, {} closed silently, {} failed; longest open {:.1} s\n",
+                f.clients,
+                f.connections,
+                f.answered_408,
+                f.answered_503,
+                f.closed_silently,
+                f.failed,
+                f.longest_open_s
+            );
+        }
         s += &format!(
             "  missions          {} of {} done, {} runs finished\n",
             self.missions_done, self.missions, self.runs_finished
@@ -728,6 +819,11 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
     let c0 = counters(&m).await?;
     measuring.store(true, Ordering::Relaxed);
     let t0 = Instant::now();
+    // the flood starts with the window: the harness's own pooled connection (used every
+    // second below) keeps its slot, so /metrics stays readable past the connection limit
+    let flood: Vec<_> = (0..cfg.slow_clients)
+        .map(|_| tokio::spawn(slow_client(format!("127.0.0.1:{}", m.port()), stop.clone())))
+        .collect();
     let probe_stop = Arc::new(AtomicBool::new(false));
     let probe = stall_probe(Arc::clone(&probe_stop));
     let mut misses_per_second = Vec::new();
@@ -789,6 +885,18 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
     for c in clients {
         let _ = c.await;
     }
+    let mut flood_stats = FloodStats::default();
+    for f in flood {
+        if let Ok(f) = f.await {
+            flood_stats.clients += f.clients;
+            flood_stats.connections += f.connections;
+            flood_stats.answered_408 += f.answered_408;
+            flood_stats.answered_503 += f.answered_503;
+            flood_stats.closed_silently += f.closed_silently;
+            flood_stats.failed += f.failed;
+            flood_stats.longest_open_s = flood_stats.longest_open_s.max(f.longest_open_s);
+        }
+    }
     let col = std::mem::take(&mut *lock(&collected));
     errors.extend(col.errors);
     if c1.lost > 0.0 {
@@ -840,6 +948,7 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
         load_avg: [load0, load_avg()],
         errors,
         failures: Vec::new(),
+        flood: flood_stats,
     };
     report.check(cfg);
     drop(m);

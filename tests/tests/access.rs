@@ -1,7 +1,9 @@
 //! Issue 6, access and bad input against the real server: writes without the token or with a wrong
 //! one are 401 and change nothing; the token never appears in the logs, even at `RUST_LOG=trace`;
 //! the server says it listens on loopback only; bad path ids, robot actions and WebSocket queries
-//! are 4xx JSON errors that change nothing.
+//! are 4xx JSON errors that change nothing; slow and many clients are bounded by the
+//! mothership's `--body-read-timeout-s`, `--idle-timeout-s`, `--max-connections` and
+//! `--max-ws-clients`.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -182,4 +184,90 @@ async fn bad_ids_actions_and_websocket_queries_are_4xx_and_change_nothing() {
         assert_eq!(r["state"]["mode"], "idle", "{r}");
         assert_eq!(r["assignment"]["held"], false, "{r}");
     }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn slow_and_many_clients_are_closed_by_the_motherships_limits() {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let m = Mothership::start(Options {
+        robots: 2,
+        extra: [
+            "--body-read-timeout-s=1",
+            "--idle-timeout-s=1",
+            "--header-read-timeout-s=2",
+            "--max-connections=100",
+            "--max-ws-clients=2",
+        ]
+        .map(String::from)
+        .to_vec(),
+        ..Options::default()
+    })
+    .unwrap();
+    m.wait_robots_up(Duration::from_secs(30)).await.unwrap();
+    let addr = format!("127.0.0.1:{}", m.port());
+    // the issue's flood, scaled: 300 heads promising 100 kB, then nothing
+    let t0 = std::time::Instant::now();
+    let mut floods = Vec::new();
+    for _ in 0..300 {
+        let addr = addr.clone();
+        floods.push(tokio::spawn(async move {
+            let mut s = tokio::net::TcpStream::connect(&addr).await.ok()?;
+            let head = b"POST /api/v1/plan HTTP/1.1\r\nhost: x\r\n\
+                content-type: application/json\r\ncontent-length: 100000\r\n\r\n";
+            let _ = s.write_all(head).await;
+            let mut got = Vec::new();
+            let mut buf = [0u8; 1024];
+            let deadline = tokio::time::Instant::now() + Duration::from_secs(8);
+            loop {
+                match tokio::time::timeout_at(deadline, s.read(&mut buf)).await {
+                    Err(_) => return None,
+                    Ok(Ok(0) | Err(_)) => return Some(got),
+                    Ok(Ok(n)) => got.extend_from_slice(&buf[..n]),
+                }
+            }
+        }));
+    }
+    let (mut answered_408, mut refused) = (0, 0);
+    for f in floods {
+        let got = f
+            .await
+            .unwrap()
+            .expect("a slow client still open after 8 s");
+        if got.starts_with(b"HTTP/1.1 408") {
+            answered_408 += 1;
+        } else {
+            assert!(
+                got.is_empty() || got.starts_with(b"HTTP/1.1 503"),
+                "{}",
+                String::from_utf8_lossy(&got)
+            );
+            refused += 1;
+        }
+    }
+    let all_closed = t0.elapsed();
+    // slots freed by the first 408s may be taken by the last of the 300: both happen, the sum holds
+    assert!(
+        answered_408 >= 1 && refused >= 1,
+        "{answered_408} answered 408, {refused} refused"
+    );
+    assert_eq!(answered_408 + refused, 300);
+    // the server is served again, and its WebSocket limit holds
+    m.wait_robots_up(Duration::from_secs(10)).await.unwrap();
+    let url = format!("ws://127.0.0.1:{}/api/v1/telemetry?hz=5", m.port());
+    let mut ws = Vec::new();
+    for _ in 0..2 {
+        ws.push(tokio_tungstenite::connect_async(&url).await.unwrap().0);
+    }
+    match tokio_tungstenite::connect_async(&url).await {
+        Err(tokio_tungstenite::tungstenite::Error::Http(r)) => {
+            assert_eq!(r.status().as_u16(), 503);
+        }
+        other => panic!("the 3rd WebSocket client: {:?}", other.map(|_| ())),
+    }
+    drop(ws);
+    eprintln!(
+        "FIGURE slow clients: 300 heads promising 100 kB, limit 100: {answered_408} answered 408 \
+         after the 1 s body timeout, {refused} closed at once at the limit, all closed \
+         {all_closed:?} after the first opened"
+    );
 }
