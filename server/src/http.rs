@@ -14,9 +14,12 @@
 //!   request head, a client that does not read its response);
 //! - **connection limit**: at most this many open connections (WebSocket ones included: the
 //!   slot goes with the socket). Past it a new connection is accepted and closed at once, after
-//!   a best-effort `503` written without waiting. Accepting and closing, rather than leaving new
+//!   a best-effort `503` written without waiting, and the loop then waits for a free slot for
+//!   at most 10 ms before it accepts again. Accepting and closing, rather than leaving new
 //!   connections in the kernel's backlog, tells a client at once that the server is full
-//!   instead of letting it wait for its own timeout, and costs one accept per attempt.
+//!   instead of letting it wait for its own timeout; the pause caps what a reconnecting flood
+//!   costs at 100 accepts a second (without it, 3000 clients reconnecting 100 ms after each 503
+//!   made 17 700 a second and took 39 % of a core: BENCHMARKS.md).
 //!
 //! Graceful shutdown: when `shutdown` completes the listener is closed, idle connections are
 //! closed, requests in flight finish (bounded by the timeouts above), then [`serve`] returns.
@@ -80,6 +83,9 @@ impl Default for HttpLimits {
     }
 }
 
+/// At the connection limit, the accept loop refuses at most one connection per this long.
+const REFUSE_PAUSE: Duration = Duration::from_millis(10);
+
 /// What a connection past the limit is sent before it is closed.
 const BUSY: &[u8] = b"HTTP/1.1 503 Service Unavailable\r\ncontent-type: application/json\r\n\
 retry-after: 1\r\nconnection: close\r\ncontent-length: 73\r\n\r\n\
@@ -117,6 +123,13 @@ pub async fn serve(
                 .fetch_add(1, Ordering::Relaxed);
             let _ = stream.try_write(BUSY);
             drop(stream);
+            // at most one refusal per REFUSE_PAUSE: the rest of a flood waits in the kernel's
+            // backlog (then its SYNs are dropped and retried) instead of costing an accept each
+            tokio::select! {
+                _ = slots.acquire() => {}
+                () = tokio::time::sleep(REFUSE_PAUSE) => {}
+                () = &mut shutdown => break,
+            }
             continue;
         };
         let _ = stream.set_nodelay(true);

@@ -1,6 +1,7 @@
 //! skimmer-server: the mothership: the coverage planner ([`plan`]) and its CLI ([`cli`]), the
 //! fleet interface ([`fleet`]), the store ([`store`]), the mission lifecycle ([`mission`]) and the
-//! REST/WebSocket API ([`api`]) wired together by [`app`].
+//! REST/WebSocket API ([`api`]) wired together by [`app`] and served, with limits on slow and
+//! many clients, by [`http`].
 
 pub mod api;
 pub mod app;

@@ -281,9 +281,10 @@ content-type: application/json\r\ncontent-length: 100000\r\n\r\n";
     while !stop.load(Ordering::Relaxed) {
         st.connections += 1;
         let opened = Instant::now();
-        let mut s = match tokio::net::TcpStream::connect(&addr).await {
-            Ok(s) => s,
-            Err(_) => {
+        let connect = tokio::net::TcpStream::connect(&addr);
+        let mut s = match tokio::time::timeout(Duration::from_secs(2), connect).await {
+            Ok(Ok(s)) => s,
+            _ => {
                 st.failed += 1;
                 tokio::time::sleep(Duration::from_millis(100)).await;
                 continue;
@@ -868,7 +869,16 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
         }
     }
     let window_s = t0.elapsed().as_secs_f64();
-    let c1 = counters(&m).await?;
+    // under --slow-clients the server may be full: a few tries
+    let mut c1 = counters(&m).await;
+    for _ in 0..20 {
+        if c1.is_ok() {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        c1 = counters(&m).await;
+    }
+    let c1 = c1?;
     probe_stop.store(true, Ordering::Relaxed);
     let stall_probe = probe.join().unwrap_or_default();
     measuring.store(false, Ordering::Relaxed);
