@@ -5,7 +5,7 @@
 //! // … start the fleet backend with `backend` …
 //! let (router, app) = app::build(config, handle, mission_events).await?;
 //! let listener = tokio::net::TcpListener::bind("127.0.0.1:8080").await?;
-//! app::serve(listener, router, shutdown_signal).await?;
+//! app::serve(listener, router, app.serving(), shutdown_signal).await?;
 //! app.shutdown().await;
 //! ```
 
@@ -20,6 +20,7 @@ use tokio::task::JoinHandle;
 
 use crate::api::{self, AppState, metrics::Metrics, telemetry::Hub};
 use crate::fleet::{FleetEvent, FleetHandle};
+use crate::http::HttpLimits;
 use crate::mission::{MissionConfig, Missions};
 use crate::store::{Retention, Store};
 
@@ -41,6 +42,8 @@ pub struct AppConfig {
     /// most plans computed at once (`POST /plan` and `POST /missions`); past it, 503 `busy`
     /// with `Retry-After` (default: [`default_max_concurrent_plans`])
     pub max_concurrent_plans: usize,
+    /// timeouts and limits on slow and many clients (see [`crate::http`])
+    pub http: HttpLimits,
 }
 
 /// The default cap on concurrent plans: the number of cores, at least 1 (a plan is one core busy
@@ -64,6 +67,7 @@ impl AppConfig {
             mission: MissionConfig::default(),
             retention: Retention::default(),
             max_concurrent_plans: default_max_concurrent_plans(),
+            http: HttpLimits::default(),
         }
     }
 }
@@ -77,9 +81,27 @@ pub struct App {
     pub store: Store,
     manager: JoinHandle<()>,
     stop: watch::Sender<bool>,
+    http: HttpLimits,
+}
+
+/// What [`serve`] needs of the app: its limits and its counters.
+#[derive(Debug, Clone)]
+pub struct Serving {
+    /// timeouts and limits
+    pub limits: HttpLimits,
+    /// where the connection counters go
+    pub metrics: Arc<Metrics>,
 }
 
 impl App {
+    /// The limits and counters to serve this app's router with.
+    pub fn serving(&self) -> Serving {
+        Serving {
+            limits: self.http.clone(),
+            metrics: Arc::clone(&self.state.metrics),
+        }
+    }
+
     /// Stops the mission manager (its last progress is written) and closes the store.
     pub async fn shutdown(self) {
         let _ = self.stop.send(true);
@@ -97,8 +119,10 @@ pub async fn build(
 ) -> anyhow::Result<(axum::Router, App)> {
     anyhow::ensure!(!config.token.is_empty(), "the API token must not be empty");
     anyhow::ensure!(
-        config.max_concurrent_plans >= 1,
-        "max_concurrent_plans must be at least 1"
+        config.max_concurrent_plans >= 1
+            && config.http.max_connections >= 1
+            && config.http.max_ws_clients >= 1,
+        "the plan, connection and WebSocket client limits must be at least 1"
     );
     let store = Store::open(&config.db_path)
         .with_context(|| format!("opening the store {}", config.db_path.display()))?;
@@ -125,8 +149,15 @@ pub async fn build(
         ws_send_timeout: config.ws_send_timeout,
         store_health: store.health().clone(),
         plan_slots: Arc::new(tokio::sync::Semaphore::new(config.max_concurrent_plans)),
+        ws_slots: api::telemetry::WsSlots::new(config.http.max_ws_clients),
     };
-    let router = api::router(state.clone(), config.body_limit_bytes).merge(crate::web::router());
+    let body_timeout = api::error::BodyTimeout {
+        timeout: config.http.body_read_timeout,
+        metrics: Arc::clone(&state.metrics),
+    };
+    let router = api::router(state.clone(), config.body_limit_bytes)
+        .layer(axum::Extension(body_timeout))
+        .merge(crate::web::router());
     Ok((
         router,
         App {
@@ -134,6 +165,7 @@ pub async fn build(
             store,
             manager,
             stop,
+            http: config.http,
         },
     ))
 }
@@ -160,14 +192,15 @@ async fn housekeeping(store: Store, policy: Retention, mut stop: watch::Receiver
     }
 }
 
-/// Serves `router` on `listener` until `shutdown` completes (then open connections finish).
+/// Serves `router` on `listener` with the app's limits ([`App::serving`]) until `shutdown`
+/// completes (then requests in flight finish; see [`crate::http`]).
 pub async fn serve(
     listener: tokio::net::TcpListener,
     router: axum::Router,
+    serving: Serving,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<()> {
-    axum::serve(listener, router)
-        .with_graceful_shutdown(shutdown)
+    crate::http::serve(listener, router, serving.limits, serving.metrics, shutdown)
         .await
         .context("serving the API")
 }

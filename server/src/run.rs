@@ -40,6 +40,8 @@ pub struct ServerConfig {
     pub retention: crate::store::Retention,
     /// most plans computed at once (`AppConfig::max_concurrent_plans`)
     pub max_concurrent_plans: usize,
+    /// timeouts and limits on slow and many clients
+    pub http: crate::http::HttpLimits,
 }
 
 /// The mothership's robots: `r1`…`rN` with the default spec.
@@ -97,6 +99,7 @@ pub async fn run(
     let mut app_config = AppConfig::new(config.token.clone(), config.db_path.clone());
     app_config.retention = config.retention;
     app_config.max_concurrent_plans = config.max_concurrent_plans;
+    app_config.http = config.http.clone();
     let (router, app) = app::build(app_config, handle.clone(), mission_events).await?;
     let url = format!("http://{addr}/");
     tracing::info!(%url, robots = config.robots, "mothership up");
@@ -130,7 +133,7 @@ pub async fn run(
             }
         });
     }
-    let served = app::serve(listener, router, shutdown).await;
+    let served = app::serve(listener, router, app.serving(), shutdown).await;
     app.shutdown().await;
     tokio::task::spawn_blocking(move || fleet.stop())
         .await

@@ -68,6 +68,8 @@ pub struct AppState {
     pub store_health: Arc<crate::store::StoreHealth>,
     /// one permit per plan that may run at once (`POST /plan` and `POST /missions` share them)
     pub plan_slots: Arc<tokio::sync::Semaphore>,
+    /// one permit per WebSocket telemetry client (`HttpLimits::max_ws_clients` in all)
+    pub ws_slots: telemetry::WsSlots,
 }
 
 /// The routes with their OpenAPI document.

@@ -13,6 +13,7 @@ pub const TOKEN: &str = "test-token-123";
 pub const HOME: [f64; 2] = [-5.0, 0.0];
 
 pub struct TestApp {
+    pub addr: std::net::SocketAddr,
     pub base: String,
     pub app: Option<App>,
     stop: Option<tokio::sync::oneshot::Sender<()>>,
@@ -29,10 +30,11 @@ impl TestApp {
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
         let addr = listener.local_addr().unwrap();
         let (tx, rx) = tokio::sync::oneshot::channel::<()>();
-        let server = tokio::spawn(app::serve(listener, router, async {
+        let server = tokio::spawn(app::serve(listener, router, app.serving(), async {
             let _ = rx.await;
         }));
         TestApp {
+            addr,
             base: format!("http://{addr}/api/v1"),
             app: Some(app),
             stop: Some(tx),
