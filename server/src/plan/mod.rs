@@ -139,7 +139,56 @@ pub fn plan_with(
         .fold(f64::INFINITY, f64::min);
     let speeds: Vec<f64> = robots.iter().map(|r| r.v_d).collect();
 
-    // decomposition and lane directions
+    let layout = lay_out_cells(&regions, w)?;
+    let min_runs = (layout.trash_kg / cap).ceil();
+    if min_runs > MAX_RUNS as f64 {
+        return Err(PlanError::TooManyRuns {
+            runs: min_runs,
+            limit: MAX_RUNS,
+            capacity_kg: cap,
+        });
+    }
+    let (sweep_cells, uncovered_m2) = sweep_cells(&regions, &layout.cells, w);
+    let ms = req.map.mothership;
+    let tour = split::tour(&sweep_cells, ms);
+    let (best, baseline_makespan_s) = best_split(&tour, ms, cap, &speeds, &req.params);
+
+    let totals = PlanTotals {
+        area_m2: layout.area_m2,
+        trash_kg: layout.trash_kg,
+        covered_fraction: if layout.area_m2 > 0.0 {
+            (1.0 - uncovered_m2 / layout.area_m2).clamp(0.0, 1.0)
+        } else {
+            1.0
+        },
+        ..PlanTotals::default()
+    };
+    let (robot_plans, totals, greedy_makespan_s) = robot_plans(best, robots, &speeds, totals);
+    check_finite(&totals)?;
+    Ok(Planned {
+        plan: Plan {
+            robots: robot_plans,
+            totals,
+        },
+        greedy_makespan_s,
+        baseline_makespan_s,
+    })
+}
+
+/// The cells of every region with trash and their lane directions, with the swept totals.
+struct Layout {
+    /// (region index, cell, lane direction [rad]) in region order
+    cells: Vec<(usize, decompose::Cell, f64)>,
+    /// area with trash [m²]
+    area_m2: f64,
+    /// trash on it [kg]
+    trash_kg: f64,
+}
+
+/// Decomposes every region with trash into cells and picks each cell's lane direction at swath
+/// `w` [m]; refuses the plan as soon as the lanes counted so far pass [`MAX_LANES`] (before any
+/// lane is laid).
+fn lay_out_cells(regions: &[validate::CleanRegion], w: f64) -> Result<Layout, PlanError> {
     let mut cells = Vec::new(); // (region, ring, area, phi)
     let mut lane_total: u64 = 0;
     let mut area_m2 = 0.0;
@@ -165,14 +214,21 @@ pub fn plan_with(
             cells.push((ri, c, phi));
         }
     }
-    let min_runs = (trash_kg / cap).ceil();
-    if min_runs > MAX_RUNS as f64 {
-        return Err(PlanError::TooManyRuns {
-            runs: min_runs,
-            limit: MAX_RUNS,
-            capacity_kg: cap,
-        });
-    }
+    Ok(Layout {
+        cells,
+        area_m2,
+        trash_kg,
+    })
+}
+
+/// Lays the lanes of every cell at swath `w` [m] and spreads the cell's trash over them in
+/// proportion to their lengths (evenly if all are points). Returns the cells and the area the
+/// hole trimming left unswept [m²].
+fn sweep_cells(
+    regions: &[validate::CleanRegion],
+    cells: &[(usize, decompose::Cell, f64)],
+    w: f64,
+) -> (Vec<SweepCell>, f64) {
     let mut uncovered_m2 = 0.0;
     let sweep_cells: Vec<SweepCell> = cells
         .iter()
@@ -201,30 +257,53 @@ pub fn plan_with(
             }
         })
         .collect();
-    let ms = req.map.mothership;
-    let tour = split::tour(&sweep_cells, ms);
-    let tour_mass: f64 = tour.iter().map(|p| p.mass_kg).sum();
+    (sweep_cells, uncovered_m2)
+}
 
-    // run count: from the fewest that fit (⌈M/C⌉) up to one more run per robot, keep the shortest
-    // makespan (more, smaller runs only when they let idle robots help)
-    let mut best: Option<(f64, Vec<Draft>, assign::Assignment)> = None;
+/// The chosen split of the tour: its makespan [s], its runs and their assignment.
+type Best = Option<(f64, Vec<Draft>, assign::Assignment)>;
+
+/// Picks the run count: from the fewest that fit (⌈M/C⌉, `cap` the smallest hold [kg]) up to one
+/// more run per robot, keeps the shortest makespan (more, smaller runs only when they let idle
+/// robots help). Returns it (`None` for a tour without trash) and the baseline's makespan [s]:
+/// the fewest runs assigned greedy longest-first.
+fn best_split(
+    tour: &[Piece],
+    ms: [f64; 2],
+    cap: f64,
+    speeds: &[f64],
+    params: &PlannerParams,
+) -> (Best, f64) {
+    let tour_mass: f64 = tour.iter().map(|p| p.mass_kg).sum();
+    let mut best: Best = None;
     let mut baseline_makespan_s = 0.0;
     if tour_mass > 0.0 {
         let n_cap = ((tour_mass / (cap * (1.0 - 1e-9))).ceil() as usize).max(1);
-        for n in n_cap..=n_cap + robots.len() {
-            let ds = drafts(&tour, n, ms, &req.params);
+        for n in n_cap..=n_cap + speeds.len() {
+            let ds = drafts(tour, n, ms, params);
             let times: Vec<f64> = ds.iter().map(|d| d.unit_time_s).collect();
             if n == n_cap {
-                baseline_makespan_s = assign::greedy_lpt(&times, &speeds).makespan_s();
+                baseline_makespan_s = assign::greedy_lpt(&times, speeds).makespan_s();
             }
-            let a = assign::assign(&times, &speeds);
+            let a = assign::assign(&times, speeds);
             let m = a.makespan_s();
             if best.as_ref().is_none_or(|b| m < b.0 * (1.0 - 1e-9)) {
                 best = Some((m, ds, a));
             }
         }
     }
+    (best, baseline_makespan_s)
+}
 
+/// Turns the chosen runs into each robot's plan (runs back to back, in tour order) and adds them
+/// up into `totals`. Returns the plans, the totals and the makespan of greedy longest-first on the
+/// same runs [s] (0 without runs).
+fn robot_plans(
+    best: Best,
+    robots: &[skimmer_proto::RobotSpec],
+    speeds: &[f64],
+    mut totals: PlanTotals,
+) -> (Vec<RobotPlan>, PlanTotals, f64) {
     let mut robot_plans: Vec<RobotPlan> = robots
         .iter()
         .map(|r| RobotPlan {
@@ -233,19 +312,9 @@ pub fn plan_with(
         })
         .collect();
     let mut greedy_makespan_s = 0.0;
-    let mut totals = PlanTotals {
-        area_m2,
-        trash_kg,
-        covered_fraction: if area_m2 > 0.0 {
-            (1.0 - uncovered_m2 / area_m2).clamp(0.0, 1.0)
-        } else {
-            1.0
-        },
-        ..PlanTotals::default()
-    };
     if let Some((_, ds, a)) = best {
         let times: Vec<f64> = ds.iter().map(|d| d.unit_time_s).collect();
-        greedy_makespan_s = assign::greedy_lpt(&times, &speeds).makespan_s();
+        greedy_makespan_s = assign::greedy_lpt(&times, speeds).makespan_s();
         for (j, d) in ds.into_iter().enumerate() {
             let i = a.robot_of[j];
             let rp = &mut robot_plans[i];
@@ -276,8 +345,13 @@ pub fn plan_with(
         }
     }
     totals.makespan_s = robot_plans.iter().map(|r| r.time_s).fold(0.0, f64::max);
-    // extreme but finite inputs (a look-ahead of 1e308 m, say) can overflow the time model: a
-    // plan with an infinite figure is refused, not served as JSON null (found by fuzz_props)
+    (robot_plans, totals, greedy_makespan_s)
+}
+
+/// Refuses a plan with an infinite figure: extreme but finite inputs (a look-ahead of 1e308 m,
+/// say) can overflow the time model, and such a plan would be served as JSON null (found by
+/// fuzz_props).
+fn check_finite(totals: &PlanTotals) -> Result<(), PlanError> {
     let figures = [
         totals.area_m2,
         totals.trash_kg,
@@ -293,12 +367,5 @@ pub fn plan_with(
             )),
         ));
     }
-    Ok(Planned {
-        plan: Plan {
-            robots: robot_plans,
-            totals,
-        },
-        greedy_makespan_s,
-        baseline_makespan_s,
-    })
+    Ok(())
 }
