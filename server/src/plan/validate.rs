@@ -1,6 +1,6 @@
 //! Input validation: everything the geometry code relies on is checked here, with the feature named.
 
-use skimmer_proto::{Fleet, PlannerParams, TrashMap};
+use skimmer_proto::{Fleet, PlannerParams, Region, TrashMap};
 
 use super::error::{PlanError, Problem};
 use super::geometry::{
@@ -157,6 +157,27 @@ pub fn map_with(
     limits: &Limits,
 ) -> Result<Vec<CleanRegion>, PlanError> {
     // sizes first, before any work that grows with them
+    check_sizes(m, label, limits)?;
+    check_mothership(m.mothership)?;
+    let mut out = Vec::with_capacity(m.regions.len());
+    let mut total = 0.0;
+    for (i, r) in m.regions.iter().enumerate() {
+        let region = region(&label(i), r)?;
+        total += region.area_m2;
+        out.push(region);
+    }
+    if total > MAX_AREA_M2 {
+        return Err(PlanError::invalid("regions", Problem::TooLarge(total)));
+    }
+    Ok(out)
+}
+
+/// Refuses a map past the vertex `limits` (per map, per ring, per region), from the counts alone.
+fn check_sizes(
+    m: &TrashMap,
+    label: &dyn Fn(usize) -> String,
+    limits: &Limits,
+) -> Result<(), PlanError> {
     let sizes: Vec<usize> = m
         .regions
         .iter()
@@ -186,92 +207,100 @@ pub fn map_with(
             limits.region_vertices,
         )?;
     }
-    if !m.mothership.iter().all(|v| v.is_finite()) {
+    Ok(())
+}
+
+/// Refuses a mothership position [m] that is not finite or beyond [`MAX_COORD_M`].
+fn check_mothership(mothership: P) -> Result<(), PlanError> {
+    if !mothership.iter().all(|v| v.is_finite()) {
         return Err(PlanError::invalid(
             "mothership",
             Problem::NonFinite { index: 0 },
         ));
     }
-    if m.mothership.iter().any(|v| v.abs() > MAX_COORD_M) {
+    if mothership.iter().any(|v| v.abs() > MAX_COORD_M) {
         return Err(PlanError::invalid(
             "mothership",
             Problem::TooFar { index: 0 },
         ));
     }
-    let mut out = Vec::with_capacity(m.regions.len());
-    let mut total = 0.0;
-    for (i, r) in m.regions.iter().enumerate() {
-        let at = label(i);
-        if !(r.density_kg_per_m2 >= 0.0 && r.density_kg_per_m2.is_finite()) {
+    Ok(())
+}
+
+/// Validates one region named `at`: its density, each ring, its area, and that its holes lie
+/// inside the outline, apart, and not in one another.
+fn region(at: &str, r: &Region) -> Result<CleanRegion, PlanError> {
+    if !(r.density_kg_per_m2 >= 0.0 && r.density_kg_per_m2.is_finite()) {
+        return Err(PlanError::invalid(
+            at,
+            Problem::BadDensity(r.density_kg_per_m2),
+        ));
+    }
+    let outer = ring(at, &r.polygon)?;
+    let outer_area = signed_area(&outer).abs();
+    if outer_area > MAX_AREA_M2 {
+        return Err(PlanError::invalid(at, Problem::TooLarge(outer_area)));
+    }
+    let mut holes: Vec<Vec<P>> = Vec::with_capacity(r.holes.len());
+    let mut area = outer_area;
+    for (k, h) in r.holes.iter().enumerate() {
+        let h = ring(&format!("{at}.holes[{k}]"), h)?;
+        area -= signed_area(&h).abs();
+        holes.push(h);
+    }
+    check_holes(at, &outer, &holes)?;
+    Ok(CleanRegion {
+        outer,
+        holes,
+        area_m2: area,
+        density_kg_per_m2: r.density_kg_per_m2,
+    })
+}
+
+/// Refuses holes (validated rings) that meet the outline or one another, lie outside the
+/// outline, or lie inside another hole; `at` names the region.
+fn check_holes(at: &str, outer: &[P], holes: &[Vec<P>]) -> Result<(), PlanError> {
+    let ring_at = |q: usize| {
+        if q == 0 {
+            at.to_string()
+        } else {
+            format!("{at}.holes[{}]", q - 1)
+        }
+    };
+    // one sweep over every ring of the region finds any two that meet: O(n log n)
+    if !holes.is_empty() {
+        let rings: Vec<&[P]> = std::iter::once(outer)
+            .chain(holes.iter().map(Vec::as_slice))
+            .collect();
+        if let Some(((qa, _), (qb, _))) = first_meeting(&rings) {
             return Err(PlanError::invalid(
-                at,
-                Problem::BadDensity(r.density_kg_per_m2),
+                ring_at(qb),
+                Problem::Crosses(ring_at(qa)),
             ));
         }
-        let outer = ring(&at, &r.polygon)?;
-        let outer_area = signed_area(&outer).abs();
-        if outer_area > MAX_AREA_M2 {
-            return Err(PlanError::invalid(at, Problem::TooLarge(outer_area)));
+    }
+    // no two rings meet: containment is decided by one point of each
+    let boxes: Vec<[f64; 4]> = holes.iter().map(|h| bbox(h)).collect();
+    for (k, h) in holes.iter().enumerate() {
+        if !in_ring(h[0], outer) {
+            return Err(PlanError::invalid(ring_at(k + 1), Problem::HoleOutside));
         }
-        let mut holes: Vec<Vec<P>> = Vec::with_capacity(r.holes.len());
-        let mut area = outer_area;
-        for (k, h) in r.holes.iter().enumerate() {
-            let h = ring(&format!("{at}.holes[{k}]"), h)?;
-            area -= signed_area(&h).abs();
-            holes.push(h);
-        }
-        let ring_at = |q: usize| {
-            if q == 0 {
-                at.clone()
-            } else {
-                format!("{at}.holes[{}]", q - 1)
-            }
-        };
-        // one sweep over every ring of the region finds any two that meet: O(n log n)
-        if !holes.is_empty() {
-            let rings: Vec<&[P]> = std::iter::once(outer.as_slice())
-                .chain(holes.iter().map(Vec::as_slice))
-                .collect();
-            if let Some(((qa, _), (qb, _))) = first_meeting(&rings) {
+        for (q, other) in holes[..k].iter().enumerate() {
+            if in_box(h[0], &boxes[q]) && in_ring(h[0], other) {
                 return Err(PlanError::invalid(
-                    ring_at(qb),
-                    Problem::Crosses(ring_at(qa)),
+                    ring_at(k + 1),
+                    Problem::Nested(ring_at(q + 1)),
+                ));
+            }
+            if in_box(other[0], &boxes[k]) && in_ring(other[0], h) {
+                return Err(PlanError::invalid(
+                    ring_at(q + 1),
+                    Problem::Nested(ring_at(k + 1)),
                 ));
             }
         }
-        // no two rings meet: containment is decided by one point of each
-        let boxes: Vec<[f64; 4]> = holes.iter().map(|h| bbox(h)).collect();
-        for (k, h) in holes.iter().enumerate() {
-            if !in_ring(h[0], &outer) {
-                return Err(PlanError::invalid(ring_at(k + 1), Problem::HoleOutside));
-            }
-            for (q, other) in holes[..k].iter().enumerate() {
-                if in_box(h[0], &boxes[q]) && in_ring(h[0], other) {
-                    return Err(PlanError::invalid(
-                        ring_at(k + 1),
-                        Problem::Nested(ring_at(q + 1)),
-                    ));
-                }
-                if in_box(other[0], &boxes[k]) && in_ring(other[0], h) {
-                    return Err(PlanError::invalid(
-                        ring_at(q + 1),
-                        Problem::Nested(ring_at(k + 1)),
-                    ));
-                }
-            }
-        }
-        total += area;
-        out.push(CleanRegion {
-            outer,
-            holes,
-            area_m2: area,
-            density_kg_per_m2: r.density_kg_per_m2,
-        });
     }
-    if total > MAX_AREA_M2 {
-        return Err(PlanError::invalid("regions", Problem::TooLarge(total)));
-    }
-    Ok(out)
+    Ok(())
 }
 
 fn positive(at: &str, field: &'static str, value: f64) -> Result<(), PlanError> {
