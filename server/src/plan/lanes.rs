@@ -78,7 +78,6 @@ pub fn cell_lanes(ring: &[P], phi: f64, w: f64, holes: &[&[P]]) -> CellLanes {
     let n = lane_count(ymax - ymin, w);
     let ymid = 0.5 * (ymin + ymax);
     let half = 0.5 * w;
-    let m = r.len();
     let mut out = CellLanes::default();
     let mut xs = Vec::new();
     // band k is [b0[k], b1[k]] around lane y[k]; both ends grow with k (exactly: the same
@@ -87,6 +86,42 @@ pub fn cell_lanes(ring: &[P], phi: f64, w: f64, holes: &[&[P]]) -> CellLanes {
     let y_of = |k: usize| ymid + (k as f64 - 0.5 * (n as f64 - 1.0)) * w;
     let b0: Vec<f64> = (0..n).map(|k| y_of(k) - half).collect();
     let b1: Vec<f64> = (0..n).map(|k| y_of(k) + half).collect();
+    let (lo_k, hi_k) = band_extents(&r, &b0, &b1);
+    // with holes: the cell's crossings of each lane line (min and max), by the same search, and
+    // the holes' heights, so that a lane looks only at the holes it meets
+    let (c0_k, c1_k) = if hs.is_empty() {
+        (Vec::new(), Vec::new())
+    } else {
+        let ys: Vec<f64> = (0..n).map(y_of).collect();
+        lane_crossings(&r, &ys)
+    };
+    let h_span: Vec<(f64, f64)> = hs.iter().map(|h| extent_y(h, 0.0)).collect();
+    for k in 0..n {
+        let y = y_of(k);
+        let (mut lo, mut hi) = (lo_k[k], hi_k[k]);
+        if lo > hi || lo.is_nan() {
+            continue;
+        }
+        let (elo, ehi) = (lo, hi);
+        if !hs.is_empty() {
+            // the cell's own interval on the lane line is hole-free; keep the piece around it
+            let (c0, c1) = (c0_k[k], c1_k[k]);
+            if c0 <= c1 {
+                (lo, hi) = trim_at_holes(&hs, &h_span, y, [c0, c1], [lo, hi], &mut xs);
+            }
+            out.uncovered_m2 += trimmed_uncovered(&r, y, w, [elo, ehi], [lo, hi]);
+        }
+        out.lanes
+            .push([from_frame([lo, y], phi), from_frame([hi, y], phi)]);
+    }
+    out
+}
+
+/// Per band `[b0[k], b1[k]]` [m], the x-extent (min, max) [m] of the cell `r` (lane frame) in it:
+/// from the vertices in the band and the edges' crossings of its ends (empty: +∞, −∞).
+fn band_extents(r: &[P], b0: &[f64], b1: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let n = b0.len();
+    let m = r.len();
     let mut lo_k = vec![f64::INFINITY; n];
     let mut hi_k = vec![f64::NEG_INFINITY; n];
     for i in 0..m {
@@ -100,7 +135,7 @@ pub fn cell_lanes(ring: &[P], phi: f64, w: f64, holes: &[&[P]]) -> CellLanes {
         }
         // the edge's crossings of the band ends strictly between its end heights
         let (e0, e1) = (a[1].min(b[1]), a[1].max(b[1]));
-        for ends in [&b0, &b1] {
+        for ends in [b0, b1] {
             let first = ends.partition_point(|&v| v <= e0);
             let end = ends.partition_point(|&v| v < e1);
             for k in first..end.max(first) {
@@ -113,60 +148,58 @@ pub fn cell_lanes(ring: &[P], phi: f64, w: f64, holes: &[&[P]]) -> CellLanes {
             }
         }
     }
-    // with holes: the cell's crossings of each lane line (min and max), by the same search, and
-    // the holes' heights, so that a lane looks only at the holes it meets
-    let mut c0_k = vec![f64::INFINITY; if hs.is_empty() { 0 } else { n }];
+    (lo_k, hi_k)
+}
+
+/// Per lane line at height `ys[k]` [m], the first and last crossing (min, max) [m] of the cell `r`
+/// (lane frame) with it (none: +∞, −∞): the cell's own interval, which no hole enters.
+fn lane_crossings(r: &[P], ys: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let m = r.len();
+    let mut c0_k = vec![f64::INFINITY; ys.len()];
     let mut c1_k = vec![f64::NEG_INFINITY; c0_k.len()];
-    if !hs.is_empty() {
-        let ys: Vec<f64> = (0..n).map(y_of).collect();
-        for i in 0..m {
-            let (a, b) = (r[i], r[(i + 1) % m]);
-            let first = ys.partition_point(|&v| v < a[1].min(b[1]));
-            let end = ys.partition_point(|&v| v <= a[1].max(b[1]));
-            for k in first..end.max(first) {
-                let y = ys[k];
-                if (a[1] > y) != (b[1] > y) {
-                    let x = a[0] + (y - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
-                    c0_k[k] = c0_k[k].min(x);
-                    c1_k[k] = c1_k[k].max(x);
-                }
+    for i in 0..m {
+        let (a, b) = (r[i], r[(i + 1) % m]);
+        let first = ys.partition_point(|&v| v < a[1].min(b[1]));
+        let end = ys.partition_point(|&v| v <= a[1].max(b[1]));
+        for k in first..end.max(first) {
+            let y = ys[k];
+            if (a[1] > y) != (b[1] > y) {
+                let x = a[0] + (y - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
+                c0_k[k] = c0_k[k].min(x);
+                c1_k[k] = c1_k[k].max(x);
             }
         }
     }
-    let h_span: Vec<(f64, f64)> = hs.iter().map(|h| extent_y(h, 0.0)).collect();
-    for k in 0..n {
-        let y = y_of(k);
-        let (mut lo, mut hi) = (lo_k[k], hi_k[k]);
-        if lo > hi || lo.is_nan() {
-            continue;
+    (c0_k, c1_k)
+}
+
+/// Trims the lane `[lo, hi]` [m] at height `y` (lane frame) to the piece around the cell's own
+/// interval `[c0, c1]`: each hole's inside intervals left of it raise `lo`, right of it lower
+/// `hi`. `h_span` are the holes' heights (a hole the lane misses is skipped); `xs` is scratch.
+fn trim_at_holes(
+    hs: &[Vec<P>],
+    h_span: &[(f64, f64)],
+    y: f64,
+    [c0, c1]: [f64; 2],
+    [mut lo, mut hi]: [f64; 2],
+    xs: &mut Vec<f64>,
+) -> (f64, f64) {
+    for (h, &(h0, h1)) in hs.iter().zip(h_span) {
+        if y < h0 || y > h1 {
+            continue; // no crossing
         }
-        let (elo, ehi) = (lo, hi);
-        if !hs.is_empty() {
-            // the cell's own interval on the lane line is hole-free; keep the piece around it
-            let (c0, c1) = (c0_k[k], c1_k[k]);
-            if c0 <= c1 {
-                for (h, &(h0, h1)) in hs.iter().zip(&h_span) {
-                    if y < h0 || y > h1 {
-                        continue; // no crossing
-                    }
-                    xs.clear();
-                    crossings(h, y, &mut xs);
-                    xs.sort_by(f64::total_cmp);
-                    for pair in xs.chunks_exact(2) {
-                        if pair[1] <= c0 + 1e-9 {
-                            lo = lo.max(pair[1]);
-                        } else if pair[0] >= c1 - 1e-9 {
-                            hi = hi.min(pair[0]);
-                        }
-                    }
-                }
+        xs.clear();
+        crossings(h, y, xs);
+        xs.sort_by(f64::total_cmp);
+        for pair in xs.chunks_exact(2) {
+            if pair[1] <= c0 + 1e-9 {
+                lo = lo.max(pair[1]);
+            } else if pair[0] >= c1 - 1e-9 {
+                hi = hi.min(pair[0]);
             }
-            out.uncovered_m2 += trimmed_uncovered(&r, y, w, [elo, ehi], [lo, hi]);
         }
-        out.lanes
-            .push([from_frame([lo, y], phi), from_frame([hi, y], phi)]);
     }
-    out
+    (lo, hi)
 }
 
 /// Area of the cell's band around lane `y` within the trimmed-off x ranges that is farther than
