@@ -161,8 +161,29 @@ pub fn parse(text: &str) -> Result<GeoMap, PlanError> {
         what: "map (GeoJSON)".into(),
         message: e.to_string(),
     })?;
-    let mut origin: Option<(usize, f64, f64)> = None;
+    let (lon0, lat0) = mothership_lon_lat(&fc.features)?;
+    let enu = Enu::new(lon0, lat0);
+    let mut regions = Vec::new();
+    let mut labels = Vec::new();
     for (i, f) in fc.features.iter().enumerate() {
+        feature_regions(i, f, &enu, &mut regions, &mut labels)?;
+    }
+    Ok(GeoMap {
+        map: TrashMap {
+            frame: Frame::Local,
+            mothership: [0.0, 0.0],
+            regions,
+        },
+        labels,
+        origin_lon_lat: [lon0, lat0],
+    })
+}
+
+/// The mothership `(lon, lat)` [deg]: the one Point feature, which must have role
+/// "mothership"; it is the origin of the local frame.
+fn mothership_lon_lat(features: &[Feature]) -> Result<(f64, f64), PlanError> {
+    let mut origin: Option<(usize, f64, f64)> = None;
+    for (i, f) in features.iter().enumerate() {
         if let Geometry::Point { coordinates } = &f.geometry {
             let at = format!("features[{i}]");
             if f.properties.role.as_deref() != Some("mothership") {
@@ -187,63 +208,64 @@ pub fn parse(text: &str) -> Result<GeoMap, PlanError> {
             Problem::Other("no Point feature with role \"mothership\"".into()),
         ));
     };
-    let enu = Enu::new(lon0, lat0);
-    let mut regions = Vec::new();
-    let mut labels = Vec::new();
-    let ring = |at: &str, r: &Ring| -> Result<Vec<[f64; 2]>, PlanError> {
-        r.iter()
-            .map(|c| position(at, c).map(|(lon, lat)| enu.project(lon, lat)))
-            .collect()
+    Ok((lon0, lat0))
+}
+
+/// A ring of `(lon, lat)` positions [deg] projected onto the local plane [m]; `at` names it.
+fn project_ring(enu: &Enu, at: &str, r: &Ring) -> Result<Vec<[f64; 2]>, PlanError> {
+    r.iter()
+        .map(|c| position(at, c).map(|(lon, lat)| enu.project(lon, lat)))
+        .collect()
+}
+
+/// Appends the regions of feature `i` (one per polygon; none for the Point) and their labels: a
+/// polygon feature needs a density and no role.
+fn feature_regions(
+    i: usize,
+    f: &Feature,
+    enu: &Enu,
+    regions: &mut Vec<Region>,
+    labels: &mut Vec<String>,
+) -> Result<(), PlanError> {
+    let polys: Vec<(String, &Vec<Ring>)> = match &f.geometry {
+        Geometry::Point { .. } => return Ok(()),
+        Geometry::Polygon { coordinates } => vec![(format!("features[{i}]"), coordinates)],
+        Geometry::MultiPolygon { coordinates } => coordinates
+            .iter()
+            .enumerate()
+            .map(|(k, p)| (format!("features[{i}].coordinates[{k}]"), p))
+            .collect(),
     };
-    for (i, f) in fc.features.iter().enumerate() {
-        let polys: Vec<(String, &Vec<Ring>)> = match &f.geometry {
-            Geometry::Point { .. } => continue,
-            Geometry::Polygon { coordinates } => vec![(format!("features[{i}]"), coordinates)],
-            Geometry::MultiPolygon { coordinates } => coordinates
-                .iter()
-                .enumerate()
-                .map(|(k, p)| (format!("features[{i}].coordinates[{k}]"), p))
-                .collect(),
-        };
-        let density = f.properties.density_kg_per_m2.ok_or_else(|| {
-            PlanError::invalid(
-                format!("features[{i}]"),
-                Problem::Other("no numeric property density_kg_per_m2".into()),
-            )
-        })?;
-        if f.properties.role.is_some() {
-            return Err(PlanError::invalid(
-                format!("features[{i}]"),
-                Problem::Other("only a Point may have a role".into()),
-            ));
-        }
-        for (at, rings) in polys {
-            let Some((outer, holes)) = rings.split_first() else {
-                return Err(PlanError::invalid(at, Problem::TooFewPoints(0)));
-            };
-            let polygon = ring(&at, outer)?;
-            let holes = holes
-                .iter()
-                .enumerate()
-                .map(|(k, h)| ring(&format!("{at}.holes[{k}]"), h))
-                .collect::<Result<Vec<_>, _>>()?;
-            regions.push(Region {
-                polygon,
-                holes,
-                density_kg_per_m2: density,
-            });
-            labels.push(at);
-        }
+    let density = f.properties.density_kg_per_m2.ok_or_else(|| {
+        PlanError::invalid(
+            format!("features[{i}]"),
+            Problem::Other("no numeric property density_kg_per_m2".into()),
+        )
+    })?;
+    if f.properties.role.is_some() {
+        return Err(PlanError::invalid(
+            format!("features[{i}]"),
+            Problem::Other("only a Point may have a role".into()),
+        ));
     }
-    Ok(GeoMap {
-        map: TrashMap {
-            frame: Frame::Local,
-            mothership: [0.0, 0.0],
-            regions,
-        },
-        labels,
-        origin_lon_lat: [lon0, lat0],
-    })
+    for (at, rings) in polys {
+        let Some((outer, holes)) = rings.split_first() else {
+            return Err(PlanError::invalid(at, Problem::TooFewPoints(0)));
+        };
+        let polygon = project_ring(enu, &at, outer)?;
+        let holes = holes
+            .iter()
+            .enumerate()
+            .map(|(k, h)| project_ring(enu, &format!("{at}.holes[{k}]"), h))
+            .collect::<Result<Vec<_>, _>>()?;
+        regions.push(Region {
+            polygon,
+            holes,
+            density_kg_per_m2: density,
+        });
+        labels.push(at);
+    }
+    Ok(())
 }
 
 /// Vincenty's inverse on WGS84: geodesic distance [m] and initial azimuth [rad, clockwise from
