@@ -236,6 +236,7 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         "--time-scale: must be a finite number ≥ 0, got {}",
         args.time_scale
     );
+    let (retention, http) = (retention(&args), http_limits(&args));
     let worker_bin = match args.worker_bin {
         Some(p) => p,
         None => std::env::current_exe()
@@ -264,22 +265,11 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         mothership: [0.0, 0.0],
         demo: args.demo,
         worker_args: args.worker_args,
-        retention: crate::store::Retention {
-            thin_tracks_after: Duration::from_secs_f64(args.thin_tracks_after_h * 3600.0),
-            thin_tracks_every: Duration::from_secs_f64(args.thin_tracks_every_s),
-            keep_tracks: Duration::from_secs_f64(args.keep_tracks_days * 86_400.0),
-            keep_events: Duration::from_secs_f64(args.keep_events_days * 86_400.0),
-        },
+        retention,
         max_concurrent_plans: args
             .max_concurrent_plans
             .map_or_else(crate::app::default_max_concurrent_plans, usize::from),
-        http: crate::http::HttpLimits {
-            header_read_timeout: std::time::Duration::from_secs_f64(args.header_read_timeout_s),
-            body_read_timeout: std::time::Duration::from_secs_f64(args.body_read_timeout_s),
-            idle_timeout: std::time::Duration::from_secs_f64(args.idle_timeout_s),
-            max_connections: args.max_connections,
-            max_ws_clients: args.max_ws_clients,
-        },
+        http,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -309,6 +299,27 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         drop(out);
         crate::run::run(config, listener, crate::run::shutdown_signal()).await
     })
+}
+
+/// The retention policy the flags ask for.
+fn retention(args: &ServeArgs) -> crate::store::Retention {
+    crate::store::Retention {
+        thin_tracks_after: Duration::from_secs_f64(args.thin_tracks_after_h * 3600.0),
+        thin_tracks_every: Duration::from_secs_f64(args.thin_tracks_every_s),
+        keep_tracks: Duration::from_secs_f64(args.keep_tracks_days * 86_400.0),
+        keep_events: Duration::from_secs_f64(args.keep_events_days * 86_400.0),
+    }
+}
+
+/// The limits on slow and many clients the flags ask for.
+fn http_limits(args: &ServeArgs) -> crate::http::HttpLimits {
+    crate::http::HttpLimits {
+        header_read_timeout: Duration::from_secs_f64(args.header_read_timeout_s),
+        body_read_timeout: Duration::from_secs_f64(args.body_read_timeout_s),
+        idle_timeout: Duration::from_secs_f64(args.idle_timeout_s),
+        max_connections: args.max_connections,
+        max_ws_clients: args.max_ws_clients,
+    }
 }
 
 /// `mothership plan`: load, plan, print, plot.

@@ -183,9 +183,14 @@ pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
     for (name, help, v) in &ws {
         single(&mut s, name, help, "counter", v);
     }
-    let store = &state.store_health;
+    store_series(&mut s, &state.store_health);
+    ([(CONTENT_TYPE, "text/plain; version=0.0.4")], s)
+}
+
+/// The store's failures and backlog.
+fn store_series(s: &mut String, store: &crate::store::StoreHealth) {
     #[rustfmt::skip]
-    let store_series: [(&str, &str, &str, u64); 3] = [
+    let series: [(&str, &str, &str, u64); 3] = [
         ("skimmer_store_failures_total", "Store writes that failed (each retry counts).",
             "counter", store.failures_total()),
         ("skimmer_store_backlog_rows", "Store writes held back, waiting to be written.", "gauge",
@@ -194,10 +199,9 @@ pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
             "Events and track samples dropped from a full store backlog.", "counter",
             store.dropped_rows()),
     ];
-    for (name, help, kind, v) in &store_series {
-        single(&mut s, name, help, kind, &v.to_string());
+    for (name, help, kind, v) in &series {
+        single(s, name, help, kind, &v.to_string());
     }
-    ([(CONTENT_TYPE, "text/plain; version=0.0.4")], s)
 }
 
 /// One series without labels, with its HELP and TYPE lines.
