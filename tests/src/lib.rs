@@ -8,6 +8,46 @@
 pub mod loadtest;
 pub mod soak;
 
+/// The runtime of the `loadtest` and `soak` commands: two worker threads (the machine has two
+/// cores, and the fleet under test needs them more).
+pub fn command_runtime() -> std::io::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+}
+
+/// How the `loadtest` and `soak` commands end: the report printed (as JSON with `json`, else
+/// as `text`), exit status 0 when `failures` is empty, 1 when a target was missed, 2 when the
+/// test could not run.
+pub fn command_exit<R: serde::Serialize>(
+    result: Result<(R, String, usize)>,
+    json: bool,
+) -> std::process::ExitCode {
+    use std::process::ExitCode;
+    match result {
+        Ok((report, text, failures)) => {
+            if json {
+                match serde_json::to_string_pretty(&report) {
+                    Ok(s) => println!("{s}"),
+                    Err(e) => eprintln!("error: {e}"),
+                }
+            } else {
+                print!("{text}");
+            }
+            if failures == 0 {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
 use anyhow::{Context, Result, bail};
 use futures_util::StreamExt;
 use serde_json::Value;

@@ -23,11 +23,7 @@ impl Progress for Bar {
 
 fn main() -> ExitCode {
     let cfg = LoadConfig::parse();
-    let rt = match tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-    {
+    let rt = match skimmer_tests::command_runtime() {
         Ok(rt) => rt,
         Err(e) => {
             eprintln!("error: tokio runtime: {e}");
@@ -51,25 +47,9 @@ fn main() -> ExitCode {
     if let Some(b) = &bar {
         b.0.finish_and_clear();
     }
-    match result {
-        Ok(report) => {
-            if cfg.json {
-                match serde_json::to_string_pretty(&report) {
-                    Ok(s) => println!("{s}"),
-                    Err(e) => eprintln!("error: {e}"),
-                }
-            } else {
-                print!("{}", report.text());
-            }
-            if report.failures.is_empty() {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::FAILURE
-            }
-        }
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(2)
-        }
-    }
+    let result = result.map(|r| {
+        let (text, failures) = (r.text(), r.failures.len());
+        (r, text, failures)
+    });
+    skimmer_tests::command_exit(result, cfg.json)
 }

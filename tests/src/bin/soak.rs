@@ -7,11 +7,7 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let cfg = SoakConfig::parse();
-    let rt = match tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-    {
+    let rt = match skimmer_tests::command_runtime() {
         Ok(rt) => rt,
         Err(e) => {
             eprintln!("error: tokio runtime: {e}");
@@ -25,25 +21,9 @@ fn main() -> ExitCode {
             s.missions_done
         );
     }));
-    match result {
-        Ok(report) => {
-            if cfg.json {
-                match serde_json::to_string_pretty(&report) {
-                    Ok(s) => println!("{s}"),
-                    Err(e) => eprintln!("error: {e}"),
-                }
-            } else {
-                print!("{}", report.text());
-            }
-            if report.failures.is_empty() {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::FAILURE
-            }
-        }
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(2)
-        }
-    }
+    let result = result.map(|r| {
+        let (text, failures) = (r.text(), r.failures.len());
+        (r, text, failures)
+    });
+    skimmer_tests::command_exit(result, cfg.json)
 }
