@@ -5,26 +5,14 @@
 
 mod common;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use common::fake_fleet;
-use common::test_app::{HOME, TestApp, config, metric, mission_body, wait_status};
+use common::test_app::{HOME, TestApp, config, metric, mission_body, wait_field, wait_status};
 use serde_json::{Value, json};
 
 async fn wait_health(t: &TestApp, want: &str, limit: Duration) -> Value {
-    let start = Instant::now();
-    loop {
-        let (s, h) = t.get("/healthz").await;
-        assert_eq!(s, 200, "{h}");
-        if h["status"] == want {
-            return h;
-        }
-        assert!(
-            start.elapsed() < limit,
-            "healthz not {want} after {limit:?}: {h}"
-        );
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    wait_field(t, "/healthz", want, limit).await
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

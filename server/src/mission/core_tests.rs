@@ -87,6 +87,16 @@ impl T {
         fx
     }
 
+    /// Robot `robot` reached waypoint `wp` of `run`.
+    fn reached(&mut self, robot: &str, run: RunId, wp: u32) -> Effects {
+        let ev = FleetEvent::WaypointReached {
+            robot_id: robot.into(),
+            run_id: run,
+            waypoint: wp,
+        };
+        self.event(ev, &idle(&[]))
+    }
+
     fn dispatch(&mut self, snap: &FleetSnapshot) -> Effects {
         let mut fx = Effects::new();
         self.book.dispatch(snap, self.now, &mut fx);
@@ -280,14 +290,7 @@ fn a_lost_robot_s_remainder_is_requeued_from_its_last_position_and_flown_by_anot
     );
     assert_eq!(t.run(run).status, RunStatus::Active);
     assert_eq!(stored_kinds(&started), vec!["run_started", "run_status"]);
-    t.event(
-        FleetEvent::WaypointReached {
-            robot_id: "r1".into(),
-            run_id: run,
-            waypoint: 2,
-        },
-        &idle(&[]),
-    );
+    t.reached("r1", run, 2);
     assert_eq!(t.run(run).last_waypoint, 2);
     // the robot is sampled mid-lane, then lost while heading for waypoint 3
     let mut at = bot("r1", RobotMode::Sweeping, [4.0, 1.0]);
@@ -372,14 +375,7 @@ fn restart_recovery_gives_runs_back_to_their_robots_and_requeues_the_rest() {
     let sent = starts(&t.dispatch(&idle(&["r1", "r2"])));
     let (r1_run, r2_run) = (sent[0].1, sent[1].1);
     for (robot, run, wp) in [("r1", r1_run, 2), ("r2", r2_run, 1)] {
-        t.event(
-            FleetEvent::WaypointReached {
-                robot_id: robot.into(),
-                run_id: run,
-                waypoint: wp,
-            },
-            &idle(&[]),
-        );
+        t.reached(robot, run, wp);
     }
     // what the store would hold; a new mothership (r3 gone from its fleet) takes it up
     let stored = t.stored();
@@ -436,14 +432,7 @@ fn cancel_during_a_loss_requeues_nothing() {
     let mut t = T::new(2);
     let (m, runs) = t.submit(&["r1", "r2"]);
     let run = starts(&t.dispatch(&idle(&["r1"])))[0].1;
-    t.event(
-        FleetEvent::WaypointReached {
-            robot_id: "r1".into(),
-            run_id: run,
-            waypoint: 2,
-        },
-        &idle(&[]),
-    );
+    t.reached("r1", run, 2);
     let mut fx = Effects::new();
     t.book.cancel(m, t.now, &mut fx).unwrap();
     assert!(fx.iter().any(

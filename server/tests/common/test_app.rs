@@ -111,20 +111,26 @@ pub fn mission_body() -> Value {
         "regions": [{"polygon": [[0, 0], [20, 0], [20, 10], [0, 10]], "density_kg_per_m2": 0.05}]}})
 }
 
-pub async fn wait_status(t: &TestApp, id: u64, want: &str, limit: Duration) -> Value {
+/// Polls `GET path` until its `status` field is `want` (at most `limit`); returns the body.
+pub async fn wait_field(t: &TestApp, path: &str, want: &str, limit: Duration) -> Value {
     let start = Instant::now();
     loop {
-        let (s, m) = t.get(&format!("/missions/{id}")).await;
-        assert_eq!(s, 200, "{m}");
-        if m["status"] == want {
-            return m;
+        let (s, v) = t.get(path).await;
+        assert_eq!(s, 200, "{v}");
+        if v["status"] == want {
+            return v;
         }
         assert!(
             start.elapsed() < limit,
-            "mission not {want} after {limit:?}: {m:#}"
+            "{path} not {want} after {limit:?}: {v:#}"
         );
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
+}
+
+/// Polls mission `id` until its status is `want`.
+pub async fn wait_status(t: &TestApp, id: u64, want: &str, limit: Duration) -> Value {
+    wait_field(t, &format!("/missions/{id}"), want, limit).await
 }
 
 pub async fn metric(t: &TestApp, name: &str) -> f64 {
