@@ -105,13 +105,13 @@ pub fn backup(
     mut progress: impl FnMut(u64, u64),
 ) -> Result<BackedUp, StoreError> {
     if out.exists() {
-        return Err(StoreError::Corrupt(format!(
+        return Err(StoreError::Backup(format!(
             "{} exists: a backup never overwrites",
             out.display()
         )));
     }
     if !db.is_file() {
-        return Err(StoreError::Corrupt(format!("no database {}", db.display())));
+        return Err(StoreError::Backup(format!("no database {}", db.display())));
     }
     let start = Instant::now();
     let src = Connection::open_with_flags(db, OpenFlags::SQLITE_OPEN_READ_ONLY)?;

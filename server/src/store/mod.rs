@@ -66,6 +66,9 @@ pub enum StoreError {
     /// a stored value is not one this binary knows
     #[error("stored value {0:?} is not valid")]
     Corrupt(String),
+    /// a backup cannot be made as asked (the copy exists, the database does not)
+    #[error("{0}")]
+    Backup(String),
     /// writes are being held back (a full disk, an I/O error): a durable write is refused
     #[error("storage unavailable: {0}")]
     Unavailable(String),
