@@ -302,6 +302,11 @@ fn pause_holds_and_resume_finishes() {
     let mut worst: f64 = 0.0;
     m.pump_until("60 s paused", LIMIT, |m| {
         let s = m.last[0];
+        // the batch read with the Paused event may be from the step before it (the event goes
+        // out as the command is taken, the batch of the step before can still be in the queue)
+        if s.sim_time_s <= p.sim_time_s {
+            return false;
+        }
         assert_eq!(RobotMode::try_from(s.mode), Ok(RobotMode::Paused));
         worst = worst.max((s.x - p.x).hypot(s.y - p.y));
         s.sim_time_s > p.sim_time_s + 60.0
