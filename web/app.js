@@ -66,6 +66,12 @@ window.skimmerDebug = {
   missions() {
     return state.missions.map((m) => ({ id: missionIdOf(m), status: m.status, ...progressOf(m) }));
   },
+  // the trash raster drawn under the fleet (the selected mission's; for a finished one, what it
+  // missed)
+  trashGrid() {
+    const g = state.trashGrid;
+    return g ? { missionId: g.missionId, nx: g.nx, ny: g.ny } : null;
+  },
   frameStats,
   resetFrameStats,
   ws: () => ({ ...state.ws }),

@@ -51,7 +51,10 @@ export function initMissions({ view }) {
       const want = state.missions.filter((m) => m.status === 'running' || m.status === 'queued').map(missionIdOf);
       if (sel && !want.includes(sel)) want.push(sel);
       await Promise.all(want.slice(0, 8).map(loadDetail));
-      if (state.selectedMission) await loadTrash(state.selectedMission);
+      if (state.selectedMission) {
+        await loadTrash(state.selectedMission);
+        await loadReport(state.selectedMission);
+      }
       render();
     } catch (e) {
       if (!(e instanceof TypeError)) console.warn('missions', e);
@@ -70,6 +73,37 @@ export function initMissions({ view }) {
     } catch {
       setTrashGrid(null);
     }
+  }
+
+  // The report of a finished mission, measured in the world (GET /missions/{id}/report).
+  const reports = new Map();
+  async function loadReport(id) {
+    const m = state.missions.find((x) => missionIdOf(x) === id);
+    if (!m || (m.status !== 'done' && m.status !== 'cancelled') || reports.has(id)) return;
+    try {
+      reports.set(id, await get(`/api/v1/missions/${encodeURIComponent(id)}/report`));
+    } catch (e) {
+      if (!(e instanceof TypeError)) console.warn('report', e);
+    }
+  }
+  function renderReport(sel) {
+    const box = $('mv-report');
+    const r = reports.get(sel);
+    box.hidden = !r;
+    if (!r) return;
+    const pct = (v) => (v * 100).toFixed(1) + '%';
+    $('mv-report-summary').textContent =
+      `collected ${fmt(r.collected_kg)} of ${fmt(r.initial_kg)} kg · missed ${fmt(r.remaining_kg)} kg in ${r.unswept_cells} cells · ` +
+      `covered ${pct(r.covered_fraction)} by mass, ${pct(r.covered_area_fraction)} by area · ` +
+      `overlap ${pct(r.achieved_overlap_fraction)} (planned ${pct(r.planned_overlap_fraction)}) · ` +
+      `${fmt(r.total.distance_m / 1000, 2)} km · ${fmtTime(r.total.sim_time_s)} · ${fmt(r.total.energy_j / 1e6, 2)} MJ`;
+    $('mv-report-robots').tBodies[0].innerHTML = r.robots
+      .map((b) => `<tr data-robot-id="${esc(b.robot_id)}"><td>${esc(b.robot_id)}</td><td>${fmt(b.collected_kg, 1)}</td>` +
+        `<td>${fmt(b.distance_m, 0)} m</td><td>${fmtTime(b.sim_time_s)}</td><td>${fmt(b.energy_j / 1e3, 0)} kJ</td></tr>`)
+      .join('');
+    const a = $('mv-report-geojson');
+    a.href = `/api/v1/missions/${encodeURIComponent(sel)}/report.geojson`;
+    a.download = `mission-${sel}-report.geojson`;
   }
 
   function render() {
@@ -128,6 +162,7 @@ export function initMissions({ view }) {
       });
     }
     $('mv-runs').tBodies[0].innerHTML = rows.join('') || '<tr><td colspan="6" class="muted">no runs</td></tr>';
+    renderReport(sel);
   }
 
   // Selects mission `id` (null: none), loads its detail and trash; with fit, frames it.
@@ -138,6 +173,7 @@ export function initMissions({ view }) {
       try {
         await loadDetail(id);
         await loadTrash(id);
+        await loadReport(id);
         render();
         const d = state.missionDetails.get(id);
         if (fit && d) view.fit(bboxOf({ regions: d.map?.regions || [], plan: d.plan, ms: d.mothership, points: robotPoints() }), 60);

@@ -28,6 +28,11 @@ pub struct TrashMap {
     pub mothership: Waypoint,
     /// the trash regions
     pub regions: Vec<Region>,
+    /// where the local frame's origin is on the earth, `[lon, lat]` [deg] (WGS 84): set for a
+    /// map that came as GeoJSON, so that exports (the mission report's GeoJSON) go back to WGS 84
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub geo_origin: Option<[f64; 2]>,
 }
 
 /// Largest coordinate the mothership's planner accepts, in the OpenAPI document [m]; the
@@ -183,8 +188,10 @@ impl Default for RobotSpec {
     }
 }
 
-/// Parameters of the planner's time model: the look-ahead bounds of the robot's improved pure
-/// pursuit (eqs 18–21), which set how much each turn slows the robot.
+/// Parameters of the planner: the look-ahead bounds of the robot's improved pure pursuit
+/// (eqs 18–21), which set how much each turn slows the robot and where it declares a waypoint
+/// reached, and the margins that make the lanes cover the region for a follower that is not
+/// exact (README, "Planning for the follower").
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlannerParams {
@@ -194,6 +201,28 @@ pub struct PlannerParams {
     /// maximum look-ahead distance l_max, ≥ l_min [m] (paper: 8.0)
     #[schema(exclusive_minimum = 0.0)]
     pub l_max_m: f64,
+    /// how much adjacent lanes' swaths overlap: lanes are laid `intake − overlap` apart, in
+    /// [0, intake/2) [m]. The default covers the follower's measured cross-track error where a
+    /// lane begins after a turn (README).
+    #[schema(minimum = 0.0)]
+    pub lane_overlap_m: f64,
+    /// how far each lane runs on past the region's edge at both ends (and two runs overlap where
+    /// the hopper's capacity cuts a lane), ≥ 0 [m]: the robot declares a waypoint reached l_min
+    /// short of it (eq 23) and turns there, and after the turn onto the next lane it swings about
+    /// as far again before it holds the lane, so a lane that ends at the edge leaves water
+    /// unswept at both ends. Default: 2 × l_min (README, "Planning for the follower").
+    #[schema(minimum = 0.0)]
+    pub lane_extension_m: Option<f64>,
+}
+
+impl PlannerParams {
+    /// Default lane overlap [m] (see [`PlannerParams::lane_overlap_m`]).
+    pub const DEFAULT_LANE_OVERLAP_M: f64 = 0.3;
+
+    /// The lane extension in effect [m].
+    pub fn lane_extension_m(&self) -> f64 {
+        self.lane_extension_m.unwrap_or(2.0 * self.l_min_m)
+    }
 }
 
 impl Default for PlannerParams {
@@ -201,6 +230,8 @@ impl Default for PlannerParams {
         PlannerParams {
             l_min_m: 1.5,
             l_max_m: 8.0,
+            lane_overlap_m: Self::DEFAULT_LANE_OVERLAP_M,
+            lane_extension_m: None,
         }
     }
 }

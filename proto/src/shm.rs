@@ -122,6 +122,18 @@ pub enum RobotMode {
     LinkLost = 6,
 }
 
+impl std::str::FromStr for RobotMode {
+    type Err = String;
+
+    /// From its API name ([`RobotMode::as_str`]).
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::ALL
+            .into_iter()
+            .find(|m| m.as_str() == s)
+            .ok_or_else(|| format!("unknown robot mode {s:?}"))
+    }
+}
+
 /// A [`RobotState::mode`] wire value that names no [`RobotMode`] of this build (a worker of
 /// another version, or a corrupt sample).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -182,7 +194,7 @@ impl RobotMode {
 /// One robot's state after one control step.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("skimmer::RobotState.v1")]
+#[type_name("skimmer::RobotState.v2")]
 pub struct RobotState {
     /// index of the robot in its worker (0 for a one-robot worker)
     pub robot_index: u32,
@@ -218,16 +230,21 @@ pub struct RobotState {
     pub u_left: f64,
     /// right thruster input [%]
     pub u_right: f64,
-    /// trash in the hopper [kg]
-    pub trash_on_board_kg: f64,
-    /// hopper capacity [kg]
-    pub capacity_kg: f64,
+    /// distance travelled over ground since the worker started [m] (the odometer)
+    pub distance_m: f64,
+    /// thrust work since the worker started: ∫ (T_left + T_right)·v_x dt [J]
+    pub energy_j: f64,
     /// run being flown (0: none)
     pub run_id: u64,
     /// index of the target waypoint in the run's waypoint list (the last reached + 1)
     pub waypoint_index: u32,
     /// waypoints in the run
     pub waypoint_count: u32,
+    /// unloads begun since the worker started (the world empties the hopper when it sees this
+    /// grow, even across a gap in the stream)
+    pub unloads: u32,
+    /// explicit padding (keeps the layout free of implicit holes)
+    pub _reserved: u32,
 }
 
 /// The header of a state batch: one worker's robots after one control step. The batch itself is
@@ -262,21 +279,20 @@ pub enum EventKind {
     RunStarted = 2,
     /// a waypoint was reached (`waypoint`: its index in the run)
     WaypointReached = 3,
-    /// the run's last waypoint (the mothership) was reached and the hopper emptied
-    /// (`value`: trash unloaded [kg])
+    /// the run's last waypoint (the mothership) was reached and the hopper emptied (the trash
+    /// itself is the mothership's world's: see `skimmer_server::world`)
     RunFinished = 4,
     /// paused on command
     Paused = 5,
     /// resumed on command
     Resumed = 6,
-    /// the run was abandoned on command (`value`: trash on board [kg])
+    /// the run was abandoned on command
     Aborted = 7,
     /// nothing heard from the mothership for the link timeout: holding position
     LinkLost = 8,
     /// the mothership is heard again
     LinkRestored = 9,
-    /// the hopper is full (`value`: trash on board [kg])
-    HopperFull = 10,
+    // 10 was `HopperFull`: the hopper is the mothership world's now, and so is that event
     /// a command was refused (`value`: the command's kind)
     CommandRejected = 11,
 }
@@ -294,7 +310,6 @@ impl EventKind {
             7 => Self::Aborted,
             8 => Self::LinkLost,
             9 => Self::LinkRestored,
-            10 => Self::HopperFull,
             11 => Self::CommandRejected,
             _ => return None,
         })
@@ -304,7 +319,7 @@ impl EventKind {
 /// A robot event.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("skimmer::RobotEvent.v1")]
+#[type_name("skimmer::RobotEvent.v2")]
 pub struct RobotEvent {
     /// event sequence number, from 1, per worker process
     pub seq: u64,
@@ -332,8 +347,8 @@ pub struct RobotEvent {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u32)]
 pub enum CommandKind {
-    /// follow `waypoints[..waypoint_count]` from `first_waypoint`, collecting on segments with
-    /// density > 0, then unload at the last waypoint
+    /// follow `waypoints[..waypoint_count]` from `first_waypoint`, sweeping (intake on) from the
+    /// first segment with density > 0 to the last, then unload at the last waypoint
     StartRun = 1,
     /// hold position
     Pause = 2,
@@ -365,7 +380,7 @@ impl CommandKind {
 /// A command to one robot of a worker.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("skimmer::Command.v1")]
+#[type_name("skimmer::Command.v2")]
 pub struct Command {
     /// command sequence number, from 1, per worker
     pub seq: u64,
@@ -381,12 +396,6 @@ pub struct Command {
     pub l_min_m: f64,
     /// maximum look-ahead [m]
     pub l_max_m: f64,
-    /// hopper capacity [kg]
-    pub capacity_kg: f64,
-    /// intake (swath) width [m]
-    pub intake_width_m: f64,
-    /// trash already on board when the run starts (a resumed run) [kg]
-    pub trash_on_board_kg: f64,
     /// valid entries in `waypoints` and `density_kg_per_m2`
     pub waypoint_count: u32,
     /// waypoint to head for first (a resumed run starts mid-way; 1 for a fresh run)
@@ -407,9 +416,6 @@ impl Default for Command {
             v_d_mps: 0.0,
             l_min_m: 0.0,
             l_max_m: 0.0,
-            capacity_kg: 0.0,
-            intake_width_m: 0.0,
-            trash_on_board_kg: 0.0,
             waypoint_count: 0,
             first_waypoint: 0,
             waypoints: [[0.0; 2]; MAX_RUN_WAYPOINTS],

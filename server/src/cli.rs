@@ -75,7 +75,7 @@ pub struct ServeArgs {
     /// --thin-tracks-every-s per robot [h]
     #[arg(long, default_value_t = 24.0, value_parser = positive_f64)]
     pub thin_tracks_after_h: f64,
-    /// retention: the spacing of thinned track samples [s]
+    /// retention: the spacing of thinned track samples [s of the robots' sim time]
     #[arg(long, default_value_t = 10.0, value_parser = positive_f64)]
     pub thin_tracks_every_s: f64,
     /// retention: track samples of finished missions older than this are dropped [days]
@@ -169,6 +169,12 @@ pub struct PlanArgs {
     /// maximum look-ahead, for the time estimate [m]
     #[arg(long, default_value_t = PlannerParams::default().l_max_m)]
     pub l_max: f64,
+    /// overlap of adjacent lanes' swaths [m]
+    #[arg(long, default_value_t = PlannerParams::DEFAULT_LANE_OVERLAP_M)]
+    pub lane_overlap: f64,
+    /// how far lanes run on past the region's edge [m] (default: 2 × l_min)
+    #[arg(long)]
+    pub lane_extension: Option<f64>,
 }
 
 /// Runs the parsed command line; errors are printed on one line.
@@ -340,6 +346,8 @@ pub fn run_plan(args: &PlanArgs) -> anyhow::Result<()> {
         params: PlannerParams {
             l_min_m: args.l_min,
             l_max_m: args.l_max,
+            lane_overlap_m: args.lane_overlap,
+            lane_extension_m: args.lane_extension,
         },
     };
     let planned =

@@ -15,10 +15,10 @@ use tokio_tungstenite::tungstenite::Message;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn mission_reaches_done_and_websocket_follows() {
-    // 30 m/s: 1.5 m between the manager's 20 Hz samples, so the raster follows the turns
+    // 30 m/s: 0.3 m between the fake's states (every 10 ms)
     let mut fake = fake_fleet::start(3, HOME, 30.0, true);
-    let mut c = config("done");
-    c.mission.track_hz = 20.0; // the fake flies a run in about a second
+    let c = config("done");
+
     let t = TestApp::start(c, &mut fake).await;
     let (mut ws, _) = tokio_tungstenite::connect_async(t.ws("?hz=20"))
         .await

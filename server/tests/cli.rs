@@ -23,6 +23,11 @@ fn paper_4_5_example_is_one_run_of_ten_lanes() {
         "--fleet",
         &repo("examples/fleets/one-robot.json"),
         "--json",
+        // the paper's layout: lanes exactly one intake apart, ending at the region's edge
+        "--lane-overlap",
+        "0",
+        "--lane-extension",
+        "0",
     ]);
     assert!(
         out.status.success(),

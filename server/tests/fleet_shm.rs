@@ -5,7 +5,8 @@
 use skimmer_proto::RobotSpec;
 use skimmer_server::fleet::shm::{self, ShmFleetConfig};
 use skimmer_server::fleet::{self, FleetCommand, FleetEvent, Health, RunDispatch};
-use skimmer_server::ids::RunId;
+use skimmer_server::ids::{MissionId, RunId};
+use skimmer_server::world::TrashField;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -39,7 +40,7 @@ fn run(run_id: u64, y: f64) -> RunDispatch {
         density_kg_per_m2: vec![0.0, 0.1, 0.0, 0.0],
         waypoints,
         first_waypoint: 1,
-        trash_on_board_kg: 0.0,
+        mission_id: MissionId(1),
         v_d_mps: 2.0,
         l_min_m: 1.5,
         l_max_m: 8.0,
@@ -81,6 +82,27 @@ async fn runs_finish_and_a_killed_worker_is_detected_and_restarted() {
     };
     let specs = robots(2);
     let (handle, backend, mut events) = fleet::channels(specs.clone());
+    // trash under the middle 20 m of both lanes, 2 m wide: 2 × 20 m × 2 m × 0.1 kg/m²
+    let band = |y: f64| skimmer_proto::Region {
+        polygon: vec![
+            [7.0, y - 1.0],
+            [27.0, y - 1.0],
+            [27.0, y + 1.0],
+            [7.0, y + 1.0],
+        ],
+        holes: vec![],
+        density_kg_per_m2: 0.1,
+    };
+    let map = skimmer_proto::TrashMap {
+        regions: vec![band(10.0), band(14.0)],
+        ..skimmer_proto::TrashMap::default()
+    };
+    let mission = MissionId(1);
+    handle
+        .world
+        .lock()
+        .unwrap()
+        .add_mission(mission, TrashField::new(&map, 10_000));
     let cfg =
         ShmFleetConfig::one_robot_per_worker(&instance, worker_bin(), &specs, [0.0, 0.0], 0.0);
     let backend = shm::spawn(cfg, backend).unwrap();
@@ -125,12 +147,16 @@ async fn runs_finish_and_a_killed_worker_is_detected_and_restarted() {
         })
         .await
         {
-            // 25 m lane × 2 m × 0.1 kg/m² = 5 kg
-            assert!((trash_kg - 5.0).abs() < 0.25, "{robot_id}: {trash_kg} kg");
+            // the world's figure: the 2 m intake took every cell of its band (20 m × 2 m ×
+            // 0.1 kg/m²) and nothing of the other's
+            assert!((trash_kg - 4.0).abs() < 1e-9, "{robot_id}: {trash_kg} kg");
             finished.push((robot_id, run_id.0));
         }
     }
     finished.sort();
+    let f = handle.world.lock().unwrap().figures(mission).unwrap();
+    assert!(f.conservation_error_kg().abs() < 1e-9, "{f:?}");
+    assert!((f.collected_kg() - 8.0).abs() < 1e-9, "{f:?}");
     assert_eq!(
         finished,
         vec![("r1".to_string(), 11), ("r2".to_string(), 12)]

@@ -188,7 +188,7 @@ proptest! {
         let pr = PlanRequest {
             map: loaded.map,
             fleet: Fleet { robots: vec![RobotSpec { id: "r1".into(), capacity_kg: cap, intake_width_m: width, v_d }] },
-            params: PlannerParams { l_min_m: l_min, l_max_m: l_max },
+            params: PlannerParams { l_min_m: l_min, l_max_m: l_max, ..PlannerParams::default() },
         };
         match plan::plan(&pr) {
             Ok(p) => prop_assert!(p.totals.planned_trash_kg.is_finite()),

@@ -117,6 +117,7 @@ fn scene(seed: u64, kinds: &[Kind], w: f64, cap: f64) -> (TrashMap, Fleet) {
         frame: Frame::Local,
         mothership: [-30.0, -30.0],
         regions,
+        geo_origin: None,
     };
     let fleet = Fleet {
         robots: (0..3)
@@ -161,7 +162,9 @@ proptest! {
         // mass: Σ runs = Σ area × density
         let t = &plan.totals;
         prop_assert!((t.planned_trash_kg - t.trash_kg).abs() <= 1e-9 * t.trash_kg.max(1.0));
-        // lanes inside the polygon grown by half a swath (sampled every 0.2 m)
+        // lanes inside the polygon grown by half a swath and the lane extension past its edge
+        // (sampled every 0.2 m)
+        let ext = PlannerParams::default().lane_extension_m();
         let ls = lanes(&plan);
         for (a, b) in &ls {
             let len = (b[0] - a[0]).hypot(b[1] - a[1]);
@@ -170,7 +173,7 @@ proptest! {
                 let f = k as f64 / n as f64;
                 let p = [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])];
                 let d = map.regions.iter().map(|r| dist_to_area(p, r)).fold(f64::INFINITY, f64::min);
-                prop_assert!(d <= 0.5 * w + 1e-6, "lane point {p:?} is {d} m from the trash");
+                prop_assert!(d <= 0.5 * w + ext + 1e-6, "lane point {p:?} is {d} m from the trash");
             }
         }
         // coverage of the trash area on a 0.5 m raster
@@ -201,6 +204,7 @@ fn split_follows_mass_not_area() {
                 density_kg_per_m2: 0.4,
             },
         ],
+        geo_origin: None,
     };
     let fleet = Fleet {
         robots: vec![RobotSpec {
@@ -244,6 +248,7 @@ fn validation_names_the_feature() {
         frame: Frame::Local,
         mothership: [0.0, 0.0],
         regions,
+        geo_origin: None,
     };
     let err = |m: &TrashMap| {
         plan_map(m, &Fleet::default(), PlannerParams::default())
@@ -331,7 +336,11 @@ fn validation_names_the_feature() {
         vec![],
         1.0,
     )]);
-    let e = plan_map(&big, &fleet(10.0, 0.9e-3), PlannerParams::default())
+    let no_overlap = PlannerParams {
+        lane_overlap_m: 0.0,
+        ..PlannerParams::default()
+    };
+    let e = plan_map(&big, &fleet(10.0, 0.9e-3), no_overlap)
         .unwrap_err()
         .to_string();
     assert!(

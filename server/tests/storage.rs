@@ -19,8 +19,8 @@ async fn wait_health(t: &TestApp, want: &str, limit: Duration) -> Value {
 async fn a_full_store_refuses_durable_writes_and_writes_its_backlog_when_space_returns() {
     // 8 m/s: a run takes seconds, so the mission runs while the store is full
     let mut fake = fake_fleet::start(3, HOME, 8.0, true);
-    let mut c = config("full");
-    c.mission.track_hz = 20.0;
+    let c = config("full");
+
     let db = c.db_path.clone();
     let t = TestApp::start(c, &mut fake).await;
     let (s, a) = t.post("/missions", &mission_body()).await;

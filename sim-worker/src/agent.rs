@@ -1,5 +1,7 @@
-//! One skimmer robot and its mission: the run's mode machine, trash collection, pause and
-//! link-loss station keeping, all on top of [`Robot`]'s control step.
+//! One skimmer robot and its mission: the run's mode machine (which says when the intake is on:
+//! mode `sweeping`), pause and link-loss station keeping, all on top of [`Robot`]'s control step.
+//! The trash itself is not the robot's: the mothership's world (`skimmer_server::world`) takes
+//! what the intake passes over from the robot's state stream, and keeps its hopper.
 //!
 //! No I/O, no clock, no allocation in [`SkimmerAgent::step`]: the worker loop feeds it commands
 //! and the link's silence, and collects [`RobotState`]s and [`RobotEvent`]s. Time is the robot's
@@ -80,38 +82,12 @@ struct Run {
     target: usize,
     /// first and last target index whose incoming segment is swept (None: nothing to sweep)
     swept: Option<(usize, usize)>,
-    intake_width_m: f64,
     guidance: GuidanceParams,
-    hopper_full_sent: bool,
-    /// furthest progress along the target's incoming segment so far [m]
-    progress_m: f64,
 }
 
 impl Run {
     fn last(&self) -> usize {
         self.waypoints.len() - 1
-    }
-
-    /// Density of the segment ending at the target [kg/m²].
-    fn target_density(&self) -> f64 {
-        f64::from(self.density[self.target - 1])
-    }
-
-    /// Progress of `p` along the target's incoming segment, clamped to [0, its length] [m].
-    fn progress_on_target(&self, p: [f64; 2]) -> f64 {
-        let (a, b) = (self.waypoints[self.target - 1], self.waypoints[self.target]);
-        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-        let len = (dx * dx + dy * dy).sqrt();
-        if len == 0.0 {
-            return 0.0;
-        }
-        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len).clamp(0.0, len)
-    }
-
-    /// Length of the target's incoming segment [m].
-    fn target_segment_m(&self) -> f64 {
-        let (a, b) = (self.waypoints[self.target - 1], self.waypoints[self.target]);
-        (b[0] - a[0]).hypot(b[1] - a[1])
     }
 
     fn mode(&self) -> RobotMode {
@@ -137,7 +113,6 @@ enum Task {
     /// emptying the hopper at the mothership
     Unload {
         remaining_s: f64,
-        unloaded_kg: f64,
     },
 }
 
@@ -194,8 +169,11 @@ pub struct SkimmerAgent {
     hold_tracking: bool,
     /// where the run was left when interrupted: the run goes on from here
     resume_point: Option<[f64; 2]>,
-    trash_kg: f64,
-    capacity_kg: f64,
+    /// odometer [m] and thrust work [J] since the worker started
+    distance_m: f64,
+    energy_j: f64,
+    /// unloads begun
+    unloads: u32,
     scratch: Vec<[f64; 2]>,
     steps: u64,
 }
@@ -205,8 +183,8 @@ impl SkimmerAgent {
     /// `validate`. Allocates every buffer a run may need.
     pub fn new(index: u32, params: AgentParams, robot: RobotParams, start: [f64; 3]) -> Self {
         let mut r = Robot::new(robot, VesselState::at_rest(start[0], start[1], start[2]));
-        // a run plus a side point and a resume point
-        r.reserve_path(MAX_RUN_WAYPOINTS + 2);
+        // a run plus a side point, a resume point and the point where it rejoins its segment
+        r.reserve_path(MAX_RUN_WAYPOINTS + 3);
         Self {
             index,
             params,
@@ -227,9 +205,10 @@ impl SkimmerAgent {
             lead_points: 0,
             hold_tracking: false,
             resume_point: None,
-            trash_kg: 0.0,
-            capacity_kg: 0.0,
-            scratch: Vec::with_capacity(MAX_RUN_WAYPOINTS + 2),
+            distance_m: 0.0,
+            energy_j: 0.0,
+            unloads: 0,
+            scratch: Vec::with_capacity(MAX_RUN_WAYPOINTS + 3),
             steps: 0,
         }
     }
@@ -254,11 +233,6 @@ impl SkimmerAgent {
             Task::Unload { .. } => RobotMode::Unloading,
             Task::Run => self.run.as_ref().map_or(RobotMode::Idle, Run::mode),
         }
-    }
-
-    /// Trash in the hopper [kg].
-    pub fn trash_on_board_kg(&self) -> f64 {
-        self.trash_kg
     }
 
     /// The robot.
@@ -309,7 +283,7 @@ impl SkimmerAgent {
                     return Err(self.reject(c.kind, why, out));
                 }
                 self.start_run(c);
-                out(self.event(EventKind::RunStarted, c.first_waypoint, self.trash_kg));
+                out(self.event(EventKind::RunStarted, c.first_waypoint, 0.0));
             }
             CommandKind::Pause => {
                 if self.task == Task::Idle {
@@ -319,20 +293,20 @@ impl SkimmerAgent {
                     return Err(self.reject(c.kind, "already paused", out));
                 }
                 self.paused = Some(self.position());
-                out(self.event(EventKind::Paused, self.target_index(), self.trash_kg));
+                out(self.event(EventKind::Paused, self.target_index(), 0.0));
             }
             CommandKind::Resume => {
                 if self.paused.is_none() {
                     return Err(self.reject(c.kind, "not paused", out));
                 }
                 self.paused = None;
-                out(self.event(EventKind::Resumed, self.target_index(), self.trash_kg));
+                out(self.event(EventKind::Resumed, self.target_index(), 0.0));
             }
             CommandKind::Abort => {
                 if self.task == Task::Idle {
                     return Err(self.reject(c.kind, "nothing to abort", out));
                 }
-                out(self.event(EventKind::Aborted, self.target_index(), self.trash_kg));
+                out(self.event(EventKind::Aborted, self.target_index(), 0.0));
                 self.drop_run();
                 self.run_id = 0;
                 self.task = Task::Idle;
@@ -404,16 +378,11 @@ impl SkimmerAgent {
             id: c.run_id,
             target: c.first_waypoint as usize,
             swept,
-            intake_width_m: c.intake_width_m,
             guidance,
-            hopper_full_sent: false,
-            progress_m: 0.0,
             waypoints,
             density,
         });
         self.run_id = c.run_id;
-        self.trash_kg = c.trash_on_board_kg;
-        self.capacity_kg = c.capacity_kg;
         self.task = Task::Run;
         self.paused = None;
         self.replan = true;
@@ -510,6 +479,14 @@ impl SkimmerAgent {
                 self.push_side_point(first, run.guidance.l_min_m);
                 if let Some(r) = self.resume_point {
                     self.scratch.push(r);
+                    // back onto the segment it was on before heading on: from a point off it
+                    // (a pause mid-turn), the straight line to the target would cut across
+                    // the lane it is to sweep
+                    let (a, b) = (run.waypoints[run.target - 1], run.waypoints[run.target]);
+                    let q = nearest_on_segment(r, a, b);
+                    if (q[0] - r[0]).hypot(q[1] - r[1]) > REJOIN_M {
+                        self.scratch.push(q);
+                    }
                 }
                 self.lead_points = self.scratch.len();
                 self.scratch.extend_from_slice(&run.waypoints[run.target..]);
@@ -551,8 +528,8 @@ impl SkimmerAgent {
         }
     }
 
-    /// One control period: re-plans if the mode changed, steps the robot, collects trash,
-    /// handles arrivals and unloading. Events go to `out`.
+    /// One control period: re-plans if the mode changed, steps the robot, keeps its odometer and
+    /// thrust work, handles arrivals and unloading. Events go to `out`.
     pub fn step(&mut self, out: &mut impl FnMut(RobotEvent)) -> RobotState {
         let want = self.desired_plan();
         if want != self.plan || self.replan {
@@ -562,63 +539,38 @@ impl SkimmerAgent {
         if let Plan::Hold(p) = self.plan {
             self.keep_station(p);
         }
-        let collecting = match (&self.run, self.plan) {
-            (Some(r), Plan::FollowRun) if self.lead_points == 0 => {
-                r.target_density() * r.intake_width_m
-            }
-            _ => 0.0,
-        };
         let rec = self.robot.step();
         self.steps += 1;
-        let after = self.position();
-        if collecting > 0.0
-            && let Some(r) = &mut self.run
-        {
-            // what lies under the intake is swept as the robot advances along the lane: new
-            // progress only, so weaving or backing up never counts the same swath twice
-            let s = r.progress_on_target(after);
-            let ds = (s - r.progress_m).max(0.0);
-            r.progress_m = r.progress_m.max(s);
-            self.collect(collecting * ds, out);
-        }
+        self.account(&rec);
         if rec.arrived.is_some() {
             self.arrived(rec.mode, out);
         }
-        if let Task::Unload {
-            remaining_s,
-            unloaded_kg,
-        } = self.task
+        if let Task::Unload { remaining_s } = self.task
             && self.plan == Plan::Stop
         {
             let dt = self.robot.params().control_period_s;
             let left = remaining_s - dt;
             if left <= 0.0 {
-                self.trash_kg = 0.0;
-                out(self.event(EventKind::RunFinished, self.target_index(), unloaded_kg));
+                out(self.event(EventKind::RunFinished, self.target_index(), 0.0));
                 self.drop_run();
                 self.run_id = 0;
                 self.task = Task::Idle;
             } else {
-                self.trash_kg = unloaded_kg * left / self.params.unload_time_s;
-                self.task = Task::Unload {
-                    remaining_s: left,
-                    unloaded_kg,
-                };
+                self.task = Task::Unload { remaining_s: left };
             }
         }
         self.state(&rec)
     }
 
-    fn collect(&mut self, kg: f64, out: &mut impl FnMut(RobotEvent)) {
-        let room = (self.capacity_kg - self.trash_kg).max(0.0);
-        self.trash_kg += kg.min(room);
-        if kg >= room
-            && let Some(r) = &mut self.run
-            && !r.hopper_full_sent
-        {
-            r.hopper_full_sent = true;
-            out(self.event(EventKind::HopperFull, self.target_index(), self.trash_kg));
-        }
+    /// Adds the step's travel over ground and thrust work (∫ (T_l + T_r)·v_x dt, the power the
+    /// thrusters put into surge; negative while braking) to the robot's counters.
+    fn account(&mut self, rec: &crate::StepRecord) {
+        let dt = self.robot.params().control_period_s;
+        let th = &self.robot.params().vessel.thruster;
+        let thrust_n = th.thrust_n(rec.u_left_pct) + th.thrust_n(rec.u_right_pct);
+        let s = self.robot.state();
+        self.distance_m += s.v_x.hypot(s.v_y) * dt;
+        self.energy_j += thrust_n * s.v_x * dt;
     }
 
     fn arrived(&mut self, robot_mode: Mode, out: &mut impl FnMut(RobotEvent)) {
@@ -632,21 +584,12 @@ impl SkimmerAgent {
         match self.plan {
             Plan::FollowRun => {
                 let Some(run) = &mut self.run else { return };
-                // arrival is declared l_min short of the waypoint (eq 23); the turn that
-                // follows carries the intake over the lane's last metres
-                let rest_kg = (run.target_segment_m() - run.progress_m).max(0.0)
-                    * run.intake_width_m
-                    * run.target_density();
                 let reached = run.target;
                 let last = reached == run.last();
                 if !last {
                     run.target += 1;
-                    run.progress_m = 0.0;
                 }
-                if rest_kg > 0.0 {
-                    self.collect(rest_kg, out);
-                }
-                out(self.event(EventKind::WaypointReached, reached as u32, self.trash_kg));
+                out(self.event(EventKind::WaypointReached, reached as u32, 0.0));
                 if last {
                     self.start_unloading();
                 }
@@ -674,8 +617,8 @@ impl SkimmerAgent {
     fn start_unloading(&mut self) {
         self.task = Task::Unload {
             remaining_s: self.params.unload_time_s,
-            unloaded_kg: self.trash_kg,
         };
+        self.unloads += 1;
     }
 
     fn state(&self, rec: &crate::StepRecord) -> RobotState {
@@ -702,13 +645,29 @@ impl SkimmerAgent {
             lookahead_y: rec.guidance.lookahead[1],
             u_left: rec.u_left_pct,
             u_right: rec.u_right_pct,
-            trash_on_board_kg: self.trash_kg,
-            capacity_kg: self.capacity_kg,
+            distance_m: self.distance_m,
+            energy_j: self.energy_j,
             run_id: self.run.as_ref().map_or(self.run_id, |r| r.id),
             waypoint_index,
             waypoint_count,
+            unloads: self.unloads,
+            _reserved: 0,
         }
     }
+}
+
+/// A resume point farther than this from the segment it was on rejoins it first [m].
+const REJOIN_M: f64 = 0.25;
+
+/// The point of segment `a`–`b` nearest `p`.
+fn nearest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    if l2 == 0.0 {
+        return a;
+    }
+    let t = (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0);
+    [a[0] + t * dx, a[1] + t * dy]
 }
 
 /// A StartRun the agent can fly, or why not.
@@ -742,38 +701,20 @@ fn check_start_run(c: &Command) -> Result<(), Rejection> {
     if !pos(c.l_min_m) || !pos(c.l_max_m) || c.l_min_m > c.l_max_m {
         return Err("need 0 < l_min <= l_max, finite");
     }
-    if !pos(c.capacity_kg) || !pos(c.intake_width_m) {
-        return Err("capacity and intake width must be finite and > 0");
-    }
-    if !c.trash_on_board_kg.is_finite()
-        || c.trash_on_board_kg < 0.0
-        || c.trash_on_board_kg > c.capacity_kg
-    {
-        return Err("trash_on_board must be in 0..=capacity");
-    }
     Ok(())
 }
 
 /// Writes into `c` the small zigzag run the tests fly: mothership (0,0) → lane (10,10)→(40,10)
-/// → (40,14)→(10,14) → (0,0), lanes at `density_kg_per_m2`, 2 m/s, look-ahead 1–8 m, 1 m intake
-/// (so 2 × 30 m × 1 m × density of trash). Every field a StartRun reads is set, so `c` may be a
-/// reused or freshly loaned sample.
-pub fn example_zigzag_run(
-    c: &mut Command,
-    robot_index: u32,
-    run_id: u64,
-    density_kg_per_m2: f32,
-    capacity_kg: f64,
-) {
-    let rho = density_kg_per_m2;
+/// → (40,14)→(10,14) → (0,0), the lanes marked swept (density 0.05 kg/m²), 2 m/s, look-ahead
+/// 1–8 m. Every field a StartRun reads is set, so `c` may be a reused or freshly loaned sample.
+pub fn example_zigzag_run(c: &mut Command, robot_index: u32, run_id: u64) {
+    let rho = 0.05;
     c.kind = CommandKind::StartRun as u32;
     c.robot_index = robot_index;
     c.run_id = run_id;
     c.v_d_mps = 2.0;
     c.l_min_m = 1.0;
     c.l_max_m = 8.0;
-    c.capacity_kg = capacity_kg;
-    c.intake_width_m = 1.0;
     c.first_waypoint = 1;
     c.set_path(
         &[
@@ -796,9 +737,9 @@ mod tests {
     const DT: f64 = crate::robot::CONTROL_PERIOD_S;
 
     /// [`example_zigzag_run`] for robot 0 as run 7
-    fn zigzag(rho: f32, capacity_kg: f64) -> Box<Command> {
+    fn zigzag() -> Box<Command> {
         let mut c = Box::<Command>::default();
-        example_zigzag_run(&mut c, 0, 7, rho, capacity_kg);
+        example_zigzag_run(&mut c, 0, 7);
         c
     }
 
@@ -835,11 +776,10 @@ mod tests {
     }
 
     #[test]
-    fn zigzag_run_modes_waypoints_and_collection() {
+    fn zigzag_run_modes_waypoints_odometer_and_thrust_work() {
         let mut a = agent();
         let mut ev = Vec::new();
-        a.command(&zigzag(0.05, 100.0), &mut |e| ev.push(e))
-            .unwrap();
+        a.command(&zigzag(), &mut |e| ev.push(e)).unwrap();
         let modes = fly(&mut a, &mut ev, 300.0);
         use RobotMode::*;
         assert_eq!(modes, [Transiting, Sweeping, Returning, Unloading, Idle]);
@@ -849,17 +789,24 @@ mod tests {
             .map(|e| e.waypoint)
             .collect();
         assert_eq!(reached, [1, 2, 3, 4, 5]);
+        // the path is 14.1 + 30 + 4 + 30 + 10 = 88.1 m; the robot cuts corners (arrival l_min
+        // short of each waypoint) and turns wide
+        let s = a.step(&mut |e| ev.push(e));
         let fin = ev
             .iter()
             .find(|e| e.kind == EventKind::RunFinished as u32)
             .unwrap();
-        let expected = 2.0 * 30.0 * 1.0 * 0.05;
         assert!(
-            (fin.value - expected).abs() < 0.05 * expected,
-            "unloaded {} kg, expected {expected}",
-            fin.value
+            (80.0..100.0).contains(&s.distance_m),
+            "odometer {} m",
+            s.distance_m
         );
-        assert_eq!(a.trash_on_board_kg(), 0.0);
+        // thrust work: the drag at 2 m/s over ~90 m is some kJ, and it is positive
+        assert!(
+            s.energy_j > 1e3 && s.energy_j.is_finite(),
+            "{} J",
+            s.energy_j
+        );
         let [x, y] = a.position();
         assert!(x.hypot(y) < 1.0, "back at the mothership: ({x}, {y})");
         assert_eq!(kinds(&ev)[0], EventKind::RunStarted);
@@ -869,35 +816,10 @@ mod tests {
     }
 
     #[test]
-    fn hopper_full_once_and_capped() {
-        let mut a = agent();
-        let mut ev = Vec::new();
-        a.command(&zigzag(0.05, 1.0), &mut |e| ev.push(e)).unwrap();
-        let mut max_kg: f64 = 0.0;
-        for _ in 0..(300.0 / DT) as usize {
-            a.update_link(Some(0.0), &mut |e| ev.push(e));
-            let s = a.step(&mut |e| ev.push(e));
-            max_kg = max_kg.max(s.trash_on_board_kg);
-            if s.mode == RobotMode::Idle as u32 {
-                break;
-            }
-        }
-        let k = kinds(&ev);
-        assert_eq!(k.iter().filter(|&&k| k == EventKind::HopperFull).count(), 1);
-        assert!(max_kg <= 1.0 + 1e-12 && max_kg > 0.999, "{max_kg}");
-        let fin = ev
-            .iter()
-            .find(|e| e.kind == EventKind::RunFinished as u32)
-            .unwrap();
-        assert!((fin.value - 1.0).abs() < 1e-9, "the run went on to the end");
-    }
-
-    #[test]
     fn pause_holds_then_resume_finishes() {
         let mut a = agent();
         let mut ev = Vec::new();
-        a.command(&zigzag(0.05, 100.0), &mut |e| ev.push(e))
-            .unwrap();
+        a.command(&zigzag(), &mut |e| ev.push(e)).unwrap();
         // well into the first lane, at speed
         for _ in 0..(25.0 / DT) as usize {
             a.step(&mut |e| ev.push(e));
@@ -909,7 +831,6 @@ mod tests {
         };
         a.command(&pause, &mut |e| ev.push(e)).unwrap();
         let hold = a.position();
-        let kg = a.trash_on_board_kg();
         let mut worst: f64 = 0.0;
         for _ in 0..(60.0 / DT) as usize {
             let s = a.step(&mut |e| ev.push(e));
@@ -917,7 +838,6 @@ mod tests {
             worst = worst.max((s.x - hold[0]).hypot(s.y - hold[1]));
         }
         assert!(worst < 2.0, "drifted {worst} m from the hold point");
-        assert_eq!(a.trash_on_board_kg(), kg, "no collection while paused");
         // a second pause is refused
         assert!(a.command(&pause, &mut |e| ev.push(e)).is_err());
         let resume = Command {
@@ -925,12 +845,12 @@ mod tests {
             ..Command::default()
         };
         a.command(&resume, &mut |e| ev.push(e)).unwrap();
-        fly(&mut a, &mut ev, 300.0);
-        let fin = ev
-            .iter()
-            .find(|e| e.kind == EventKind::RunFinished as u32)
-            .unwrap();
-        assert!((fin.value - 3.0).abs() < 0.15, "{}", fin.value);
+        let modes = fly(&mut a, &mut ev, 300.0);
+        assert!(
+            modes.contains(&RobotMode::Sweeping),
+            "the run went on: {modes:?}"
+        );
+        assert!(kinds(&ev).contains(&EventKind::RunFinished));
         let reached: Vec<u32> = ev
             .iter()
             .filter(|e| e.kind == EventKind::WaypointReached as u32)
@@ -946,8 +866,7 @@ mod tests {
         let mut ev = Vec::new();
         let mut silence = None;
         // no heartbeat yet: never lost
-        a.command(&zigzag(0.05, 100.0), &mut |e| ev.push(e))
-            .unwrap();
+        a.command(&zigzag(), &mut |e| ev.push(e)).unwrap();
         for _ in 0..(20.0 / DT) as usize {
             a.update_link(silence, &mut |e| ev.push(e));
             a.step(&mut |e| ev.push(e));
@@ -978,11 +897,7 @@ mod tests {
         a.update_link(Some(0.0), &mut |e| ev.push(e));
         assert!(kinds(&ev).contains(&EventKind::LinkRestored));
         fly(&mut a, &mut ev, 400.0);
-        let fin = ev
-            .iter()
-            .find(|e| e.kind == EventKind::RunFinished as u32)
-            .unwrap();
-        assert!((fin.value - 3.0).abs() < 0.15, "{}", fin.value);
+        assert!(kinds(&ev).contains(&EventKind::RunFinished));
         let reached: Vec<u32> = ev
             .iter()
             .filter(|e| e.kind == EventKind::WaypointReached as u32)
@@ -1004,7 +919,7 @@ mod tests {
         for f in bad {
             let mut a = agent();
             let mut ev = Vec::new();
-            let mut c = zigzag(0.05, 100.0);
+            let mut c = zigzag();
             f(&mut c);
             assert!(a.command(&c, &mut |e| ev.push(e)).is_err());
             assert_eq!(kinds(&ev), [EventKind::CommandRejected]);
@@ -1017,8 +932,7 @@ mod tests {
     fn abort_and_return_home() {
         let mut a = agent();
         let mut ev = Vec::new();
-        a.command(&zigzag(0.05, 100.0), &mut |e| ev.push(e))
-            .unwrap();
+        a.command(&zigzag(), &mut |e| ev.push(e)).unwrap();
         for _ in 0..(15.0 / DT) as usize {
             a.step(&mut |e| ev.push(e));
         }
@@ -1035,8 +949,7 @@ mod tests {
         );
         let [x, y] = a.position();
         assert!(x.hypot(y) < 1.0);
-        a.command(&zigzag(0.05, 100.0), &mut |e| ev.push(e))
-            .unwrap();
+        a.command(&zigzag(), &mut |e| ev.push(e)).unwrap();
         for _ in 0..(15.0 / DT) as usize {
             a.step(&mut |e| ev.push(e));
         }

@@ -168,7 +168,6 @@ impl EventOut<'_> {
                 EventKind::RunStarted
                     | EventKind::WaypointReached
                     | EventKind::RunFinished
-                    | EventKind::HopperFull
                     | EventKind::Aborted
             )
         ) {

@@ -59,7 +59,7 @@ fn agent_step_does_not_allocate() {
     use skimmer_proto::shm::{Command, CommandKind, RobotEvent, RobotMode};
     use skimmer_sim::agent::{AgentParams, SkimmerAgent};
     let mut c = Box::<Command>::default();
-    skimmer_sim::agent::example_zigzag_run(&mut c, 0, 1, 0.05, 1.0);
+    skimmer_sim::agent::example_zigzag_run(&mut c, 0, 1);
     let pause = Command {
         kind: CommandKind::Pause as u32,
         ..Command::default()

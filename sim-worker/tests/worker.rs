@@ -32,7 +32,6 @@ struct Mothership {
     last: Vec<RobotState>,
     /// each robot's modes, in order of appearance
     modes: Vec<Vec<RobotMode>>,
-    max_trash: f64,
 }
 
 impl Mothership {
@@ -77,7 +76,6 @@ impl Mothership {
             events: Vec::new(),
             last: Vec::new(),
             modes: Vec::new(),
-            max_trash: 0.0,
         };
         // commands sent before the worker's subscriber exists are lost (no history): wait for
         // WorkerReady and a first batch
@@ -153,7 +151,6 @@ impl Mothership {
                     if self.modes[i].last() != Some(&m) {
                         self.modes[i].push(m);
                     }
-                    self.max_trash = self.max_trash.max(s.trash_on_board_kg);
                 }
             }
             while let Some(e) = self.ports().events.receive().unwrap() {
@@ -216,13 +213,10 @@ impl Drop for Mothership {
     }
 }
 
-/// [`example_zigzag_run`] at 0.05 kg/m².
-fn zigzag(c: &mut Command, robot: u32, run_id: u64, capacity_kg: f64) {
-    example_zigzag_run(c, robot, run_id, 0.05, capacity_kg);
+/// [`example_zigzag_run`].
+fn zigzag(c: &mut Command, robot: u32, run_id: u64) {
+    example_zigzag_run(c, robot, run_id);
 }
-
-/// Σ lane length × intake width × density
-const EXPECTED_KG: f64 = 2.0 * 30.0 * 1.0 * 0.05;
 const LIMIT: Duration = Duration::from_secs(20);
 
 fn waypoints_reached(m: &Mothership, robot: u32) -> Vec<u32> {
@@ -238,7 +232,7 @@ fn zigzag_run_at_time_scale_0_then_shutdown() {
     let t0 = Instant::now();
     let mut m = Mothership::start(&["--robot-id", "r1", "--time-scale", "0"]);
     assert_eq!(m.events_of(EventKind::WorkerReady)[0].value, 1.0);
-    m.command(|c| zigzag(c, 0, 11, 100.0));
+    m.command(|c| zigzag(c, 0, 11));
     m.pump_until("RunFinished", LIMIT, |m| m.finished(0));
     m.pump_until("idle", LIMIT, |m| {
         m.modes[0].last() == Some(&RobotMode::Idle)
@@ -252,47 +246,35 @@ fn zigzag_run_at_time_scale_0_then_shutdown() {
     assert_eq!(waypoints_reached(&m, 0), [1, 2, 3, 4, 5]);
     let fin = m.events_of(EventKind::RunFinished)[0];
     assert_eq!(fin.run_id, 11);
-    assert!(
-        (fin.value - EXPECTED_KG).abs() < 0.05 * EXPECTED_KG,
-        "collected {} kg, expected {EXPECTED_KG}",
-        fin.value
-    );
     let s = m.last[0];
     assert!(
         s.x.hypot(s.y) < 1.0,
         "within l_min of the mothership: {s:?}"
     );
-    assert_eq!(s.trash_on_board_kg, 0.0);
+    assert!(
+        (80.0..100.0).contains(&s.distance_m),
+        "odometer {}",
+        s.distance_m
+    );
     // headless default: a batch every 4 control steps; each robot still steps every 5 ms
     assert_eq!(m.steps_per_batch, [4].into(), "steps between batches");
     assert_eq!(s.step, m.last_header.steps);
     assert!((s.sim_time_s - s.step as f64 * 0.005).abs() < 1e-9);
     eprintln!(
-        "zigzag: {:.1} s sim in {:.2} s wall, {} batches, {:.3} kg",
+        "zigzag: {:.1} s sim in {:.2} s wall, {} batches, {:.1} m, {:.0} J",
         s.sim_time_s,
         t0.elapsed().as_secs_f64(),
         m.newest_seq,
-        fin.value
+        s.distance_m,
+        s.energy_j
     );
-    m.shutdown();
-}
-
-#[test]
-fn capacity_stop() {
-    let mut m = Mothership::start(&["--robot-id", "r2", "--time-scale", "0"]);
-    m.command(|c| zigzag(c, 0, 12, 1.0));
-    m.pump_until("RunFinished", LIMIT, |m| m.finished(0));
-    assert_eq!(m.events_of(EventKind::HopperFull).len(), 1);
-    assert!(m.max_trash <= 1.0 + 1e-9, "{}", m.max_trash);
-    assert!((m.events_of(EventKind::RunFinished)[0].value - 1.0).abs() < 1e-9);
-    assert_eq!(waypoints_reached(&m, 0), [1, 2, 3, 4, 5], "the run goes on");
     m.shutdown();
 }
 
 #[test]
 fn pause_holds_and_resume_finishes() {
     let mut m = Mothership::start(&["--robot-id", "r3", "--time-scale", "0"]);
-    m.command(|c| zigzag(c, 0, 13, 100.0));
+    m.command(|c| zigzag(c, 0, 13));
     m.pump_until("sweeping", LIMIT, |m| {
         m.modes.first().and_then(|v| v.last()) == Some(&RobotMode::Sweeping)
     });
@@ -316,8 +298,6 @@ fn pause_holds_and_resume_finishes() {
     m.pump_until("RunFinished", LIMIT, |m| m.finished(0));
     assert!(m.has(EventKind::Resumed));
     assert_eq!(waypoints_reached(&m, 0), [1, 2, 3, 4, 5]);
-    let kg = m.events_of(EventKind::RunFinished)[0].value;
-    assert!((kg - EXPECTED_KG).abs() < 0.05 * EXPECTED_KG, "{kg}");
     eprintln!("pause: worst {worst:.3} m from the hold point over 60 s");
     m.shutdown();
 }
@@ -335,7 +315,7 @@ fn link_loss_holds_returns_and_recovers() {
         "--link-min-wall-s",
         "0",
     ]);
-    m.command(|c| zigzag(c, 0, 14, 100.0));
+    m.command(|c| zigzag(c, 0, 14));
     m.pump_until("sweeping", LIMIT, |m| {
         m.modes.first().and_then(|v| v.last()) == Some(&RobotMode::Sweeping)
     });
@@ -370,8 +350,6 @@ fn link_loss_holds_returns_and_recovers() {
     m.pump_until("LinkRestored", LIMIT, |m| m.has(EventKind::LinkRestored));
     m.pump_until("RunFinished", LIMIT, |m| m.finished(0));
     assert_eq!(waypoints_reached(&m, 0), [1, 2, 3, 4, 5]);
-    let kg = m.events_of(EventKind::RunFinished)[0].value;
-    assert!((kg - EXPECTED_KG).abs() < 0.05 * EXPECTED_KG, "{kg}");
     eprintln!(
         "link loss: LinkLost {after:.2} s (sim) after the last heartbeat, held within {worst:.3} m, \
          returning {t_ret:.2} s later"
@@ -395,7 +373,7 @@ fn three_robots_in_one_process() {
     ]);
     assert_eq!(m.events_of(EventKind::WorkerReady)[0].value, 3.0);
     for r in 0..3 {
-        m.command(|c| zigzag(c, r, 20 + u64::from(r), 100.0));
+        m.command(|c| zigzag(c, r, 20 + u64::from(r)));
     }
     m.pump_until("three RunFinished", LIMIT, |m| {
         (0..3).all(|r| m.finished(r))
@@ -408,7 +386,12 @@ fn three_robots_in_one_process() {
             .find(|e| e.robot_index == r)
             .unwrap();
         assert_eq!(fin.run_id, 20 + u64::from(r));
-        assert!((fin.value - EXPECTED_KG).abs() < 0.05 * EXPECTED_KG);
+        let s = m.last[r as usize];
+        assert!(
+            (80.0..100.0).contains(&s.distance_m),
+            "odometer {}",
+            s.distance_m
+        );
     }
     assert_eq!(m.steps_per_batch, [1].into(), "--state-every 1: every step");
     m.shutdown();
@@ -460,14 +443,14 @@ fn control_thread_is_sched_fifo_in_real_time_only() {
 fn invalid_commands_rejected_and_sigterm_exits_0() {
     let mut m = Mothership::start(&["--robot-id", "r5", "--time-scale", "10"]);
     m.command(|c| {
-        zigzag(c, 0, 15, 100.0);
+        zigzag(c, 0, 15);
         c.waypoint_count = 1;
     });
     m.command(|c| {
-        zigzag(c, 0, 16, 100.0);
+        zigzag(c, 0, 16);
         c.l_min_m = 0.0;
     });
-    m.command(|c| zigzag(c, 5, 17, 100.0)); // no robot 5
+    m.command(|c| zigzag(c, 5, 17)); // no robot 5
     m.pump_until("3 CommandRejected", LIMIT, |m| {
         m.events_of(EventKind::CommandRejected).len() == 3
     });

@@ -369,7 +369,10 @@ impl Drop for Mothership {
         // give the killed processes a moment to go before removing their files
         std::thread::sleep(Duration::from_millis(50));
         skimmer_proto::shm::remove_instance_files(&self.instance);
-        let _ = std::fs::remove_dir_all(&self.dir);
+        // SKIMMER_KEEP_TEST_DIRS=1 keeps the database and logs, to look into a failure
+        if std::env::var_os("SKIMMER_KEEP_TEST_DIRS").is_none() {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
     }
 }
 

@@ -238,6 +238,16 @@ pub struct Report {
     pub missions_done: usize,
     /// runs finished at the end
     pub runs_finished: usize,
+    /// trash on the missions' maps, as the mothership's world holds it [kg]
+    #[serde(default)]
+    pub trash_initial_kg: f64,
+    /// of it, what the robots' intakes took (measured in the world, from their state streams)
+    /// [kg]
+    #[serde(default)]
+    pub trash_collected_kg: f64,
+    /// collected / initial over the missions: the achieved coverage by mass
+    #[serde(default)]
+    pub covered_fraction: f64,
     /// the mothership process
     pub server: ProcUse,
     /// the worker processes
@@ -462,6 +472,12 @@ impl Report {
         s += &format!(
             "  missions          {} of {} done, {} runs finished\n",
             self.missions_done, self.missions, self.runs_finished
+        );
+        s += &format!(
+            "  trash             {:.1} of {:.1} kg collected: covered {:.2} % by mass\n",
+            self.trash_collected_kg,
+            self.trash_initial_kg,
+            self.covered_fraction * 100.0
         );
         s += &format!("  server            {}\n", p(&self.server));
         s += &format!("  workers           {}\n", p(&self.workers));
@@ -711,6 +727,17 @@ async fn mission_progress(m: &Mothership, ids: &[u64]) -> Result<(usize, usize)>
     Ok((done, runs))
 }
 
+/// (initial, collected) trash [kg] of the missions `ids`, from their reports.
+async fn mission_trash(m: &Mothership, ids: &[u64]) -> Result<(f64, f64)> {
+    let (mut initial, mut collected) = (0.0, 0.0);
+    for id in ids {
+        let r = m.get(&format!("/api/v1/missions/{id}/report")).await?;
+        initial += r["initial_kg"].as_f64().context("initial_kg")?;
+        collected += r["collected_kg"].as_f64().context("collected_kg")?;
+    }
+    Ok((initial, collected))
+}
+
 /// Progress reporting: an indicatif bar on a terminal, nothing otherwise.
 pub trait Progress {
     /// a new phase with `len` steps
@@ -903,6 +930,13 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
             Err(e) => errors.push(format!("missions: {e:#}")),
         }
     }
+    let (trash_initial_kg, trash_collected_kg) = match mission_trash(&m, &ids).await {
+        Ok(t) => t,
+        Err(e) => {
+            errors.push(format!("mission reports: {e:#}"));
+            (0.0, 0.0)
+        }
+    };
     stop.store(true, Ordering::Relaxed);
     for c in clients {
         let _ = c.await;
@@ -966,6 +1000,13 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
         missions: ids.len(),
         missions_done: done_runs.0,
         runs_finished: done_runs.1,
+        trash_initial_kg,
+        trash_collected_kg,
+        covered_fraction: if trash_initial_kg > 0.0 {
+            trash_collected_kg / trash_initial_kg
+        } else {
+            1.0
+        },
         server,
         workers,
         harness,

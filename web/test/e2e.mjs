@@ -107,6 +107,19 @@ try {
   log(`mission ${mid} done: covered ${m.cov ?? '?'}, collected ${m.kg ?? '?'} kg`);
   await shot(page, '04-done.png');
 
+  // the finished mission's report and its missed-trash heatmap
+  if (!(await page.$(`#mission-list .mission-row.selected[data-mission-id="${mid}"]`)))
+    await page.click(`#mission-list .mission-row[data-mission-id="${mid}"]`);
+  await page.waitForSelector('#mv-report:not([hidden])', { timeout: 10000 });
+  const report = await page.textContent('#mv-report-summary');
+  if (!/collected [\d.,]+ of [\d.,]+ kg/.test(report)) throw new Error(`report: ${report}`);
+  const reportRows = await page.$$eval('#mv-report-robots tbody tr', (r) => r.length);
+  if (reportRows < 1) throw new Error('the report has no robot rows');
+  const grid = await page.evaluate(() => skimmerDebug.trashGrid());
+  if (!grid || String(grid.missionId) !== mid || !(grid.nx > 0)) throw new Error(`no trash heatmap for mission ${mid}: ${JSON.stringify(grid)}`);
+  log(`report: ${report} (${reportRows} robots); heatmap ${grid.nx}×${grid.ny} cells`);
+  await shot(page, '05-report.png');
+
   // replay (a soft check: reported, not fatal)
   try {
     const selected = await page.$(`#mission-list .mission-row.selected[data-mission-id="${mid}"]`);
@@ -116,7 +129,7 @@ try {
     await page.waitForSelector('#replay-bar:not([hidden])', { timeout: 5000 });
     await page.selectOption('#replay-speed', '60');
     await page.waitForTimeout(1500);
-    await shot(page, '05-replay.png');
+    await shot(page, '06-replay.png');
     log('replay:', await page.textContent('#replay-time'));
   } catch (e) {
     log('replay check failed (not fatal):', e.message.split('\n')[0]);

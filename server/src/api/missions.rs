@@ -16,6 +16,7 @@ use crate::mission::MissionStatus;
 use crate::mission::{MissionDetail, MissionError, MissionSummary, TrashView};
 use crate::plan;
 use crate::store::TrackRow;
+use crate::world::report::MissionReport;
 
 /// A robot of the mission's fleet: an id of the mothership's fleet, or its spec (the id must be
 /// one of the mothership's robots; the spec's figures are used for planning).
@@ -63,7 +64,8 @@ pub struct MissionCreated {
 pub struct TracksView {
     /// mission id
     pub mission_id: MissionId,
-    /// samples in time order (about 2 Hz per robot while it flies a run of the mission)
+    /// samples in the order recorded: every 0.5 s of each robot's sim time while it flies a run
+    /// of the mission, and at each change of its mode
     pub tracks: Vec<TrackRow>,
 }
 
@@ -269,6 +271,49 @@ pub async fn trash(
     let id = MissionId(parse_id(&id, "mission")?);
     Ok(Json(
         state.missions.trash(id).ok_or(MissionError::NotFound(id))?,
+    ))
+}
+
+/// The mission's report, measured in the world from what the robots did: trash initial,
+/// collected, remaining, on board and unloaded (with the conservation error), coverage by mass
+/// and by area, planned and achieved overlap, and per robot distance, sim time and energy.
+#[utoipa::path(get, path = "/api/v1/missions/{id}/report", tag = "missions",
+    params(("id" = u64, Path, description = "mission id")),
+    responses(
+        (status = 200, description = "the report", body = MissionReport),
+        (status = 404, description = "no such mission", body = ErrorBody)))]
+pub async fn report(
+    State(state): State<AppState>,
+    IdPath(id): IdPath,
+) -> Result<Json<MissionReport>, ApiError> {
+    let id = MissionId(parse_id(&id, "mission")?);
+    Ok(Json(
+        state
+            .missions
+            .report(id)
+            .ok_or(MissionError::NotFound(id))?,
+    ))
+}
+
+/// The mission's report as a GeoJSON FeatureCollection, for QGIS and the like: the trash left
+/// (row runs of raster cells as polygons, with their `kg`) and each robot's track as a
+/// LineString; in WGS 84 for a map submitted as GeoJSON, else in the local frame (then the
+/// collection has `"frame": "local"`).
+#[utoipa::path(get, path = "/api/v1/missions/{id}/report.geojson", tag = "missions",
+    params(("id" = u64, Path, description = "mission id")),
+    responses(
+        (status = 200, description = "a GeoJSON FeatureCollection",
+            content_type = "application/geo+json", body = Object),
+        (status = 404, description = "no such mission", body = ErrorBody)))]
+pub async fn report_geojson(
+    State(state): State<AppState>,
+    IdPath(id): IdPath,
+) -> Result<impl IntoResponse, ApiError> {
+    let id = MissionId(parse_id(&id, "mission")?);
+    let fc = state.missions.report_geojson(id).await?;
+    Ok((
+        [(axum::http::header::CONTENT_TYPE, "application/geo+json")],
+        fc.to_string(),
     ))
 }
 

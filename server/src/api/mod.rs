@@ -38,6 +38,8 @@ pub const ROUTES: &[(&str, &str)] = &[
     ("get", "/api/v1/missions/{id}"),
     ("get", "/api/v1/missions/{id}/trash"),
     ("get", "/api/v1/missions/{id}/tracks"),
+    ("get", "/api/v1/missions/{id}/report"),
+    ("get", "/api/v1/missions/{id}/report.geojson"),
     ("post", "/api/v1/missions/{id}/cancel"),
     ("get", "/api/v1/robots"),
     ("get", "/api/v1/robots/{id}"),
@@ -83,6 +85,8 @@ pub fn openapi_router() -> OpenApiRouter<AppState> {
         .routes(routes!(missions::get))
         .routes(routes!(missions::trash))
         .routes(routes!(missions::tracks))
+        .routes(routes!(missions::report))
+        .routes(routes!(missions::report_geojson))
         .routes(routes!(missions::cancel))
         .routes(routes!(robots::list))
         .routes(routes!(robots::get))

@@ -1,12 +1,14 @@
-//! What the workers send, turned into what the mothership serves: state batches into the robots'
-//! [`RobotTelemetry`] (and the [`FleetSnapshot`] published from it), worker events into
-//! [`FleetEvent`]s. Nothing here touches iceoryx2 or reads a clock; the steady state (a batch
-//! in, a snapshot out every 5 ms) allocates nothing.
+//! What the workers send, turned into what the mothership serves: state batches into the world
+//! (which sweeps the trash along them) and the robots' [`RobotTelemetry`] (and the
+//! [`FleetSnapshot`] published from it), worker events into [`FleetEvent`]s. Nothing here
+//! touches iceoryx2 or reads a clock; the steady state (a batch in, a snapshot out every 5 ms)
+//! allocates nothing.
 
 use super::process::Worker;
 use super::shm::WorkerSpec;
 use super::{FleetBackend, FleetEvent, FleetSnapshot, Health, RobotTelemetry};
 use crate::ids::RunId;
+use crate::world::World;
 use skimmer_proto::RobotSpec;
 use skimmer_proto::shm::{BatchHeader, EventKind, RobotEvent, RobotMode, RobotState, UnknownMode};
 use std::sync::Arc;
@@ -89,8 +91,10 @@ impl Telemetry {
     }
 
     /// Takes state batch `states` with header `batch` from worker `wi` (`w`), received at `now`
-    /// (`now_ns` on the wall clock). A batch with any unknown mode is dropped whole before it
-    /// touches a robot or the worker's liveness; the first of a worker is logged.
+    /// (`now_ns` on the wall clock), into `world` and the telemetry; a hopper that fills pushes
+    /// a [`FleetEvent::HopperFull`] to `events`. A batch with any unknown mode is dropped whole
+    /// before it touches a robot or the worker's liveness; the first of a worker is logged.
+    #[allow(clippy::too_many_arguments)]
     pub fn ingest(
         &mut self,
         wi: usize,
@@ -99,6 +103,8 @@ impl Telemetry {
         states: &[RobotState],
         now: Instant,
         now_ns: u64,
+        world: &mut World,
+        events: &mut Vec<FleetEvent>,
     ) -> Batch {
         // a batch the killed predecessor of a restarted worker left in the queue says nothing
         // about the new process: it must not mark the robots up
@@ -135,7 +141,18 @@ impl Telemetry {
                 && self.slots.get(slot).is_some_and(|x| x.worker == wi)
                 && let Ok(m) = RobotMode::try_from(s.mode)
             {
-                update(r, s, m, batch.publish_unix_ns, now_ns);
+                let now_ms = (now_ns / 1_000_000) as i64;
+                if let Some(full) = world.observe(slot, s, m, now_ms) {
+                    events.push(FleetEvent::HopperFull {
+                        robot_id: full.robot_id,
+                        run_id: full.run_id,
+                        trash_kg: full.trash_kg,
+                        waypoint_index: full.waypoint_index,
+                        x: full.at[0],
+                        y: full.at[1],
+                    });
+                }
+                update(r, s, m, batch.publish_unix_ns, now_ns, world.hopper(slot));
             }
         }
         self.dirty = true;
@@ -193,10 +210,17 @@ impl Telemetry {
     }
 }
 
-/// Writes state `s` (mode `m`, already checked) into `r` in place: the ids (and their heap
-/// buffers) stay, so ingesting a state allocates nothing. The destructuring is exhaustive: a new
-/// field must be handled here.
-fn update(r: &mut RobotTelemetry, s: &RobotState, m: RobotMode, publish_ns: u64, now_ns: u64) {
+/// Writes state `s` (mode `m`, already checked) and the world's `(on board, capacity)` [kg]
+/// into `r` in place: the ids (and their heap buffers) stay, so ingesting a state allocates
+/// nothing. The destructuring is exhaustive: a new field must be handled here.
+fn update(
+    r: &mut RobotTelemetry,
+    s: &RobotState,
+    m: RobotMode,
+    publish_ns: u64,
+    now_ns: u64,
+    hopper: (f64, f64),
+) {
     let RobotTelemetry {
         robot_id: _,
         worker_id: _,
@@ -216,6 +240,8 @@ fn update(r: &mut RobotTelemetry, s: &RobotState, m: RobotMode, publish_ns: u64,
         u_right,
         trash_on_board_kg,
         capacity_kg,
+        distance_m,
+        energy_j,
         run_id,
         waypoint_index,
         waypoint_count,
@@ -237,8 +263,9 @@ fn update(r: &mut RobotTelemetry, s: &RobotState, m: RobotMode, publish_ns: u64,
     *lookahead = [s.lookahead_x, s.lookahead_y];
     *u_left = s.u_left;
     *u_right = s.u_right;
-    *trash_on_board_kg = s.trash_on_board_kg;
-    *capacity_kg = s.capacity_kg;
+    (*trash_on_board_kg, *capacity_kg) = hopper;
+    *distance_m = s.distance_m;
+    *energy_j = s.energy_j;
     *run_id = (s.run_id != 0).then_some(RunId(s.run_id));
     *waypoint_index = s.waypoint_index;
     *waypoint_count = s.waypoint_count;
@@ -307,20 +334,27 @@ fn placeholder(robot: &RobotSpec, worker_id: &str, start: [f64; 3]) -> RobotTele
         x: start[0],
         y: start[1],
         theta: start[2],
-        capacity_kg: robot.capacity_kg,
         ..RobotState::default()
     };
-    update(&mut t, &at_start, RobotMode::Idle, 0, 0);
+    update(
+        &mut t,
+        &at_start,
+        RobotMode::Idle,
+        0,
+        0,
+        (0.0, robot.capacity_kg),
+    );
     t.health = Health::Starting;
     t
 }
 
-/// The fleet events a worker event stands for.
+/// The fleet events a worker event stands for (their trash figures are the world's).
 pub(super) fn fleet_events(
     ev: &RobotEvent,
     first_slot: usize,
     robots: &[RobotTelemetry],
     spec: &WorkerSpec,
+    world: &World,
 ) -> Vec<FleetEvent> {
     let Some(kind) = EventKind::from_u32(ev.kind) else {
         return Vec::new();
@@ -350,22 +384,17 @@ pub(super) fn fleet_events(
         EventKind::RunFinished => FleetEvent::RunFinished {
             robot_id,
             run_id,
-            trash_kg: ev.value,
+            trash_kg: world.run_collected_kg(run_id),
         },
         EventKind::Paused => FleetEvent::Paused { robot_id },
         EventKind::Resumed => FleetEvent::Resumed { robot_id },
         EventKind::Aborted => FleetEvent::Aborted {
             robot_id,
             run_id,
-            trash_kg: ev.value,
+            trash_kg: world.run_collected_kg(run_id),
         },
         EventKind::LinkLost => FleetEvent::LinkLost { robot_id },
         EventKind::LinkRestored => FleetEvent::LinkRestored { robot_id },
-        EventKind::HopperFull => FleetEvent::HopperFull {
-            robot_id,
-            run_id,
-            trash_kg: ev.value,
-        },
         EventKind::CommandRejected => FleetEvent::CommandRejected {
             robot_id,
             command: ev.value as u32,
@@ -413,9 +442,11 @@ mod tests {
         let specs = [spec("w1", 2)];
         let mut t = Telemetry::new(&specs, t0, Duration::ZERO);
         let mut w = Worker::new(specs[0].clone(), None, t0, Duration::ZERO);
+        let mut world = World::new(&specs[0].robots, 0.5);
+        let mut ev = Vec::new();
         // robot 0's state is valid, robot 1's mode is from a newer build: nothing is taken
         let bad = [state(0, RobotMode::Idle as u32, 7.0), state(1, 99, 8.0)];
-        let got = t.ingest(0, &mut w, &header(1), &bad, t0, 1);
+        let got = t.ingest(0, &mut w, &header(1), &bad, t0, 1, &mut world, &mut ev);
         assert_eq!(got, Batch::Rejected(UnknownMode(99)));
         assert_eq!((t.bad_batches, t.states_received), (1, 0));
         assert!(w.bad_mode_logged);
@@ -427,7 +458,7 @@ mod tests {
         assert_eq!(w.live.last_state, None);
         assert_eq!(w.last_seq, 0);
         // a second bad batch: counted again (logged only once: the flag stays set)
-        let got = t.ingest(0, &mut w, &header(2), &bad, t0, 2);
+        let got = t.ingest(0, &mut w, &header(2), &bad, t0, 2, &mut world, &mut ev);
         assert_eq!(got, Batch::Rejected(UnknownMode(99)));
         assert_eq!(t.bad_batches, 2);
         // a valid batch is taken
@@ -435,7 +466,10 @@ mod tests {
             state(0, RobotMode::Sweeping as u32, 7.0),
             state(1, RobotMode::LinkLost as u32, 8.0),
         ];
-        assert_eq!(t.ingest(0, &mut w, &header(3), &good, t0, 3), Batch::Taken);
+        assert_eq!(
+            t.ingest(0, &mut w, &header(3), &good, t0, 3, &mut world, &mut ev),
+            Batch::Taken
+        );
         assert_eq!((t.bad_batches, t.states_received), (2, 1));
         assert_eq!(t.robots[0].mode, RobotMode::Sweeping);
         assert_eq!(t.robots[1].mode, RobotMode::LinkLost);
@@ -444,7 +478,7 @@ mod tests {
         assert_eq!(w.last_seq, 3);
         // then a bad one changes nothing of what the good one wrote
         let later = [state(0, 7, 70.0), state(1, RobotMode::Idle as u32, 80.0)];
-        t.ingest(0, &mut w, &header(4), &later, t0, 4);
+        t.ingest(0, &mut w, &header(4), &later, t0, 4, &mut world, &mut ev);
         assert_eq!(t.robots[0].x, 7.0);
         assert_eq!(t.robots[1].mode, RobotMode::LinkLost);
         assert_eq!(w.last_seq, 3);

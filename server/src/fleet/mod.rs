@@ -18,9 +18,10 @@ use serde::Serialize;
 use skimmer_proto::RobotSpec;
 use skimmer_proto::shm::RobotMode;
 
-use crate::ids::RunId;
+use crate::ids::{MissionId, RunId};
+use crate::world::{DEFAULT_TRACK_PERIOD_S, World};
 use std::collections::HashMap;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use tokio::sync::{broadcast, mpsc, watch};
 
 /// How the mothership sees a robot's link.
@@ -72,10 +73,14 @@ pub struct RobotTelemetry {
     pub u_left: f64,
     /// right thruster input [%]
     pub u_right: f64,
-    /// trash in the hopper [kg]
+    /// trash in the hopper [kg] (the world's figure)
     pub trash_on_board_kg: f64,
     /// hopper capacity [kg]
     pub capacity_kg: f64,
+    /// odometer since its worker started [m]
+    pub distance_m: f64,
+    /// thrust work since its worker started [J]
+    pub energy_j: f64,
     /// run being flown
     pub run_id: Option<RunId>,
     /// index of the target waypoint in the run
@@ -150,10 +155,10 @@ pub enum FleetEvent {
         robot_id: String,
         /// run id
         run_id: RunId,
-        /// trash unloaded [kg]
+        /// trash the run's intake took [kg]
         trash_kg: f64,
     },
-    /// the hopper is full
+    /// the hopper is full (the world says so: [`crate::world`]); the robot is to go home
     HopperFull {
         /// robot id
         robot_id: String,
@@ -161,6 +166,12 @@ pub enum FleetEvent {
         run_id: RunId,
         /// trash on board [kg]
         trash_kg: f64,
+        /// the waypoint it was heading for
+        waypoint_index: u32,
+        /// where it filled, east [m]
+        x: f64,
+        /// where it filled, north [m]
+        y: f64,
     },
     /// paused on command
     Paused {
@@ -178,7 +189,7 @@ pub enum FleetEvent {
         robot_id: String,
         /// run id
         run_id: RunId,
-        /// trash on board [kg]
+        /// trash the run's intake took [kg]
         trash_kg: f64,
     },
     /// the robot lost its link to the mothership and holds position
@@ -205,6 +216,8 @@ pub enum FleetEvent {
 pub struct RunDispatch {
     /// run id, unique in the mothership's store, never 0
     pub run_id: RunId,
+    /// its mission (whose trash the robot's intake takes)
+    pub mission_id: MissionId,
     /// path [m]; first and last are the mothership
     pub waypoints: Vec<[f64; 2]>,
     /// density swept on segment i → i+1 [kg/m²]; 0 on transits and turns; same length as
@@ -212,8 +225,6 @@ pub struct RunDispatch {
     pub density_kg_per_m2: Vec<f32>,
     /// waypoint to head for first (1 for a fresh run)
     pub first_waypoint: u32,
-    /// trash already on board (a resumed run) [kg]
-    pub trash_on_board_kg: f64,
     /// cruise speed [m/s]
     pub v_d_mps: f64,
     /// minimum look-ahead [m]
@@ -292,6 +303,8 @@ pub struct FleetHandle {
     pub snapshot: watch::Receiver<Arc<FleetSnapshot>>,
     /// events for WebSocket clients (best effort: a lagging receiver skips)
     pub events: broadcast::Sender<FleetEvent>,
+    /// the world the robots sweep, fed by the backend from every state it receives
+    pub world: Arc<Mutex<World>>,
     commands: mpsc::UnboundedSender<FleetCommand>,
 }
 
@@ -306,6 +319,8 @@ pub struct FleetBackend {
     pub mission_events: mpsc::UnboundedSender<FleetEvent>,
     /// commands arrive here
     pub commands: mpsc::UnboundedReceiver<FleetCommand>,
+    /// the world: observe every state, assign every run sent
+    pub world: Arc<Mutex<World>>,
 }
 
 /// A handle, its backend's end, and the mission manager's lossless event stream.
@@ -320,6 +335,7 @@ pub fn channels(
     let (ev_tx, _) = broadcast::channel(4096);
     let (mission_tx, mission_rx) = mpsc::unbounded_channel();
     let (cmd_tx, cmd_rx) = mpsc::unbounded_channel();
+    let world = Arc::new(Mutex::new(World::new(&robots, DEFAULT_TRACK_PERIOD_S)));
     (
         FleetHandle {
             index: Arc::new(
@@ -332,6 +348,7 @@ pub fn channels(
             robots: Arc::new(robots),
             snapshot: snap_rx,
             events: ev_tx.clone(),
+            world: world.clone(),
             commands: cmd_tx,
         },
         FleetBackend {
@@ -339,6 +356,7 @@ pub fn channels(
             events: ev_tx,
             mission_events: mission_tx,
             commands: cmd_rx,
+            world,
         },
         mission_rx,
     )

@@ -377,16 +377,27 @@ impl Fleet<'_> {
             .publish_if_due(&self.backend, &self.workers, now, SNAPSHOT_PERIOD);
     }
 
-    /// Takes in what worker `wi` sent: state batches, then events.
+    /// Takes in what worker `wi` sent: state batches (into the world, under its lock, taken
+    /// once for all of them), then events.
     fn receive(&mut self, wi: usize, p: &ServerPorts, now: Instant, now_ns: u64) {
         let w = &mut self.workers[wi];
         let _ = p.to_server.try_wait(|_| {});
+        let mut world = self.backend.world.lock().unwrap_or_else(|e| e.into_inner());
+        let mut full = Vec::new();
         loop {
             match p.state.receive() {
                 Ok(Some(sample)) => {
                     let header = sample.user_header();
-                    self.view
-                        .ingest(wi, w, header, sample.payload(), now, now_ns);
+                    self.view.ingest(
+                        wi,
+                        w,
+                        header,
+                        sample.payload(),
+                        now,
+                        now_ns,
+                        &mut world,
+                        &mut full,
+                    );
                 }
                 Ok(None) => break,
                 Err(e) => {
@@ -399,7 +410,7 @@ impl Fleet<'_> {
             match p.events.receive() {
                 Ok(Some(ev)) => {
                     let first = self.view.first_slot[wi];
-                    for fe in fleet_events(&ev, first, &self.view.robots, &w.spec) {
+                    for fe in fleet_events(&ev, first, &self.view.robots, &w.spec, &world) {
                         emit(&self.backend, fe);
                     }
                 }
@@ -409,6 +420,10 @@ impl Fleet<'_> {
                     break;
                 }
             }
+        }
+        drop(world);
+        for fe in full {
+            emit(&self.backend, fe);
         }
         if self.config.time_scale == 0.0 && w.last_seq >= w.acked_seq + ACK_EVERY {
             send_heartbeat(w, p);
@@ -426,6 +441,18 @@ impl Fleet<'_> {
             let spec = w.spec.robots[s.index as usize].clone();
             if let Err(e) = send_command(w, &ports[s.worker], s.index, &spec, &cmd) {
                 tracing::warn!(robot = cmd.robot_id(), "command not sent: {e}");
+            } else if let FleetCommand::StartRun { robot_id, run } = &cmd {
+                self.backend
+                    .world
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .assign(
+                        robot_id,
+                        run.mission_id,
+                        run.run_id,
+                        &run.waypoints,
+                        &run.density_kg_per_m2,
+                    );
             }
         }
     }
@@ -513,8 +540,6 @@ fn send_command(
     w.command_seq += 1;
     c.seq = w.command_seq;
     c.robot_index = robot_index;
-    c.capacity_kg = spec.capacity_kg;
-    c.intake_width_m = spec.intake_width_m;
     c.v_d_mps = spec.v_d;
     c.kind = match cmd {
         FleetCommand::StartRun { run, .. } => {
@@ -522,7 +547,6 @@ fn send_command(
             c.v_d_mps = run.v_d_mps;
             c.l_min_m = run.l_min_m;
             c.l_max_m = run.l_max_m;
-            c.trash_on_board_kg = run.trash_on_board_kg;
             c.first_waypoint = run.first_waypoint;
             c.set_path(&run.waypoints, &run.density_kg_per_m2)
                 .map_err(|e| e.to_string())?;

@@ -14,25 +14,22 @@
 use std::collections::{BTreeMap, HashMap};
 use std::time::{Duration, Instant};
 
-use skimmer_proto::shm::RobotMode;
 use skimmer_proto::{Plan, PlanRequest, RobotSpec};
 
 use super::model::{MissionRecord, MissionStatus, RunRecord, RunStatus};
-use super::raster::Raster;
 use super::remainder::run_densities;
 use super::views::MissionEvent;
 use super::{MissionError, OperatorCommand};
 use crate::fleet::FleetCommand;
 use crate::ids::{MissionId, RunId};
-use crate::store::{EventRow, TrackRow};
+use crate::store::EventRow;
+use crate::world::Figures;
 
 /// The core's tuning.
 #[derive(Debug, Clone)]
 pub struct CoreConfig {
     /// time after a dispatch before an idle robot is taken as not flying its run
     pub dispatch_grace: Duration,
-    /// most cells of one mission's trash raster (the cell grows past 1 m to stay below)
-    pub raster_max_cells: usize,
 }
 
 /// The current time, handed to the core as a value.
@@ -59,13 +56,11 @@ pub enum Effect {
         status: MissionStatus,
         /// trash collected so far [kg]
         trash_collected_kg: f64,
-        /// swept fraction of its raster
+        /// collected over initial trash (by mass)
         covered_fraction: f64,
     },
     /// store an event
     StoreEvent(EventRow),
-    /// store track samples
-    StoreTracks(Vec<TrackRow>),
     /// hand a command to the fleet
     Command(FleetCommand),
     /// tell WebSocket clients (the event is also stored, by a [`Effect::StoreEvent`] before it)
@@ -83,7 +78,8 @@ pub type Effects = Vec<Effect>;
 #[derive(Debug)]
 pub(super) struct MissionEntry {
     pub(super) record: MissionRecord,
-    pub(super) raster: Raster,
+    /// the world's figures, as last copied in ([`Book::set_figures`])
+    pub(super) figures: Figures,
     pub(super) run_ids: Vec<RunId>,
 }
 
@@ -97,8 +93,6 @@ pub(super) struct RobotEntry {
     pub(super) since: Option<Instant>,
     /// held at home by an operator (`return`) until `resume`
     pub(super) held: bool,
-    /// last sampled position and mode
-    pub(super) last: Option<([f64; 2], RobotMode)>,
 }
 
 /// Everything the core knows: missions, runs, robots.
@@ -110,8 +104,6 @@ pub struct Book {
     pub(super) next_mission_id: u64,
     pub(super) next_run_id: u64,
     pub(super) config: CoreConfig,
-    /// track samples not yet handed to the store
-    pub(super) tracks: Vec<TrackRow>,
 }
 
 /// What the store held at start.
@@ -141,7 +133,6 @@ impl Book {
                         busy: None,
                         since: None,
                         held: false,
-                        last: None,
                     };
                     (s.id.clone(), entry)
                 })
@@ -149,21 +140,20 @@ impl Book {
             next_mission_id: 1,
             next_run_id: 1,
             config,
-            tracks: Vec::new(),
         }
     }
 
     /// Takes up what the store held: runs that were in flight go back to their robot, which will
     /// be found flying them, or idle without them (then they are requeued, see [`Book::sample`]).
-    /// Call [`Book::replay_tracks`] for each mission and then [`Book::requeue_orphans`].
+    /// Then rebuild the world from the stored tracks (`World::replay`, with [`Book::run_path`])
+    /// and call [`Book::requeue_orphans`].
     pub fn restore(&mut self, stored: Restored, now: Now) {
         self.next_mission_id = self.next_mission_id.max(stored.max_mission_id + 1);
         self.next_run_id = self.next_run_id.max(stored.max_run_id + 1);
         for m in stored.missions {
-            let raster = Raster::new(&m.request.map, self.config.raster_max_cells);
             let entry = MissionEntry {
+                figures: Figures::default(),
                 record: m,
-                raster,
                 run_ids: vec![],
             };
             self.missions.insert(entry.record.id, entry);
@@ -191,25 +181,65 @@ impl Book {
         self.missions.keys().copied().collect()
     }
 
-    /// Sweeps mission `id`'s raster along its stored tracks, as [`Book::sample`] did live.
-    pub fn replay_tracks(&mut self, id: MissionId, tracks: &[TrackRow]) {
-        let Some(m) = self.missions.get_mut(&id) else {
-            return;
-        };
-        let swath = crate::plan::swath_m(&m.record.request.fleet);
-        let mut last: HashMap<&str, [f64; 2]> = HashMap::new();
-        for t in tracks {
-            let p = [t.x, t.y];
-            if t.mode == RobotMode::Sweeping.as_str()
-                && let Some(a) = last.get(t.robot_id.as_str())
-            {
-                let w = self
-                    .robots
-                    .get(&t.robot_id)
-                    .map_or(swath, |r| r.spec.intake_width_m);
-                m.raster.sweep(*a, p, w);
-            }
-            last.insert(&t.robot_id, p);
+    /// Mission `id`'s request and planned trash [kg].
+    pub fn request(&self, id: MissionId) -> Option<(&PlanRequest, f64)> {
+        let m = self.missions.get(&id)?;
+        Some((&m.record.request, m.record.plan.totals.planned_trash_kg))
+    }
+
+    /// Run `id`'s mission, waypoints and densities (what the world needs to follow it).
+    pub fn run_path(&self, id: RunId) -> Option<crate::world::RunPath> {
+        let r = self.runs.get(&id)?;
+        Some((r.mission_id, r.waypoints.clone(), r.densities.clone()))
+    }
+
+    /// The runs not over yet, with their paths.
+    pub fn open_runs(&self) -> Vec<(RunId, crate::world::RunPath)> {
+        self.runs
+            .values()
+            .filter(|r| !r.status.is_terminal())
+            .map(|r| {
+                (
+                    r.id,
+                    (r.mission_id, r.waypoints.clone(), r.densities.clone()),
+                )
+            })
+            .collect()
+    }
+
+    /// (robot, run) for every robot flying one of our runs.
+    pub fn busy_runs(&self) -> Vec<(String, RunId)> {
+        self.robots
+            .iter()
+            .filter_map(|(id, b)| Some((id.clone(), b.busy?)))
+            .collect()
+    }
+
+    /// Whether run `id` is being flown (dispatched or active).
+    pub fn in_flight(&self, id: RunId) -> bool {
+        self.runs.get(&id).is_some_and(|r| r.status.in_flight())
+    }
+
+    /// Missions that are not done or cancelled (those whose figures can still change).
+    pub fn open_missions(&self) -> Vec<MissionId> {
+        self.missions
+            .values()
+            .filter(|m| !m.record.status.is_terminal())
+            .map(|m| m.record.id)
+            .collect()
+    }
+
+    /// Copies in the world's figures for mission `id` (the shell does, before each input).
+    pub fn set_figures(&mut self, id: MissionId, figures: Figures) {
+        if let Some(m) = self.missions.get_mut(&id) {
+            m.figures = figures;
+        }
+    }
+
+    /// Copies in what the world says run `id`'s intake took [kg].
+    pub fn set_run_collected(&mut self, id: RunId, kg: f64) {
+        if let Some(r) = self.runs.get_mut(&id) {
+            r.trash_kg = kg;
         }
     }
 
@@ -289,14 +319,13 @@ impl Book {
 
     /// Queues a prepared mission's runs.
     pub fn admit(&mut self, record: MissionRecord, runs: Vec<RunRecord>, fx: &mut Effects) {
-        let raster = Raster::new(&record.request.map, self.config.raster_max_cells);
         let run_ids = runs.iter().map(|r| r.id).collect();
         for r in runs {
             self.runs.insert(r.id, r);
         }
         let entry = MissionEntry {
             record,
-            raster,
+            figures: Figures::default(),
             run_ids,
         };
         self.missions.insert(entry.record.id, entry);
@@ -327,10 +356,7 @@ impl Book {
             return Err(MissionError::Terminal(id, m.record.status.as_str()));
         }
         m.record.status = MissionStatus::Cancelled;
-        let (kg, covered) = (
-            collected_kg(&self.runs, &m.run_ids),
-            m.raster.covered_fraction(),
-        );
+        let (kg, covered) = (m.figures.collected_kg(), m.figures.covered_fraction());
         fx.push(Effect::UpdateMission {
             id,
             status: MissionStatus::Cancelled,
@@ -395,14 +421,6 @@ impl Book {
         fx.push(Effect::Wake);
         Ok(())
     }
-}
-
-/// Trash collected by the runs `ids` [kg].
-pub(super) fn collected_kg(runs: &BTreeMap<RunId, RunRecord>, ids: &[RunId]) -> f64 {
-    ids.iter()
-        .filter_map(|r| runs.get(r))
-        .map(|r| r.trash_kg)
-        .sum()
 }
 
 /// `e` as stored: its JSON body, and its `kind` as the row's kind.

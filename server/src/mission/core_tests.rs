@@ -9,6 +9,7 @@ use skimmer_proto::{Fleet, PlanRequest, PlannerParams, Region, RobotSpec, TrashM
 use super::*;
 use crate::fleet::{FleetCommand, FleetEvent, FleetSnapshot, Health, RobotTelemetry};
 use crate::mission::OperatorCommand;
+use crate::world::Figures;
 
 const GRACE: Duration = Duration::from_secs(3);
 
@@ -50,7 +51,6 @@ impl T {
     fn new(n: usize) -> T {
         let config = CoreConfig {
             dispatch_grace: GRACE,
-            raster_max_cells: 10_000,
         };
         let t0 = Instant::now();
         T {
@@ -105,7 +105,7 @@ impl T {
 
     fn sample(&mut self, snap: &FleetSnapshot) -> Effects {
         let mut fx = Effects::new();
-        self.book.sample(snap, self.now, true, &mut fx);
+        self.book.sample(snap, self.now, &mut fx);
         fx
     }
 
@@ -295,7 +295,8 @@ fn a_lost_robot_s_remainder_is_requeued_from_its_last_position_and_flown_by_anot
     // the robot is sampled mid-lane, then lost while heading for waypoint 3
     let mut at = bot("r1", RobotMode::Sweeping, [4.0, 1.0]);
     at.run_id = Some(run);
-    t.sample(&snap(vec![at]));
+    t.sample(&snap(vec![at.clone()]));
+    // the snapshot published with the loss still shows where it was
     let fx = t.event(
         FleetEvent::RobotLost {
             robot_id: "r1".into(),
@@ -304,11 +305,10 @@ fn a_lost_robot_s_remainder_is_requeued_from_its_last_position_and_flown_by_anot
             trash_on_board_kg: 0.7,
             detected_after_ms: 400.0,
         },
-        &idle(&[]),
+        &snap(vec![at]),
     );
     let lost = t.run(run);
     assert_eq!(lost.status, RunStatus::Lost);
-    assert!((lost.trash_kg - 0.7).abs() < 1e-12);
     assert_eq!(t.busy("r1"), None);
     let ev = published(&fx);
     let requeued = match ev.as_slice() {
@@ -528,7 +528,6 @@ fn an_aborted_run_after_return_is_requeued_from_where_the_robot_was() {
         &snap(vec![at]),
     );
     assert_eq!(t.run(run).status, RunStatus::Lost);
-    assert!((t.run(run).trash_kg - 0.5).abs() < 1e-12);
     let rem = published(&fx)
         .into_iter()
         .find_map(|e| match e {
@@ -536,39 +535,71 @@ fn an_aborted_run_after_return_is_requeued_from_where_the_robot_was() {
             _ => None,
         })
         .expect("requeued");
-    assert_eq!(t.run(rem).waypoints[1], [6.0, 1.0]);
+    // where the robot was, on the lane it was heading along (waypoint 1 → 2), moved back by the
+    // plan's lane extension (2 × l_min = 3 m) for the robot that takes the rest over
+    let orig = t.run(run).clone();
+    let (a, b) = (orig.waypoints[1], orig.waypoints[2]);
+    let p = t.run(rem).waypoints[1];
+    assert!(
+        (p[1] - a[1]).abs() < 1e-9 && (b[1] - a[1]).abs() < 1e-9,
+        "{p:?} on the lane {a:?}→{b:?}"
+    );
+    assert!((p[0] - (6.0 - 3.0)).abs() < 1e-9, "{p:?}");
 }
 
 #[test]
-fn hopper_full_is_stored_and_changes_nothing() {
+fn a_full_hopper_sends_the_robot_home_and_requeues_the_rest_from_where_it_filled() {
     let mut t = T::new(1);
     let (m, _) = t.submit(&["r1"]);
     let run = starts(&t.dispatch(&idle(&["r1"])))[0].1;
-    let before = t.run(run).clone();
-    let fx = t.event(
-        FleetEvent::HopperFull {
-            robot_id: "r1".into(),
-            run_id: run,
-            trash_kg: 3.0,
-        },
-        &idle(&[]),
-    );
-    assert_eq!(stored_kinds(&fx), vec!["hopper_full"]);
+    t.reached("r1", run, 2);
+    let full = FleetEvent::HopperFull {
+        robot_id: "r1".into(),
+        run_id: run,
+        trash_kg: 3.0,
+        waypoint_index: 3,
+        x: 6.0,
+        y: 1.0,
+    };
+    let fx = t.event(full.clone(), &idle(&[]));
+    assert_eq!(stored_kinds(&fx)[0], "hopper_full");
     assert!(matches!(&fx[0], Effect::StoreEvent(r) if r.mission_id == Some(m.0)));
-    assert_eq!(fx.len(), 1);
-    assert_eq!(*t.run(run), before);
-    assert_eq!(t.busy("r1"), Some(run));
+    assert!(fx.iter().any(
+        |e| matches!(e, Effect::Command(FleetCommand::ReturnHome { robot_id }) if robot_id == "r1")
+    ));
+    assert_eq!(t.run(run).status, RunStatus::Lost);
+    assert_eq!(t.busy("r1"), None);
+    let rem = published(&fx)
+        .into_iter()
+        .find_map(|e| match e {
+            MissionEvent::RunRequeued { run_id, .. } => Some(run_id),
+            _ => None,
+        })
+        .expect("requeued");
+    assert_eq!(t.run(rem).waypoints[1], [6.0, 1.0], "from where it filled");
+    // the same event again (a late duplicate) changes nothing
+    let fx = t.event(full, &idle(&[]));
+    assert!(
+        !fx.iter().any(|e| matches!(e, Effect::Command(_))),
+        "{fx:?}"
+    );
 }
 
 #[test]
 fn the_last_run_finished_makes_the_mission_done_with_its_figures() {
     let mut t = T::new(1);
     let (m, runs) = t.submit(&["r1"]);
-    let mut total = 0.0;
     for k in 0..runs.len() {
         let run = starts(&t.dispatch(&idle(&["r1"])))[0].1;
-        // the robot had 0.25 kg on board from before: the run's figure is what it added
-        t.book.runs.get_mut(&run).unwrap().start_trash_kg = 0.25;
+        // the world's figures, as the shell copies them in before each input
+        let f = Figures {
+            initial_kg: 10.0,
+            remaining_kg: 10.0 - 2.0 * (k + 1) as f64,
+            on_board_kg: 0.5,
+            unloaded_kg: 2.0 * (k + 1) as f64 - 0.5,
+            swept_area_fraction: 0.5,
+        };
+        t.book.set_figures(m, f);
         let fx = t.event(
             FleetEvent::RunFinished {
                 robot_id: "r1".into(),
@@ -577,7 +608,6 @@ fn the_last_run_finished_makes_the_mission_done_with_its_figures() {
             },
             &idle(&["r1"]),
         );
-        total += 2.0;
         let done = published(&fx).iter().any(|e| {
             matches!(
                 e,
@@ -588,58 +618,20 @@ fn the_last_run_finished_makes_the_mission_done_with_its_figures() {
             )
         });
         assert_eq!(done, k + 1 == runs.len(), "run {k}");
+        if done {
+            assert!(fx.iter().any(|e| matches!(e,
+                Effect::UpdateMission { status: MissionStatus::Done, trash_collected_kg, covered_fraction, .. }
+                    if *trash_collected_kg == f.collected_kg() && *covered_fraction == f.covered_fraction())));
+        }
         assert_eq!(t.run(run).status, RunStatus::Finished);
         assert_eq!(t.run(run).last_waypoint, t.run(run).last_index());
     }
     let s = t.book.summary(m).unwrap();
     assert_eq!(s.status, MissionStatus::Done);
     assert_eq!(s.runs_finished, runs.len());
+    let total = 2.0 * runs.len() as f64;
     assert!((s.trash_collected_kg - total).abs() < 1e-9);
-}
-
-#[test]
-fn sweeping_samples_sweep_the_raster_and_tracks_are_persisted() {
-    let mut t = T::new(1);
-    let (m, _) = t.submit(&["r1"]);
-    let run = starts(&t.dispatch(&idle(&["r1"])))[0].1;
-    let at = |x: f64, mode| {
-        let mut b = bot("r1", mode, [x, 1.0]);
-        b.run_id = Some(run);
-        snap(vec![b])
-    };
-    t.sample(&at(-1.0, RobotMode::Transiting));
-    t.sample(&at(0.0, RobotMode::Transiting)); // transits sweep nothing
-    assert_eq!(t.book.trash(m).unwrap().summary.swept_cells, 0);
-    t.sample(&at(10.0, RobotMode::Sweeping));
-    let swept = t.book.trash(m).unwrap().summary.swept_cells;
-    assert_eq!(
-        swept, 20,
-        "a 2 m intake along y = 1 over 10 m: two rows of 1 m cells"
-    );
-    let mut fx = Effects::new();
-    t.book.persist(&mut fx);
-    let tracks = fx.iter().find_map(|e| match e {
-        Effect::StoreTracks(t) => Some(t.clone()),
-        _ => None,
-    });
-    let tracks = tracks.expect("tracks");
-    assert_eq!(tracks.len(), 3);
-    assert_eq!(tracks[2].mode, "sweeping");
-    assert!(fx.iter().any(|e| matches!(
-        e,
-        Effect::UpdateMission { id, covered_fraction, .. } if *id == m && *covered_fraction > 0.0
-    )));
-    // replaying those tracks after a restart sweeps the same cells
-    let mut u = T::new(1);
-    u.book.restore(
-        Restored {
-            missions: vec![t.book.missions[&m].record.clone()],
-            ..Restored::default()
-        },
-        u.now,
-    );
-    u.book.replay_tracks(m, &tracks);
-    assert_eq!(u.book.trash(m).unwrap().summary.swept_cells, swept);
+    assert!((s.covered_fraction - total / 10.0).abs() < 1e-9);
 }
 
 #[test]

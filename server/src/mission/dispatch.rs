@@ -1,27 +1,24 @@
-//! The mission core's rounds over the fleet's snapshot: sampling (the rasters swept, tracks
-//! recorded, an idle robot's dropped run found) and dispatch. Part of [`Book`].
+//! The mission core's rounds over the fleet's snapshot: sampling (an idle robot's dropped run
+//! found), the figures to store, and dispatch. Part of [`Book`]. (The trash is the world's:
+//! `crate::world`.)
 
 use skimmer_proto::shm::{MAX_RUN_WAYPOINTS, RobotMode};
 
-use super::core::{Book, Effect, Effects, Now, collected_kg, emit};
+use super::core::{Book, Effect, Effects, Now, emit};
 use super::model::{MissionStatus, RunStatus};
 use super::views::MissionEvent;
 use crate::fleet::{FleetCommand, FleetSnapshot, Health, RunDispatch};
 use crate::ids::RunId;
-use crate::store::TrackRow;
 
 impl Book {
-    /// One sample of the fleet: sweeps the rasters along each sweeping robot's move since the last
-    /// sample, records a track sample when `record`, and requeues the run of a robot found idle
-    /// without it after the dispatch grace.
-    pub fn sample(&mut self, snap: &FleetSnapshot, now: Now, record: bool, fx: &mut Effects) {
+    /// One sample of the fleet: requeues the run of a robot found idle without it after the
+    /// dispatch grace.
+    pub fn sample(&mut self, snap: &FleetSnapshot, now: Now, fx: &mut Effects) {
         let mut orphans = Vec::new();
         for rt in &snap.robots {
-            let Some(entry) = self.robots.get_mut(&rt.robot_id) else {
+            let Some(entry) = self.robots.get(&rt.robot_id) else {
                 continue;
             };
-            let p = [rt.x, rt.y];
-            let prev = entry.last.replace((p, rt.mode));
             let Some(run_id) = entry.busy else { continue };
             if rt.health == Health::Up
                 && rt.mode == RobotMode::Idle
@@ -31,30 +28,6 @@ impl Book {
                     .is_none_or(|s| now.at.duration_since(s) > self.config.dispatch_grace)
             {
                 orphans.push(run_id);
-                continue;
-            }
-            let intake_m = entry.spec.intake_width_m;
-            let Some(run) = self.runs.get(&run_id) else {
-                continue;
-            };
-            let Some(m) = self.missions.get_mut(&run.mission_id) else {
-                continue;
-            };
-            if rt.mode == RobotMode::Sweeping
-                && let Some((a, _)) = prev
-            {
-                m.raster.sweep(a, p, intake_m);
-            }
-            if record {
-                self.tracks.push(TrackRow {
-                    robot_id: rt.robot_id.clone(),
-                    mission_id: run.mission_id.0,
-                    t_unix_ms: now.unix_ms,
-                    x: rt.x,
-                    y: rt.y,
-                    theta: rt.theta,
-                    mode: rt.mode.as_str().to_string(),
-                });
             }
         }
         for run_id in orphans {
@@ -65,19 +38,21 @@ impl Book {
         }
     }
 
-    /// Hands the buffered track samples and the running missions' figures to the store.
+    /// Hands the running missions' figures, and their runs', to the store.
     pub fn persist(&mut self, fx: &mut Effects) {
-        if !self.tracks.is_empty() {
-            fx.push(Effect::StoreTracks(std::mem::take(&mut self.tracks)));
-        }
         for m in self.missions.values() {
             if m.record.status == MissionStatus::Running {
                 fx.push(Effect::UpdateMission {
                     id: m.record.id,
                     status: m.record.status,
-                    trash_collected_kg: collected_kg(&self.runs, &m.run_ids),
-                    covered_fraction: m.raster.covered_fraction(),
+                    trash_collected_kg: m.figures.collected_kg(),
+                    covered_fraction: m.figures.covered_fraction(),
                 });
+                for r in m.run_ids.iter().filter_map(|r| self.runs.get(r)) {
+                    if r.status.in_flight() {
+                        fx.push(Effect::UpdateRun(r.clone()));
+                    }
+                }
             }
         }
     }
@@ -155,10 +130,10 @@ impl Book {
         let params = m.record.request.params;
         let dispatch = RunDispatch {
             run_id,
+            mission_id: run.mission_id,
             waypoints: run.waypoints.clone(),
             density_kg_per_m2: run.densities.clone(),
             first_waypoint: 1,
-            trash_on_board_kg: on_board_kg,
             v_d_mps: entry.spec.v_d,
             l_min_m: params.l_min_m,
             l_max_m: params.l_max_m,

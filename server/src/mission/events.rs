@@ -1,11 +1,11 @@
 //! The mission core's answers to fleet events: a run's progress, its end, and the loss of a run
 //! whose robot stopped flying it (its remainder requeued). Part of [`Book`].
 
-use super::core::{Book, Effect, Effects, Now, collected_kg, emit, event_row};
+use super::core::{Book, Effect, Effects, Now, emit, event_row};
 use super::model::{MissionStatus, RunRecord, RunStatus};
 use super::remainder::remainder;
 use super::views::MissionEvent;
-use crate::fleet::{FleetEvent, FleetSnapshot};
+use crate::fleet::{FleetCommand, FleetEvent, FleetSnapshot};
 use crate::ids::{MissionId, RunId};
 
 impl Book {
@@ -24,41 +24,39 @@ impl Book {
                 run_id, waypoint, ..
             } => self.on_waypoint(*run_id, *waypoint, fx),
             FleetEvent::RunFinished {
-                robot_id,
-                run_id,
-                trash_kg,
-            } => self.on_run_finished(robot_id, *run_id, *trash_kg, now, fx),
+                robot_id, run_id, ..
+            } => self.on_run_finished(robot_id, *run_id, now, fx),
             FleetEvent::Aborted {
-                robot_id,
-                run_id,
-                trash_kg,
+                robot_id, run_id, ..
             } => {
                 let at = snap
                     .robots
                     .iter()
                     .find(|r| &r.robot_id == robot_id)
                     .map(|r| (r.waypoint_index, [r.x, r.y]));
-                let run_id = *run_id;
-                if let Some(r) = self.runs.get_mut(&run_id) {
-                    r.note_on_board(*trash_kg);
-                    fx.push(Effect::UpdateRun(r.clone()));
-                }
-                self.requeue(run_id, at.map(|a| a.0), at.map(|a| a.1), now, fx);
+                self.requeue(*run_id, at.map(|a| a.0), at.map(|a| a.1), now, fx);
             }
+            FleetEvent::HopperFull {
+                robot_id,
+                run_id,
+                waypoint_index,
+                x,
+                y,
+                ..
+            } => self.on_hopper_full(robot_id, *run_id, *waypoint_index, [*x, *y], now, fx),
             FleetEvent::RobotLost {
                 robot_id,
                 run_id,
                 waypoint_index,
-                trash_on_board_kg,
                 ..
-            } => self.on_robot_lost(
-                robot_id,
-                *run_id,
-                *waypoint_index,
-                *trash_on_board_kg,
-                now,
-                fx,
-            ),
+            } => {
+                let at = snap
+                    .robots
+                    .iter()
+                    .find(|r| &r.robot_id == robot_id)
+                    .map(|r| [r.x, r.y]);
+                self.on_robot_lost(robot_id, *run_id, *waypoint_index, at, now, fx)
+            }
             FleetEvent::CommandRejected { robot_id, command } => {
                 let busy = self.robots.get(robot_id).and_then(|b| b.busy);
                 if let Some(run_id) = busy
@@ -73,10 +71,7 @@ impl Book {
                     self.requeue(run_id, None, None, now, fx);
                 }
             }
-            // the robot flies on with a full hopper (its run ends at the mothership anyway); the
-            // event is stored, nothing else changes
-            FleetEvent::HopperFull { .. }
-            | FleetEvent::RobotUp { .. }
+            FleetEvent::RobotUp { .. }
             | FleetEvent::Paused { .. }
             | FleetEvent::Resumed { .. }
             | FleetEvent::LinkLost { .. }
@@ -148,14 +143,32 @@ impl Book {
         }
     }
 
-    fn on_run_finished(
+    /// A hopper filled (the world says so): the robot goes home to unload, and the rest of its
+    /// run, from where it filled, is requeued for whoever is free first.
+    fn on_hopper_full(
         &mut self,
         robot_id: &str,
         run_id: RunId,
-        unloaded_kg: f64,
+        heading_for: u32,
+        at: [f64; 2],
         now: Now,
         fx: &mut Effects,
     ) {
+        let flying = self
+            .robots
+            .get(robot_id)
+            .is_some_and(|b| b.busy == Some(run_id));
+        if !flying || !self.in_flight(run_id) {
+            return;
+        }
+        fx.push(Effect::Command(FleetCommand::ReturnHome {
+            robot_id: robot_id.to_string(),
+        }));
+        let heading = (heading_for > 0).then_some(heading_for);
+        self.requeue(run_id, heading, Some(at), now, fx);
+    }
+
+    fn on_run_finished(&mut self, robot_id: &str, run_id: RunId, now: Now, fx: &mut Effects) {
         if let Some(b) = self.robots.get_mut(robot_id)
             && b.busy == Some(run_id)
         {
@@ -163,7 +176,6 @@ impl Book {
             b.since = None;
         }
         if let Some(r) = self.runs.get_mut(&run_id) {
-            r.note_on_board(unloaded_kg);
             if r.status.in_flight() {
                 r.status = RunStatus::Finished;
                 r.last_waypoint = r.last_index();
@@ -187,7 +199,7 @@ impl Book {
         robot_id: &str,
         run_id: Option<RunId>,
         heading_for: u32,
-        on_board_kg: f64,
+        at: Option<[f64; 2]>,
         now: Now,
         fx: &mut Effects,
     ) {
@@ -195,10 +207,6 @@ impl Book {
         let Some(run_id) = run_id.or_else(|| entry.and_then(|b| b.busy)) else {
             return;
         };
-        let at = entry.and_then(|b| b.last).map(|l| l.0);
-        if let Some(r) = self.runs.get_mut(&run_id) {
-            r.note_on_board(on_board_kg);
-        }
         let heading = (heading_for > 0).then_some(heading_for);
         self.requeue(run_id, heading, at, now, fx);
     }
@@ -259,7 +267,10 @@ impl Book {
             },
         );
         let mothership = m.record.request.map.mothership;
-        if let Some((waypoints, densities)) = remainder(&lost, mothership, from as usize, at) {
+        let back_m = m.record.request.params.lane_extension_m();
+        if let Some((waypoints, densities)) =
+            remainder(&lost, mothership, from as usize, at, back_m)
+        {
             let id = self.new_run_id();
             let row = RunRecord {
                 id,
@@ -310,8 +321,8 @@ impl Book {
         fx.push(Effect::UpdateMission {
             id,
             status: MissionStatus::Done,
-            trash_collected_kg: collected_kg(runs, &m.run_ids),
-            covered_fraction: m.raster.covered_fraction(),
+            trash_collected_kg: m.figures.collected_kg(),
+            covered_fraction: m.figures.covered_fraction(),
         });
         emit(
             fx,

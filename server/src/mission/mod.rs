@@ -1,22 +1,22 @@
 //! Missions: runs dispatched to idle robots, progress tracked from the fleet's events and
-//! snapshots, the trash map's remaining mass kept per raster cell.
+//! snapshots; the trash itself is the world's ([`crate::world`]), which the fleet feeds.
 //!
 //! - [`core`]: every decision, as a pure state machine ([`Book`]): inputs in, [`Effect`]s out.
 //! - [`model`]: what a mission and a run are; [`views`]: what the API serves of them.
-//! - [`raster`]: the remaining trash; [`remainder`]: run densities and a lost run's remainder.
+//! - [`remainder`]: run densities and a lost run's remainder.
 //! - this file: [`Missions`], the shell. It is shared by the API handlers (reads, submit, cancel,
 //!   operator commands) and the manager task ([`Missions::run`]), which owns the fleet's lossless
 //!   event stream. It reads the clock and the fleet's snapshot, applies each input to the book
 //!   under one `std::sync::Mutex`, and carries out the effects in order before the lock is
 //!   released: they are channel sends that never block (the store's thread, the fleet, a
 //!   broadcast), and carrying them out under the lock keeps the store's writes in the order of
-//!   the transitions that made them.
+//!   the transitions that made them. Before each input it copies the world's figures of the
+//!   open missions into the book (lock order: book, then world; the fleet takes only the world).
 
 pub mod core;
 mod dispatch;
 mod events;
 pub mod model;
-pub mod raster;
 pub mod remainder;
 pub mod views;
 
@@ -34,14 +34,14 @@ pub use self::views::{
 use crate::fleet::{FleetCommand, FleetError, FleetEvent, FleetHandle};
 use crate::ids::MissionId;
 use crate::store::{Store, TrackRow};
+use crate::world::report::MissionReport;
+use crate::world::{TrashField, World};
 
 /// Tuning of the manager.
 #[derive(Debug, Clone)]
 pub struct MissionConfig {
-    /// snapshot sampling rate for progress and the trash raster [Hz]
+    /// snapshot sampling rate for dispatch and progress [Hz]
     pub sample_hz: f64,
-    /// track downsampling rate [Hz]
-    pub track_hz: f64,
     /// time after a dispatch before an idle robot is taken as not flying its run [s]
     pub dispatch_grace: Duration,
     /// most cells of one mission's trash raster (the cell grows past 1 m to stay below)
@@ -52,7 +52,6 @@ impl Default for MissionConfig {
     fn default() -> Self {
         MissionConfig {
             sample_hz: 20.0,
-            track_hz: 2.0,
             dispatch_grace: Duration::from_secs(3),
             raster_max_cells: 250_000,
         }
@@ -105,6 +104,7 @@ impl OperatorCommand {
 #[derive(Debug, Clone)]
 pub struct Missions {
     book: Arc<Mutex<Book>>,
+    world: Arc<Mutex<World>>,
     store: Store,
     fleet: FleetHandle,
     config: MissionConfig,
@@ -132,29 +132,88 @@ impl Missions {
         let open = store.load_open().await?;
         let core_config = CoreConfig {
             dispatch_grace: config.dispatch_grace,
-            raster_max_cells: config.raster_max_cells,
         };
         let mut book = Book::new(&fleet.robots, core_config);
+        let maps: Vec<_> = open
+            .missions
+            .iter()
+            .map(|m| (m.id, m.status.is_terminal(), m.request.map.clone()))
+            .collect();
         book.restore(open, now());
-        for id in book.mission_ids() {
-            let tracks = store.tracks(id.0, 10_000_000).await?;
-            book.replay_tracks(id, &tracks);
+        // the world as the stored tracks left it: each mission's field, swept again — the
+        // finished ones one by one, then the open ones together, in the order the samples were
+        // recorded, so that each robot ends where it really was last
+        let mut open_ids = Vec::new();
+        for (id, terminal, map) in maps {
+            lock(&fleet.world).add_mission(id, TrashField::new(&map, config.raster_max_cells));
+            if terminal {
+                let tracks = store.tracks(id.0, 10_000_000).await?;
+                lock(&fleet.world).replay(&tracks, &|r| book.run_path(r), &|_| false);
+            } else {
+                open_ids.push(id.0);
+            }
+        }
+        if !open_ids.is_empty() {
+            let tracks = store.tracks_of(open_ids, 50_000_000).await?;
+            let mut w = lock(&fleet.world);
+            w.forget_positions();
+            w.replay(&tracks, &|r| book.run_path(r), &|r| book.in_flight(r));
         }
         let missions = Missions {
             book: Arc::new(Mutex::new(book)),
+            world: fleet.world.clone(),
             store,
             fleet,
             config,
             wake: Arc::new(Notify::new()),
             events: broadcast::channel(1024).0,
         };
+        {
+            // the finished missions' figures too, once: the world now holds them again
+            let mut book = missions.lock();
+            let mut w = lock(&missions.world);
+            for id in book.mission_ids() {
+                if let Some(f) = w.figures(id) {
+                    book.set_figures(id, f);
+                }
+            }
+            for (run, (mission, wps, ds)) in book.open_runs() {
+                w.register_run(run, mission, &wps, &ds);
+            }
+            // a run given back to its robot that no stored track showed yet is followed from
+            // the robot's next state
+            for (robot, run) in book.busy_runs() {
+                if w.task_run(&robot) != Some(run)
+                    && let Some((mission, wps, ds)) = book.run_path(run)
+                {
+                    w.assign(&robot, mission, run, &wps, &ds);
+                }
+            }
+        }
         missions.apply(|b, fx| b.requeue_orphans(now(), fx));
         Ok(missions)
     }
 
     fn lock(&self) -> MutexGuard<'_, Book> {
-        // a panic while holding the lock leaves consistent-enough data: keep serving
-        self.book.lock().unwrap_or_else(|e| e.into_inner())
+        lock(&self.book)
+    }
+
+    /// Copies the world's figures of the open missions, and of their runs, into `book`.
+    fn refresh(&self, book: &mut Book) {
+        let open = book.open_missions();
+        let w = lock(&self.world);
+        for id in open {
+            let (Some(f), Some(m)) = (w.figures(id), w.mission(id)) else {
+                continue;
+            };
+            book.set_figures(id, f);
+            // a run's figure is the world's while it is flown, then the stored one
+            for (&run, &kg) in &m.runs {
+                if book.in_flight(run) {
+                    book.set_run_collected(run, kg);
+                }
+            }
+        }
     }
 
     /// Applies `input` to the book under the lock and carries out its effects; returns the
@@ -164,6 +223,7 @@ impl Missions {
         input: impl FnOnce(&mut Book, &mut Effects) -> R,
     ) -> (R, Option<FleetError>) {
         let mut book = self.lock();
+        self.refresh(&mut book);
         let mut fx = Effects::new();
         let r = input(&mut book, &mut fx);
         let refused = self.carry_out(&mut book, fx);
@@ -177,8 +237,16 @@ impl Missions {
         let mut queue = std::collections::VecDeque::from(fx);
         while let Some(e) = queue.pop_front() {
             match e {
-                Effect::InsertRun(r) => self.store.insert_run(r),
-                Effect::UpdateRun(r) => self.store.update_run(&r),
+                Effect::InsertRun(r) => {
+                    lock(&self.world).register_run(r.id, r.mission_id, &r.waypoints, &r.densities);
+                    self.store.insert_run(r)
+                }
+                Effect::UpdateRun(r) => {
+                    if r.status.is_terminal() {
+                        lock(&self.world).forget_run(r.id);
+                    }
+                    self.store.update_run(&r)
+                }
                 Effect::UpdateMission {
                     id,
                     status,
@@ -188,7 +256,6 @@ impl Missions {
                     .store
                     .update_mission(id.0, status, trash_collected_kg, covered_fraction),
                 Effect::StoreEvent(row) => self.store.add_event(row),
-                Effect::StoreTracks(rows) => self.store.add_tracks(rows),
                 Effect::Publish(e) => {
                     let _ = self.events.send(e);
                 }
@@ -229,6 +296,14 @@ impl Missions {
             .insert_mission(record.clone(), runs.clone())
             .await?;
         let id = record.id;
+        let field = TrashField::new(&record.request.map, self.config.raster_max_cells);
+        {
+            let mut w = lock(&self.world);
+            w.add_mission(id, field);
+            for r in &runs {
+                w.register_run(r.id, r.mission_id, &r.waypoints, &r.densities);
+            }
+        }
         self.apply(|b, fx| b.admit(record, runs, fx));
         self.summary(id).ok_or(MissionError::NotFound(id))
     }
@@ -262,12 +337,41 @@ impl Missions {
 
     /// One mission in full.
     pub fn detail(&self, id: MissionId) -> Option<MissionDetail> {
-        self.lock().detail(id)
+        let book = self.lock();
+        let w = lock(&self.world);
+        let trash = w.mission(id).map(TrashSummary::of).unwrap_or_default();
+        book.detail(id, trash)
     }
 
     /// The remaining trash per cell.
     pub fn trash(&self, id: MissionId) -> Option<TrashView> {
-        self.lock().trash(id)
+        lock(&self.world).mission(id).map(|m| TrashView::of(id, m))
+    }
+
+    /// Mission `id`'s report, from the world.
+    pub fn report(&self, id: MissionId) -> Option<MissionReport> {
+        let book = self.lock();
+        let (request, planned_kg) = book.request(id)?;
+        let w = lock(&self.world);
+        let (m, f) = (w.mission(id)?, w.figures(id)?);
+        Some(MissionReport::build(id, request, planned_kg, m, &f))
+    }
+
+    /// Mission `id`'s report as GeoJSON (the trash left and the tracks; see
+    /// [`crate::world::report::geojson`]).
+    pub async fn report_geojson(&self, id: MissionId) -> Result<serde_json::Value, MissionError> {
+        let map = {
+            let book = self.lock();
+            book.request(id)
+                .ok_or(MissionError::NotFound(id))?
+                .0
+                .map
+                .clone()
+        };
+        let tracks = self.store.tracks(id.0, 1_000_000).await?;
+        let w = lock(&self.world);
+        let m = w.mission(id).ok_or(MissionError::NotFound(id))?;
+        Ok(crate::world::report::geojson(id, &map, m, &tracks))
     }
 
     /// A mission's sampled robot tracks, for replay.
@@ -299,8 +403,6 @@ impl Missions {
             1.0 / self.config.sample_hz.max(0.1),
         ));
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-        let track_every =
-            ((self.config.sample_hz / self.config.track_hz.max(0.01)).round() as u64).max(1);
         let persist_every = (self.config.sample_hz.round() as u64).max(1);
         let mut n: u64 = 0;
         loop {
@@ -319,21 +421,30 @@ impl Missions {
                     }
                     n += 1;
                     let snap = self.fleet.snapshot.borrow().clone();
-                    let (record, persist) =
-                        (n.is_multiple_of(track_every), n.is_multiple_of(persist_every));
+                    let persist = n.is_multiple_of(persist_every);
                     self.apply(|b, fx| {
                         let t = now();
-                        b.sample(&snap, t, record, fx);
+                        b.sample(&snap, t, fx);
                         if persist {
                             b.persist(fx);
                         }
                         b.dispatch(&snap, t, fx);
                     });
+                    self.store_tracks();
                 }
                 _ = self.wake.notified() => self.dispatch(),
             }
         }
         self.apply(|b, fx| b.persist(fx));
+        self.store_tracks();
+    }
+
+    /// Hands the world's new track samples to the store.
+    fn store_tracks(&self) {
+        let rows = lock(&self.world).take_tracks();
+        if !rows.is_empty() {
+            self.store.add_tracks(rows);
+        }
     }
 
     fn on_fleet_event(&self, ev: &FleetEvent) {
@@ -345,4 +456,9 @@ impl Missions {
         let snap = self.fleet.snapshot.borrow().clone();
         self.apply(|b, fx| b.dispatch(&snap, now(), fx));
     }
+}
+
+/// Locks `m`; a panic while holding it leaves consistent-enough data: keep serving.
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
 }

@@ -116,7 +116,7 @@ pub struct MissionRecord {
     pub fleet: Vec<String>,
     /// trash collected so far [kg]
     pub trash_collected_kg: f64,
-    /// fraction of the trash raster's cells swept, in [0, 1]
+    /// fraction of the trash (by mass) the intakes took, in [0, 1] (the world's figure)
     pub covered_fraction: f64,
 }
 

@@ -40,12 +40,16 @@ pub fn run_densities(map: &TrashMap, run: &skimmer_proto::Run, swath_m: f64) -> 
 
 /// The part of `run` left from waypoint `from` on, starting at the mothership `ms` and, if given,
 /// the robot's last position `at` (swept towards `waypoints[from]` at the density of the segment it
-/// was on). `None` when nothing is left to sweep.
+/// was on). On a lane, the rest starts `back_m` [m] before `at` along it (within the lane): the
+/// robot that takes it over joins the lane from its transit with a lateral error, so the water
+/// just after `at` would be left (the lane extension of the plan, `PlannerParams`). `None` when
+/// nothing is left to sweep.
 pub fn remainder(
     run: &RunRecord,
     ms: [f64; 2],
     from: usize,
     at: Option<[f64; 2]>,
+    back_m: f64,
 ) -> Option<(Vec<[f64; 2]>, Vec<f32>)> {
     let n = run.waypoints.len();
     if from == 0 || from >= n {
@@ -53,6 +57,18 @@ pub fn remainder(
     }
     let mut wps = vec![ms];
     let mut ds = vec![0f32];
+    let (a, b) = (run.waypoints[from - 1], run.waypoints[from]);
+    let on_lane = run.densities[from - 1] > 0.0;
+    let at = at.map(|p| {
+        let len = dist(a, b);
+        if !on_lane || len == 0.0 {
+            return p;
+        }
+        // p's place along the lane, moved back by back_m
+        let s = ((p[0] - a[0]) * (b[0] - a[0]) + (p[1] - a[1]) * (b[1] - a[1])) / len;
+        let t = (s - back_m).clamp(0.0, len) / len;
+        [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
+    });
     if let Some(p) = at
         && dist(p, ms) > 0.5
         && dist(p, run.waypoints[from]) > 0.5
@@ -95,7 +111,7 @@ mod tests {
             trash_kg: 0.0,
             start_trash_kg: 0.0,
         };
-        let (w, d) = remainder(&run, [-5.0, 0.0], 2, Some([4.0, 1.0])).unwrap();
+        let (w, d) = remainder(&run, [-5.0, 0.0], 2, Some([4.0, 1.0]), 0.0).unwrap();
         assert_eq!(
             w,
             vec![
@@ -110,6 +126,11 @@ mod tests {
         assert_eq!(d, vec![0.0, 0.1, 0.0, 0.1, 0.0, 0.0]);
         assert_eq!(w.len(), d.len());
         // heading home: nothing left
-        assert!(remainder(&run, [-5.0, 0.0], 5, None).is_none());
+        assert!(remainder(&run, [-5.0, 0.0], 5, None, 0.0).is_none());
+        // on a lane the rest starts back_m before where the robot was, not before the lane
+        let (w, _) = remainder(&run, [-5.0, 0.0], 2, Some([4.0, 1.0]), 1.5).unwrap();
+        assert_eq!(w[1], [2.5, 1.0]);
+        let (w, _) = remainder(&run, [-5.0, 0.0], 2, Some([4.0, 1.0]), 100.0).unwrap();
+        assert_eq!(w[1], run.waypoints[1]);
     }
 }

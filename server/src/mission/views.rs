@@ -4,10 +4,10 @@
 use serde::Serialize;
 use skimmer_proto::Plan;
 
-use super::core::{Book, MissionEntry, collected_kg};
+use super::core::{Book, MissionEntry};
 use super::model::{MissionStatus, RunStatus};
-use super::raster::Raster;
 use crate::ids::{MissionId, RunId};
+use crate::world::MissionWorld;
 
 /// A mission event, as pushed to WebSocket clients and stored.
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
@@ -66,7 +66,7 @@ pub struct RunView {
 }
 
 /// Summary of the trash raster.
-#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+#[derive(Debug, Clone, Default, Serialize, utoipa::ToSchema)]
 pub struct TrashSummary {
     /// cell side [m]
     pub cell_m: f64,
@@ -80,7 +80,7 @@ pub struct TrashSummary {
     pub remaining_kg: f64,
     /// cells that held trash
     pub trash_cells: usize,
-    /// of those, swept
+    /// of those, passed over by an intake
     pub swept_cells: usize,
 }
 
@@ -103,7 +103,9 @@ pub struct MissionSummary {
     pub trash_collected_kg: f64,
     /// trash on the map according to the plan [kg]
     pub planned_trash_kg: f64,
-    /// swept fraction of the trash raster's cells, in [0, 1]
+    /// fraction of the mission's trash (by mass) that the robots' intakes took, in [0, 1]:
+    /// measured in the world, from what the robots did (`GET /missions/{id}/report` has the
+    /// fraction by area too)
     pub covered_fraction: f64,
 }
 
@@ -158,9 +160,9 @@ impl Book {
             fleet: m.record.fleet.clone(),
             run_count: m.run_ids.len(),
             runs_finished: runs.filter(|r| r.status == RunStatus::Finished).count(),
-            trash_collected_kg: collected_kg(&self.runs, &m.run_ids),
+            trash_collected_kg: m.figures.collected_kg(),
             planned_trash_kg: m.record.plan.totals.planned_trash_kg,
-            covered_fraction: m.raster.covered_fraction(),
+            covered_fraction: m.figures.covered_fraction(),
         }
     }
 
@@ -179,8 +181,8 @@ impl Book {
         self.missions.values().map(|m| self.summary_of(m)).collect()
     }
 
-    /// One mission in full.
-    pub fn detail(&self, id: MissionId) -> Option<MissionDetail> {
+    /// One mission in full; `trash` is the world's summary of its field.
+    pub fn detail(&self, id: MissionId, trash: TrashSummary) -> Option<MissionDetail> {
         let m = self.missions.get(&id)?;
         let runs = m
             .run_ids
@@ -201,24 +203,8 @@ impl Book {
         Some(MissionDetail {
             summary: self.summary_of(m),
             runs,
-            trash: trash_summary(&m.raster),
+            trash,
             plan: m.record.plan.clone(),
-        })
-    }
-
-    /// The remaining trash per cell.
-    pub fn trash(&self, id: MissionId) -> Option<TrashView> {
-        let m = self.missions.get(&id)?;
-        Some(TrashView {
-            mission_id: id,
-            origin: m.raster.origin,
-            summary: trash_summary(&m.raster),
-            cells_kg: m
-                .raster
-                .mass_kg
-                .iter()
-                .map(|&v| (v * 1000.0).round() / 1000.0)
-                .collect(),
         })
     }
 
@@ -249,14 +235,35 @@ impl Book {
     }
 }
 
-fn trash_summary(r: &Raster) -> TrashSummary {
-    TrashSummary {
-        cell_m: r.cell_m,
-        nx: r.nx,
-        ny: r.ny,
-        initial_kg: r.initial_kg,
-        remaining_kg: r.remaining_kg(),
-        trash_cells: r.trash_cells,
-        swept_cells: r.swept_cells,
+impl TrashSummary {
+    /// The summary of a mission's trash in the world.
+    pub fn of(m: &MissionWorld) -> TrashSummary {
+        let f = &m.field;
+        TrashSummary {
+            cell_m: f.cell_m,
+            nx: f.nx,
+            ny: f.ny,
+            initial_kg: f.initial_kg,
+            remaining_kg: m.remaining_kg,
+            trash_cells: f.trash_cells,
+            swept_cells: f.swept_cells,
+        }
+    }
+}
+
+impl TrashView {
+    /// Mission `id`'s trash in the world, cell by cell.
+    pub fn of(id: MissionId, m: &MissionWorld) -> TrashView {
+        TrashView {
+            mission_id: id,
+            origin: m.field.origin,
+            summary: TrashSummary::of(m),
+            cells_kg: m
+                .field
+                .mass_kg
+                .iter()
+                .map(|&v| ((v * 1000.0).round() / 1000.0) as f32)
+                .collect(),
+        }
     }
 }

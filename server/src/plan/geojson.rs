@@ -107,6 +107,41 @@ impl Enu {
         }
     }
 
+    /// `[east, north]` [m] back to `(lon, lat)` [deg]: the point of the ellipsoid that
+    /// [`Enu::project`] maps there (the one nearest the tangent plane).
+    pub fn unproject(&self, east_m: f64, north_m: f64) -> [f64; 2] {
+        let (sl, cl) = self.lon0.sin_cos();
+        let (sp, cp) = self.lat0.sin_cos();
+        let e_hat = [-sl, cl, 0.0];
+        let n_hat = [-sp * cl, -sp * sl, cp];
+        let u_hat = [cp * cl, cp * sl, sp];
+        let q: [f64; 3] =
+            std::array::from_fn(|k| self.ecef0[k] + east_m * e_hat[k] + north_m * n_hat[k]);
+        // q + u·û on the ellipsoid: (x² + y²)/a² + z²/b² = 1, a quadratic in u
+        let b = WGS84_A_M * (1.0 - WGS84_F);
+        let w = [
+            1.0 / (WGS84_A_M * WGS84_A_M),
+            1.0 / (WGS84_A_M * WGS84_A_M),
+            1.0 / (b * b),
+        ];
+        let qa: f64 = (0..3).map(|k| w[k] * u_hat[k] * u_hat[k]).sum();
+        let qb: f64 = (0..3).map(|k| 2.0 * w[k] * q[k] * u_hat[k]).sum();
+        let qc: f64 = (0..3).map(|k| w[k] * q[k] * q[k]).sum::<f64>() - 1.0;
+        let disc = (qb * qb - 4.0 * qa * qc).max(0.0).sqrt();
+        // the root nearest 0 (the other is through the earth), without cancellation
+        let u = if qb >= 0.0 {
+            2.0 * qc / (-qb - disc)
+        } else {
+            2.0 * qc / (-qb + disc)
+        };
+        let p: [f64; 3] = std::array::from_fn(|k| q[k] + u * u_hat[k]);
+        // geodetic latitude of a point on the ellipsoid: its normal's
+        let lon = p[1].atan2(p[0]);
+        let e2 = WGS84_F * (2.0 - WGS84_F);
+        let lat = (p[2] / ((1.0 - e2) * p[0].hypot(p[1]))).atan();
+        [lon.to_degrees(), lat.to_degrees()]
+    }
+
     /// `(lon, lat)` [deg] to `[east, north]` [m].
     pub fn project(&self, lon_deg: f64, lat_deg: f64) -> [f64; 2] {
         let p = ecef(lon_deg, lat_deg);
@@ -173,6 +208,7 @@ pub fn parse(text: &str) -> Result<GeoMap, PlanError> {
             frame: Frame::Local,
             mothership: [0.0, 0.0],
             regions,
+            geo_origin: Some([lon0, lat0]),
         },
         labels,
         origin_lon_lat: [lon0, lat0],

@@ -78,7 +78,7 @@ struct Draft {
 }
 
 fn drafts(tour: &[Piece], n: usize, ms: [f64; 2], p: &PlannerParams) -> Vec<Draft> {
-    split::split(tour, n)
+    split::split(tour, n, p.lane_extension_m())
         .into_iter()
         .map(|pieces| {
             let mut waypoints = Vec::with_capacity(2 * pieces.len() + 2);
@@ -131,8 +131,10 @@ pub fn plan_with(
     validate::fleet(&req.fleet)?;
     validate::params(&req.params)?;
     let robots = &req.fleet.robots;
-    // one lane layout serves every robot: the narrowest swath and the smallest hold
-    let w = swath_m(&req.fleet);
+    // one lane layout serves every robot: the narrowest swath (less the overlap) and the
+    // smallest hold
+    let w = validate::lane_spacing(&req.params, swath_m(&req.fleet))?;
+    let extension_m = req.params.lane_extension_m();
     let cap = robots
         .iter()
         .map(|r| r.capacity_kg)
@@ -148,7 +150,7 @@ pub fn plan_with(
             capacity_kg: cap,
         });
     }
-    let (sweep_cells, uncovered_m2) = sweep_cells(&regions, &layout.cells, w);
+    let (sweep_cells, uncovered_m2) = sweep_cells(&regions, &layout.cells, w, extension_m);
     let ms = req.map.mothership;
     let tour = split::tour(&sweep_cells, ms);
     let (best, baseline_makespan_s) = best_split(&tour, ms, cap, &speeds, &req.params);
@@ -221,13 +223,14 @@ fn lay_out_cells(regions: &[validate::CleanRegion], w: f64) -> Result<Layout, Pl
     })
 }
 
-/// Lays the lanes of every cell at swath `w` [m] and spreads the cell's trash over them in
-/// proportion to their lengths (evenly if all are points). Returns the cells and the area the
-/// hole trimming left unswept [m²].
+/// Lays the lanes of every cell at spacing `w` [m], each run on `extension_m` past both its ends,
+/// and spreads the cell's trash over them in proportion to their lengths (evenly if all are
+/// points). Returns the cells and the area the hole trimming left unswept [m²].
 fn sweep_cells(
     regions: &[validate::CleanRegion],
     cells: &[(usize, decompose::Cell, f64)],
     w: f64,
+    extension_m: f64,
 ) -> (Vec<SweepCell>, f64) {
     let mut uncovered_m2 = 0.0;
     let sweep_cells: Vec<SweepCell> = cells
@@ -235,8 +238,19 @@ fn sweep_cells(
         .map(|(ri, c, phi)| {
             let reg = &regions[*ri];
             let holes: Vec<&[geometry::P]> = reg.holes.iter().map(|h| h.as_slice()).collect();
-            let cl = lanes::cell_lanes(&c.ring, *phi, w, &holes);
+            let mut cl = lanes::cell_lanes(&c.ring, *phi, w, &holes);
             uncovered_m2 += cl.uncovered_m2;
+            let (ux, uy) = (phi.cos(), phi.sin());
+            for l in &mut cl.lanes {
+                // along the lane's own direction (its ends may be in either order)
+                let s = if (l[1][0] - l[0][0]) * ux + (l[1][1] - l[0][1]) * uy >= 0.0 {
+                    extension_m
+                } else {
+                    -extension_m
+                };
+                l[0] = [l[0][0] - s * ux, l[0][1] - s * uy];
+                l[1] = [l[1][0] + s * ux, l[1][1] + s * uy];
+            }
             let lens: Vec<f64> = cl.lanes.iter().map(|l| dist(l[0], l[1])).collect();
             let total_len: f64 = lens.iter().sum();
             let mass = c.area_m2 * reg.density_kg_per_m2;

@@ -44,6 +44,7 @@ pub fn paper_4_5() -> TrashMap {
             holes: vec![],
             density_kg_per_m2: 0.05,
         }],
+        geo_origin: None,
     }
 }
 
@@ -78,6 +79,7 @@ pub fn random_map(seed: u64, n_regions: usize, side_m: f64) -> TrashMap {
         frame: Frame::Local,
         mothership: [0.0, 0.0],
         regions,
+        geo_origin: None,
     }
 }
 
@@ -115,5 +117,6 @@ pub fn one_region(polygon: Vec<[f64; 2]>) -> TrashMap {
             holes: vec![],
             density_kg_per_m2: 0.05,
         }],
+        geo_origin: None,
     }
 }

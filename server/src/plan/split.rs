@@ -198,21 +198,43 @@ pub fn tour(cells: &[SweepCell], start: P) -> Vec<Piece> {
     out
 }
 
-/// Cuts the tour into `n ≥ 1` runs of equal mass.
-pub fn split(tour: &[Piece], n: usize) -> Vec<Vec<Piece>> {
+/// Cuts the tour into `n ≥ 1` runs of equal mass. At a cut inside a lane the two runs overlap by
+/// `overlap_m` [m] each way (within the lane): the robot ending there turns `l_min` short of the
+/// cut, and the one starting there joins the lane from its transit with a lateral error, so
+/// without it the water around a cut would be left. The masses are split at the cut itself.
+pub fn split(tour: &[Piece], n: usize, overlap_m: f64) -> Vec<Vec<Piece>> {
     let total: f64 = tour.iter().map(|p| p.mass_kg).sum();
     let n = n.max(1);
     let target = total / n as f64;
     let mut runs: Vec<Vec<Piece>> = vec![Vec::new()];
     let mut acc = 0.0; // mass in the current run [kg]
+    // moves `p` by `d` [m] along the lane a → b, within [a, b]
+    let along = |p: Piece, from: P, d: f64| -> P {
+        let len = ((p.b[0] - p.a[0]).powi(2) + (p.b[1] - p.a[1]).powi(2)).sqrt();
+        if len == 0.0 {
+            return from;
+        }
+        let s =
+            ((from[0] - p.a[0]) * (p.b[0] - p.a[0]) + (from[1] - p.a[1]) * (p.b[1] - p.a[1])) / len;
+        let t = (s + d).clamp(0.0, len) / len;
+        [
+            p.a[0] + t * (p.b[0] - p.a[0]),
+            p.a[1] + t * (p.b[1] - p.a[1]),
+        ]
+    };
     for &p in tour {
         let mut rest = p; // part of the lane not yet assigned
+        // where the part after a cut starts: before the cut, by the overlap
+        let mut start: Option<P> = None;
         loop {
             let room = target - acc;
             if runs.len() == n || rest.mass_kg <= room * (1.0 + 1e-12) {
                 acc += rest.mass_kg;
                 if let Some(r) = runs.last_mut() {
-                    r.push(rest);
+                    r.push(Piece {
+                        a: start.take().unwrap_or(rest.a),
+                        ..rest
+                    });
                 }
                 break;
             }
@@ -226,11 +248,13 @@ pub fn split(tour: &[Piece], n: usize) -> Vec<Vec<Piece>> {
                 && let Some(r) = runs.last_mut()
             {
                 r.push(Piece {
-                    b: cut,
+                    a: start.take().unwrap_or(rest.a),
+                    b: along(p, cut, overlap_m),
                     mass_kg: room,
                     ..rest
                 });
             }
+            start = Some(along(p, cut, -overlap_m));
             runs.push(Vec::new());
             acc = 0.0;
             rest = Piece {
@@ -333,7 +357,7 @@ mod tests {
                 region: 1,
             },
         ];
-        let runs = split(&tour, 4);
+        let runs = split(&tour, 4, 0.0);
         assert_eq!(runs.len(), 4);
         for r in &runs {
             let m: f64 = r.iter().map(|p| p.mass_kg).sum();

@@ -350,5 +350,33 @@ pub fn params(p: &PlannerParams) -> Result<(), PlanError> {
             )),
         ));
     }
+    let margin = |field: &'static str, v: f64| {
+        if v.is_finite() && (0.0..=1000.0).contains(&v) {
+            Ok(())
+        } else {
+            Err(PlanError::invalid(
+                "params",
+                Problem::Other(format!("{field} must be in [0, 1000] m, got {v}")),
+            ))
+        }
+    };
+    margin("lane_overlap_m", p.lane_overlap_m)?;
+    margin("lane_extension_m", p.lane_extension_m())?;
     Ok(())
+}
+
+/// The lanes' spacing [m] for swath `w` and `p`'s overlap: refused unless the overlap is below
+/// half the swath (more would sweep most of the water twice).
+pub fn lane_spacing(p: &PlannerParams, w: f64) -> Result<f64, PlanError> {
+    if p.lane_overlap_m < 0.5 * w {
+        Ok(w - p.lane_overlap_m)
+    } else {
+        Err(PlanError::invalid(
+            "params",
+            Problem::Other(format!(
+                "lane_overlap_m {} must be below half the narrowest intake ({w} m)",
+                p.lane_overlap_m
+            )),
+        ))
+    }
 }

@@ -17,7 +17,7 @@ pub struct Retention {
     /// track samples of finished missions older than this are thinned to one per
     /// `thin_tracks_every` and robot
     pub thin_tracks_after: Duration,
-    /// the spacing of thinned track samples
+    /// the spacing of thinned track samples, in the robots' sim time
     pub thin_tracks_every: Duration,
     /// track samples of finished missions older than this are dropped
     pub keep_tracks: Duration,
@@ -68,7 +68,7 @@ pub(super) fn housekeep(
         &format!(
             "DELETE FROM tracks WHERE t_unix_ms < ?1 AND {FINISHED} AND rowid NOT IN \
              (SELECT MIN(rowid) FROM tracks WHERE t_unix_ms < ?1 AND {FINISHED} \
-              GROUP BY mission_id, robot_id, t_unix_ms / ?2)"
+              GROUP BY mission_id, robot_id, CAST(t_sim_s * 1000 AS INTEGER) / ?2)"
         ),
         params![before(policy.thin_tracks_after), every_ms],
     )? as u64;
@@ -180,8 +180,9 @@ mod tests {
         for (age_h, mission) in [(1, 1), (48, 1), (24 * 40, 1), (48, 2), (24 * 40, 2)] {
             for k in 0..60 {
                 c.execute(
-                    "INSERT INTO tracks VALUES ('r1', ?1, ?2, 0, 0, 0, 'sweeping')",
-                    params![mission, now - age_h * h + k * 1000],
+                    "INSERT INTO tracks (robot_id, mission_id, t_unix_ms, t_sim_s, x, y, theta, \
+                     mode) VALUES ('r1', ?1, ?2, ?3, 0, 0, 0, 'sweeping')",
+                    params![mission, now - age_h * h + k * 1000, k as f64],
                 )
                 .unwrap();
             }

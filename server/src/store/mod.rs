@@ -96,15 +96,18 @@ impl StoreError {
     }
 }
 
-/// One sampled robot pose.
+/// One track sample of a robot: taken by the world every 0.5 s of the robot's sim time and at
+/// each change of mode (see `world`).
 #[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct TrackRow {
     /// robot id
     pub robot_id: String,
     /// mission whose run it was flying
     pub mission_id: u64,
-    /// sample time [ms since the Unix epoch]
+    /// when the mothership received it [ms since the Unix epoch]
     pub t_unix_ms: i64,
+    /// the robot's sim time [s] (the replay's clock: the same at any time scale)
+    pub t_sim_s: f64,
     /// east [m]
     pub x: f64,
     /// north [m]
@@ -113,6 +116,16 @@ pub struct TrackRow {
     pub theta: f64,
     /// robot mode at that time
     pub mode: String,
+    /// run being flown (0: none)
+    pub run_id: u64,
+    /// index of the waypoint it was heading for
+    pub waypoint: u32,
+    /// its odometer [m]
+    pub distance_m: f64,
+    /// its thrust work counter [J]
+    pub energy_j: f64,
+    /// its count of unloads begun
+    pub unloads: u32,
 }
 
 /// One stored event.
@@ -363,14 +376,27 @@ impl Store {
         .await
     }
 
-    /// A mission's track samples in time order (at most `limit`).
+    /// A mission's track samples in the order they were recorded (at most `limit`).
     pub async fn tracks(&self, mission_id: u64, limit: usize) -> Result<Vec<TrackRow>, StoreError> {
+        self.tracks_of(vec![mission_id], limit).await
+    }
+
+    /// The track samples of the missions `ids`, all in the order they were recorded (at most
+    /// `limit`): a robot that flew for several of them is seen in the order it did.
+    pub async fn tracks_of(
+        &self,
+        ids: Vec<u64>,
+        limit: usize,
+    ) -> Result<Vec<TrackRow>, StoreError> {
         self.call(move |c| {
-            let mut st = c.prepare_cached(
-                "SELECT robot_id, mission_id, t_unix_ms, x, y, theta, mode FROM tracks \
-                 WHERE mission_id=?1 ORDER BY t_unix_ms, rowid LIMIT ?2",
-            )?;
-            let rows = st.query_map(params![mission_id as i64, limit as i64], |r| {
+            let list: Vec<String> = ids.iter().map(|i| i.to_string()).collect();
+            let mut st = c.prepare(&format!(
+                "SELECT robot_id, mission_id, t_unix_ms, x, y, theta, mode, t_sim_s, run_id, \
+                 waypoint, distance_m, energy_j, unloads FROM tracks WHERE mission_id IN ({}) \
+                 ORDER BY rowid LIMIT ?1",
+                list.join(",")
+            ))?;
+            let rows = st.query_map(params![limit as i64], |r| {
                 Ok(TrackRow {
                     robot_id: r.get(0)?,
                     mission_id: r.get::<_, i64>(1)? as u64,
@@ -379,6 +405,12 @@ impl Store {
                     y: r.get(4)?,
                     theta: r.get(5)?,
                     mode: r.get(6)?,
+                    t_sim_s: r.get(7)?,
+                    run_id: r.get::<_, i64>(8)? as u64,
+                    waypoint: r.get(9)?,
+                    distance_m: r.get(10)?,
+                    energy_j: r.get(11)?,
+                    unloads: r.get(12)?,
                 })
             })?;
             Ok(rows.collect::<Result<Vec<_>, _>>()?)

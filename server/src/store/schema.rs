@@ -7,7 +7,8 @@ use rusqlite::Connection;
 use super::StoreError;
 
 /// Schema migrations; entry `i` takes `user_version` `i` to `i + 1`.
-pub const MIGRATIONS: &[&str] = &[r#"
+pub const MIGRATIONS: &[&str] = &[
+    r#"
 CREATE TABLE missions (
     id INTEGER PRIMARY KEY,
     created_unix_ms INTEGER NOT NULL,
@@ -52,7 +53,16 @@ CREATE TABLE tracks (
     mode TEXT NOT NULL
 );
 CREATE INDEX tracks_by_mission ON tracks(mission_id, t_unix_ms);
-"#];
+"#,
+    r#"
+ALTER TABLE tracks ADD COLUMN t_sim_s REAL NOT NULL DEFAULT 0;
+ALTER TABLE tracks ADD COLUMN run_id INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE tracks ADD COLUMN waypoint INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE tracks ADD COLUMN distance_m REAL NOT NULL DEFAULT 0;
+ALTER TABLE tracks ADD COLUMN energy_j REAL NOT NULL DEFAULT 0;
+ALTER TABLE tracks ADD COLUMN unloads INTEGER NOT NULL DEFAULT 0;
+"#,
+];
 
 /// Opens `path`, sets WAL + `synchronous=FULL`, migrates.
 pub fn open_connection(path: &Path) -> Result<Connection, StoreError> {

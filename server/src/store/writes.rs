@@ -264,8 +264,9 @@ fn add_tracks<'a>(
     rows: impl Iterator<Item = &'a TrackRow>,
 ) -> Result<(), StoreError> {
     let mut st = c.prepare_cached(
-        "INSERT INTO tracks (robot_id, mission_id, t_unix_ms, x, y, theta, mode) \
-         VALUES (?1,?2,?3,?4,?5,?6,?7)",
+        "INSERT INTO tracks (robot_id, mission_id, t_unix_ms, x, y, theta, mode, t_sim_s, \
+         run_id, waypoint, distance_m, energy_j, unloads) \
+         VALUES (?1,?2,?3,?4,?5,?6,?7,?8,?9,?10,?11,?12,?13)",
     )?;
     for r in rows {
         st.execute(params![
@@ -275,7 +276,13 @@ fn add_tracks<'a>(
             r.x,
             r.y,
             r.theta,
-            r.mode
+            r.mode,
+            r.t_sim_s,
+            r.run_id as i64,
+            r.waypoint,
+            r.distance_m,
+            r.energy_j,
+            r.unloads
         ])?;
     }
     Ok(())
@@ -393,6 +400,12 @@ mod tests {
             y: 0.0,
             theta: 0.0,
             mode: "idle".into(),
+            t_sim_s: 0.0,
+            run_id: 0,
+            waypoint: 0,
+            distance_m: 0.0,
+            energy_j: 0.0,
+            unloads: 0,
         };
         let dropped = b.push(Write::Tracks(vec![track; MAX_BACKLOG_TRACKS + 5]));
         assert_eq!(dropped, 5);

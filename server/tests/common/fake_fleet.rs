@@ -1,5 +1,6 @@
 //! A fake fleet backend for tests: robots that fly their runs quickly along the waypoints (no
-//! dynamics), emit the events a real worker would, and publish snapshots every 10 ms.
+//! dynamics), emit the events a real worker would, feed the world their states (as the real
+//! backend does) and publish snapshots every 10 ms.
 
 #![allow(dead_code)]
 
@@ -7,7 +8,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use skimmer_proto::RobotSpec;
-use skimmer_proto::shm::RobotMode;
+use skimmer_proto::shm::{RobotMode, RobotState};
 use skimmer_server::fleet::{
     self, FleetBackend, FleetCommand, FleetEvent, FleetHandle, FleetSnapshot, Health,
     RobotTelemetry, RunDispatch,
@@ -38,11 +39,16 @@ impl Drop for Fake {
 
 struct Bot {
     spec: RobotSpec,
+    slot: usize,
     pos: [f64; 2],
     home: [f64; 2],
     run: Option<RunDispatch>,
     target: usize,
-    trash: f64,
+    /// sim time [s] and odometer [m]
+    t_s: f64,
+    odo_m: f64,
+    /// unloads begun
+    unloads: u32,
     paused: bool,
     health: Health,
     down_ticks: u32,
@@ -62,13 +68,17 @@ pub fn start(n: usize, home: [f64; 2], speed_mps: f64, up: bool) -> Fake {
     let (ctl, ctl_rx) = mpsc::unbounded_channel();
     let bots = specs
         .into_iter()
-        .map(|spec| Bot {
+        .enumerate()
+        .map(|(slot, spec)| Bot {
             spec,
+            slot,
             pos: home,
             home,
             run: None,
             target: 0,
-            trash: 0.0,
+            t_s: 0.0,
+            odo_m: 0.0,
+            unloads: 0,
             paused: false,
             health: if up { Health::Up } else { Health::Starting },
             down_ticks: 0,
@@ -81,6 +91,44 @@ pub fn start(n: usize, home: [f64; 2], speed_mps: f64, up: bool) -> Fake {
         mission_events: Some(mission_events),
         ctl,
         task,
+    }
+}
+
+impl Bot {
+    /// Its state now, to the world; a hopper that fills is told to the missions.
+    fn observe(&mut self, backend: &FleetBackend, mode: RobotMode) {
+        if mode == RobotMode::Unloading {
+            self.unloads += 1;
+        }
+        let s = RobotState {
+            x: self.pos[0],
+            y: self.pos[1],
+            mode: mode as u32,
+            run_id: self.run.as_ref().map_or(0, |r| r.run_id.0),
+            waypoint_index: self.target as u32,
+            sim_time_s: self.t_s,
+            distance_m: self.odo_m,
+            unloads: self.unloads,
+            ..RobotState::default()
+        };
+        let full = backend
+            .world
+            .lock()
+            .unwrap()
+            .observe(self.slot, &s, mode, 0);
+        if let Some(f) = full {
+            emit(
+                backend,
+                FleetEvent::HopperFull {
+                    robot_id: f.robot_id,
+                    run_id: f.run_id,
+                    trash_kg: f.trash_kg,
+                    waypoint_index: f.waypoint_index,
+                    x: f.at[0],
+                    y: f.at[1],
+                },
+            );
+        }
     }
 }
 
@@ -122,7 +170,13 @@ async fn run(
                             emit(&backend, FleetEvent::CommandRejected { robot_id: id, command: 1 });
                         } else {
                             b.target = run.first_waypoint as usize;
-                            b.trash = run.trash_on_board_kg;
+                            backend.world.lock().unwrap().assign(
+                                &id,
+                                run.mission_id,
+                                run.run_id,
+                                &run.waypoints,
+                                &run.density_kg_per_m2,
+                            );
                             emit(&backend, FleetEvent::RunStarted { robot_id: id, run_id: run.run_id });
                             b.run = Some(run);
                             b.mode = RobotMode::Transiting;
@@ -138,10 +192,12 @@ async fn run(
                     }
                     FleetCommand::Abort { .. } | FleetCommand::ReturnHome { .. } => {
                         if let Some(r) = b.run.take() {
-                            emit(&backend, FleetEvent::Aborted { robot_id: id, run_id: r.run_id, trash_kg: b.trash });
+                            let kg = backend.world.lock().unwrap().run_collected_kg(r.run_id);
+                            emit(&backend, FleetEvent::Aborted { robot_id: id, run_id: r.run_id, trash_kg: kg });
                         }
+                        // home at once, and unloaded
                         b.pos = b.home;
-                        b.trash = 0.0;
+                        b.observe(&backend, RobotMode::Unloading);
                         b.mode = RobotMode::Idle;
                     }
                 }
@@ -155,7 +211,7 @@ async fn run(
                         robot_id: id,
                         run_id: b.run.as_ref().map(|r| r.run_id),
                         waypoint_index: b.target as u32,
-                        trash_on_board_kg: b.trash,
+                        trash_on_board_kg: backend.world.lock().unwrap().hopper(b.slot).0,
                         detected_after_ms: 10.0,
                     });
                     b.run = None;
@@ -172,7 +228,6 @@ async fn run(
                 if b.down_ticks == 0 {
                     b.health = Health::Up;
                     b.pos = b.home;
-                    b.trash = 0.0;
                     emit(
                         &backend,
                         FleetEvent::RobotUp {
@@ -206,7 +261,8 @@ async fn run(
                 if d > 0.0 {
                     b.pos = [b.pos[0] + dx / d * step, b.pos[1] + dy / d * step];
                 }
-                b.trash = (b.trash + dens * b.spec.intake_width_m * step).min(b.spec.capacity_kg);
+                b.odo_m += step;
+                b.t_s += step / speed_mps;
                 budget -= step;
                 if step >= d {
                     emit(
@@ -224,21 +280,26 @@ async fn run(
                     }
                 }
             }
+            let run_id = run.run_id;
+            let mode = b.mode;
+            b.observe(&backend, mode);
             if finished {
+                b.observe(&backend, RobotMode::Unloading);
+                let kg = backend.world.lock().unwrap().run_collected_kg(run_id);
                 emit(
                     &backend,
                     FleetEvent::RunFinished {
                         robot_id: b.spec.id.clone(),
-                        run_id: run.run_id,
-                        trash_kg: b.trash,
+                        run_id,
+                        trash_kg: kg,
                     },
                 );
                 b.run = None;
-                b.trash = 0.0;
                 b.mode = RobotMode::Idle;
             }
         }
         states += bots.len() as u64;
+        let world = backend.world.lock().unwrap();
         let robots = bots
             .iter()
             .filter(|b| b.health != Health::Starting)
@@ -259,8 +320,10 @@ async fn run(
                 lookahead: b.pos,
                 u_left: 0.0,
                 u_right: 0.0,
-                trash_on_board_kg: b.trash,
+                trash_on_board_kg: world.hopper(b.slot).0,
                 capacity_kg: b.spec.capacity_kg,
+                distance_m: b.odo_m,
+                energy_j: 0.0,
                 run_id: b.run.as_ref().map(|r| r.run_id),
                 waypoint_index: b.target as u32,
                 waypoint_count: b.run.as_ref().map_or(0, |r| r.waypoints.len() as u32),
@@ -269,6 +332,7 @@ async fn run(
                 receive_unix_ns: 0,
             })
             .collect();
+        drop(world);
         backend.snapshot.send_replace(Arc::new(FleetSnapshot {
             robots,
             states_received: states,

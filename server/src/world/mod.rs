@@ -1,0 +1,666 @@
+//! The world: the trash that floats, the trash in each robot's hopper, and what each robot did —
+//! one shared, conserved state, fed by the robots' own state stream.
+//!
+//! Where it lives, and why: in the mothership, beside the fleet's ingest. Every state a robot
+//! sends (each 5 ms control step in real time, every 4th step headless, in sim time either way)
+//! moves its intake from the previous state's pose to this one, and the [`TrashField`] cells the
+//! swath passes over give up their trash to the robot's hopper, up to its capacity. So:
+//! - robots of every worker (and, later, of other hosts) share one field: what one robot took is
+//!   not there for another, and nothing is credited from the plan;
+//! - the figures depend on the robots' sim-time path, not on how often the wall clock samples
+//!   it: the same mission gives the same figures at any time scale;
+//! - the hoppers are the world's, so a worker that crashes and is restarted does not lose the
+//!   trash its robot carried, and the control step stays what the paper describes (no trash
+//!   bookkeeping in it);
+//! - the robot's own `HopperFull` became the world's: when a hopper fills, the fleet tells the
+//!   mission core, which sends the robot home and requeues the rest of its run.
+//!
+//! The cost is that the sweep is only as fine as the state stream: between two states the intake
+//! is taken along the chord (4 cm at 2 m/s headless), or, when the robot passed waypoints in
+//! between, along the run's path through them (after a gap in the stream: a mothership restart).
+//!
+//! Conservation: for every mission, initial = remaining + on board + unloaded, to rounding
+//! ([`Figures::conservation_error_kg`]). Unloading is the moment a robot enters mode `unloading`.
+//!
+//! The world also records each robot's track at a fixed sim-time period (and at every mode
+//! change) for replay and for the world's own restart: [`World::replay`] rebuilds it from the
+//! stored tracks.
+
+pub mod field;
+pub mod report;
+
+use std::collections::{BTreeMap, HashMap};
+
+use serde::Serialize;
+use skimmer_proto::RobotSpec;
+use skimmer_proto::shm::{RobotMode, RobotState};
+
+pub use self::field::TrashField;
+use crate::ids::{MissionId, RunId};
+use crate::plan::geometry::dist;
+use crate::store::TrackRow;
+
+/// Default sim time between two track samples of a robot [s].
+pub const DEFAULT_TRACK_PERIOD_S: f64 = 0.5;
+
+/// The point of segment `a`–`b` nearest `p`.
+fn nearest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    if l2 == 0.0 {
+        return a;
+    }
+    let t = (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0);
+    [a[0] + t * dx, a[1] + t * dy]
+}
+
+/// A run as the world follows it: its mission, waypoints and densities.
+pub type RunPath = (MissionId, Vec<[f64; 2]>, Vec<f32>);
+
+/// Two states of a run farther apart than this, with waypoints passed between them, are a gap in
+/// the stream (a mothership restart): the intake is taken along the run's path between them. A
+/// closer pair (the stream's own spacing is centimetres) is one chord: the robot turns l_min
+/// short of a waypoint, so the path through it would credit water the intake never saw [m].
+const MIN_BRIDGE_M: f64 = 2.0;
+
+/// Likewise, two states of a run further apart than this in sim time [s] (the stream's spacing is
+/// 5–50 ms; the robot may have come back near where it was, a lane over).
+const MIN_GAP_S: f64 = 0.5;
+
+/// A chord longer than this between two states that are not of the same run is not swept [m]
+/// (a robot that dropped its run between them may have gone anywhere).
+const MAX_LOOSE_CHORD_M: f64 = 1.0;
+
+/// A mission's trash, as the world holds it.
+#[derive(Debug, Clone)]
+pub struct MissionWorld {
+    /// the floating trash
+    pub field: TrashField,
+    /// remaining mass, kept as the field is swept (the report also sums the cells) [kg]
+    pub remaining_kg: f64,
+    /// unloaded at the mothership [kg]
+    pub unloaded_kg: f64,
+    /// what each robot did for this mission
+    pub robots: BTreeMap<String, Tally>,
+    /// what each run's intake took [kg]
+    pub runs: BTreeMap<RunId, f64>,
+}
+
+/// What one robot did for one mission, measured from its state stream.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, utoipa::ToSchema)]
+pub struct Tally {
+    /// distance over ground while flying the mission's runs [m]
+    pub distance_m: f64,
+    /// sim time spent flying them [s]
+    pub sim_time_s: f64,
+    /// thrust work ∫ (T_left + T_right)·v_x dt [J]
+    pub energy_j: f64,
+    /// trash its intake took [kg]
+    pub collected_kg: f64,
+}
+
+/// A mission's world figures.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Figures {
+    /// trash at the start [kg]
+    pub initial_kg: f64,
+    /// still floating [kg]
+    pub remaining_kg: f64,
+    /// in hoppers [kg]
+    pub on_board_kg: f64,
+    /// unloaded at the mothership [kg]
+    pub unloaded_kg: f64,
+    /// fraction of the trash cells an intake passed over
+    pub swept_area_fraction: f64,
+}
+
+impl Figures {
+    /// Taken by the intakes: on board + unloaded [kg].
+    pub fn collected_kg(&self) -> f64 {
+        self.on_board_kg + self.unloaded_kg
+    }
+
+    /// Collected over initial, in [0, 1] (1 for a map without trash): the coverage by mass.
+    pub fn covered_fraction(&self) -> f64 {
+        if self.initial_kg > 0.0 {
+            (self.collected_kg() / self.initial_kg).clamp(0.0, 1.0)
+        } else {
+            1.0
+        }
+    }
+
+    /// initial − (remaining + on board + unloaded) [kg]: zero to rounding.
+    pub fn conservation_error_kg(&self) -> f64 {
+        self.initial_kg - (self.remaining_kg + self.on_board_kg + self.unloaded_kg)
+    }
+}
+
+/// A hopper that just filled: the robot should go home; the rest of its run is to be flown by
+/// another (or by it, once empty).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HopperFull {
+    /// robot id
+    pub robot_id: String,
+    /// the run it was flying
+    pub run_id: RunId,
+    /// trash on board [kg]
+    pub trash_kg: f64,
+    /// the waypoint it was heading for
+    pub waypoint_index: u32,
+    /// where it filled [m]
+    pub at: [f64; 2],
+}
+
+/// One observation of a robot, from its state stream (or a stored track sample).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obs {
+    /// position [m]
+    pub p: [f64; 2],
+    /// heading [rad]
+    pub theta: f64,
+    /// mode
+    pub mode: RobotMode,
+    /// run being flown (0: none)
+    pub run: u64,
+    /// index of the target waypoint
+    pub target: u32,
+    /// sim time [s]
+    pub t_s: f64,
+    /// odometer [m]
+    pub distance_m: f64,
+    /// thrust work counter [J]
+    pub energy_j: f64,
+    /// unloads begun, counter
+    pub unloads: u32,
+}
+
+impl Obs {
+    /// From a state whose mode has been checked.
+    pub fn of(s: &RobotState, mode: RobotMode) -> Obs {
+        Obs {
+            p: [s.x, s.y],
+            theta: s.theta,
+            mode,
+            run: s.run_id,
+            target: s.waypoint_index,
+            t_s: s.sim_time_s,
+            distance_m: s.distance_m,
+            energy_j: s.energy_j,
+            unloads: s.unloads,
+        }
+    }
+}
+
+/// The run a robot was given, as the world needs it.
+#[derive(Debug, Clone)]
+struct Task {
+    mission: MissionId,
+    run: RunId,
+    waypoints: Vec<[f64; 2]>,
+    /// first and last target whose incoming segment the robot flies in mode `sweeping`
+    sweep: Option<(u32, u32)>,
+    /// a state of this run has been seen
+    started: bool,
+    full_sent: bool,
+}
+
+impl Task {
+    fn new(mission: MissionId, run: RunId, waypoints: &[[f64; 2]], densities: &[f32]) -> Task {
+        let swept = |j: &usize| densities.get(j - 1).is_some_and(|&d| d > 0.0);
+        let first = (1..waypoints.len()).find(swept);
+        let last = (1..waypoints.len()).rev().find(swept);
+        Task {
+            mission,
+            run,
+            waypoints: waypoints.to_vec(),
+            sweep: first.zip(last).map(|(a, b)| (a as u32, b as u32)),
+            started: false,
+            full_sent: false,
+        }
+    }
+
+    /// From `prev` (off its segment, say mid-turn) onto the segment it was heading along, as the
+    /// follower does: sweeps that piece with `sweep` where the run sweeps, and returns the point
+    /// reached (a straight line from a turn to the far end of the lane would cut across it).
+    fn rejoin(&self, prev: Obs, sweep: &mut impl FnMut([f64; 2], [f64; 2], u32)) -> [f64; 2] {
+        let k = prev.target as usize;
+        if k == 0 || k >= self.waypoints.len() {
+            return prev.p;
+        }
+        let q = nearest_on_segment(prev.p, self.waypoints[k - 1], self.waypoints[k]);
+        if self.sweeps_towards(prev.target) {
+            sweep(prev.p, q, prev.target);
+        }
+        q
+    }
+
+    fn sweeps_towards(&self, target: u32) -> bool {
+        self.sweep.is_some_and(|(a, b)| (a..=b).contains(&target))
+    }
+}
+
+#[derive(Debug, Clone)]
+struct RobotWorld {
+    id: String,
+    capacity_kg: f64,
+    intake_m: f64,
+    /// trash on board, per mission it came from [kg]
+    hopper: Vec<(MissionId, f64)>,
+    task: Option<Task>,
+    last: Option<Obs>,
+    next_track_s: f64,
+}
+
+impl RobotWorld {
+    fn on_board_kg(&self) -> f64 {
+        self.hopper.iter().map(|h| h.1).sum()
+    }
+}
+
+/// The world: every mission's trash field and every robot's hopper and tally (module docs).
+#[derive(Debug)]
+pub struct World {
+    missions: BTreeMap<MissionId, MissionWorld>,
+    robots: Vec<RobotWorld>,
+    index: HashMap<String, usize>,
+    tracks: Vec<TrackRow>,
+    track_period_s: f64,
+    /// the runs not yet over, so that a robot seen flying one is followed on it whoever sent it
+    /// (a run dispatched just before a mothership crash, its dispatch never stored)
+    runs: HashMap<RunId, RunPath>,
+}
+
+impl World {
+    /// The world of a fleet: robot `i` of `robots` is slot `i` of [`World::observe`].
+    pub fn new(robots: &[RobotSpec], track_period_s: f64) -> World {
+        World {
+            missions: BTreeMap::new(),
+            robots: robots
+                .iter()
+                .map(|s| RobotWorld {
+                    id: s.id.clone(),
+                    capacity_kg: s.capacity_kg,
+                    intake_m: s.intake_width_m,
+                    hopper: Vec::new(),
+                    task: None,
+                    last: None,
+                    next_track_s: 0.0,
+                })
+                .collect(),
+            index: robots
+                .iter()
+                .enumerate()
+                .map(|(i, s)| (s.id.clone(), i))
+                .collect(),
+            tracks: Vec::new(),
+            track_period_s,
+            runs: HashMap::new(),
+        }
+    }
+
+    /// Puts mission `id`'s trash in the world (again: a no-op).
+    pub fn add_mission(&mut self, id: MissionId, field: TrashField) {
+        self.missions.entry(id).or_insert_with(|| MissionWorld {
+            remaining_kg: field.initial_kg,
+            field,
+            unloaded_kg: 0.0,
+            robots: BTreeMap::new(),
+            runs: BTreeMap::new(),
+        });
+    }
+
+    /// Mission `id`'s trash.
+    pub fn mission(&self, id: MissionId) -> Option<&MissionWorld> {
+        self.missions.get(&id)
+    }
+
+    /// Mission `id`'s figures.
+    pub fn figures(&self, id: MissionId) -> Option<Figures> {
+        let m = self.missions.get(&id)?;
+        let on_board_kg = self
+            .robots
+            .iter()
+            .flat_map(|r| &r.hopper)
+            .filter(|h| h.0 == id)
+            .map(|h| h.1)
+            .sum();
+        Some(Figures {
+            initial_kg: m.field.initial_kg,
+            remaining_kg: m.remaining_kg,
+            on_board_kg,
+            unloaded_kg: m.unloaded_kg,
+            swept_area_fraction: m.field.swept_area_fraction(),
+        })
+    }
+
+    /// Every mission's figures.
+    pub fn all_figures(&self) -> Vec<(MissionId, Figures)> {
+        self.missions
+            .keys()
+            .filter_map(|&id| Some((id, self.figures(id)?)))
+            .collect()
+    }
+
+    /// Trash in robot `slot`'s hopper and its capacity [kg].
+    pub fn hopper(&self, slot: usize) -> (f64, f64) {
+        self.robots
+            .get(slot)
+            .map_or((0.0, 0.0), |r| (r.on_board_kg(), r.capacity_kg))
+    }
+
+    /// What run `run`'s intake took [kg].
+    pub fn run_collected_kg(&self, run: RunId) -> f64 {
+        self.missions
+            .values()
+            .find_map(|m| m.runs.get(&run))
+            .copied()
+            .unwrap_or(0.0)
+    }
+
+    /// Trash in robot `id`'s hopper [kg].
+    pub fn on_board_kg(&self, id: &str) -> f64 {
+        self.index
+            .get(id)
+            .map_or(0.0, |&i| self.robots[i].on_board_kg())
+    }
+
+    /// Robot `robot` was sent run `run` of mission `mission` (path `waypoints`, lanes where
+    /// `densities` > 0): from its first state of that run, what its intake passes over in mode
+    /// `sweeping` is taken for that mission.
+    pub fn assign(
+        &mut self,
+        robot: &str,
+        mission: MissionId,
+        run: RunId,
+        waypoints: &[[f64; 2]],
+        densities: &[f32],
+    ) {
+        self.register_run(run, mission, waypoints, densities);
+        let Some(&i) = self.index.get(robot) else {
+            return;
+        };
+        self.robots[i].task = Some(Task::new(mission, run, waypoints, densities));
+    }
+
+    /// Run `run` of mission `mission` may be flown: a robot whose state shows it is followed on
+    /// it (see [`World::assign`]).
+    pub fn register_run(
+        &mut self,
+        run: RunId,
+        mission: MissionId,
+        waypoints: &[[f64; 2]],
+        densities: &[f32],
+    ) {
+        self.runs
+            .entry(run)
+            .or_insert_with(|| (mission, waypoints.to_vec(), densities.to_vec()));
+    }
+
+    /// Run `run` is over (a robot still on it keeps it until it leaves it).
+    pub fn forget_run(&mut self, run: RunId) {
+        self.runs.remove(&run);
+    }
+
+    /// The run the world follows robot `id` on, if any.
+    pub fn task_run(&self, id: &str) -> Option<RunId> {
+        let i = *self.index.get(id)?;
+        self.robots[i].task.as_ref().map(|t| t.run)
+    }
+
+    /// Robot `slot`'s state `s` (mode `mode`, already checked), received at `unix_ms`: its intake
+    /// sweeps from its previous state to this one; a hopper that fills is returned.
+    pub fn observe(
+        &mut self,
+        slot: usize,
+        s: &RobotState,
+        mode: RobotMode,
+        unix_ms: i64,
+    ) -> Option<HopperFull> {
+        self.step(slot, Obs::of(s, mode), unix_ms, true)
+    }
+
+    /// One observation of robot `slot`; `record`: keep track samples.
+    fn step(&mut self, slot: usize, obs: Obs, unix_ms: i64, record: bool) -> Option<HopperFull> {
+        let r = self.robots.get_mut(slot)?;
+        let prev = r.last.replace(obs);
+        // a run it flies that the world was not told it was sent (see `runs`)
+        if obs.run != 0
+            && r.task.as_ref().is_none_or(|t| t.run.0 != obs.run)
+            && let Some((mission, wps, ds)) = self.runs.get(&RunId(obs.run))
+        {
+            r.task = Some(Task::new(*mission, RunId(obs.run), wps, ds));
+        }
+        let mut first_of_run = false;
+        if let Some(t) = &mut r.task {
+            if obs.run == t.run.0 {
+                first_of_run = !t.started;
+                t.started = true;
+            } else if t.started && prev.is_none_or(|p| p.run != t.run.0) {
+                // it has left the run (finished, dropped, restarted without it)
+                r.task = None;
+            }
+        }
+        let mut full = None;
+        if let Some(t) = &mut r.task
+            && t.started
+            && let Some(m) = self.missions.get_mut(&t.mission)
+        {
+            let tally = match m.robots.get_mut(&r.id) {
+                Some(x) => x,
+                None => m.robots.entry(r.id.clone()).or_default(),
+            };
+            if let Some(prev) = prev
+                && (prev.run == t.run.0 || obs.run == t.run.0)
+            {
+                // the counters start again from 0 in a restarted worker (the odometer never
+                // falls otherwise; the thrust work does, while braking)
+                let restarted = obs.distance_m < prev.distance_m;
+                let (d0, e0) = if restarted {
+                    (0.0, 0.0)
+                } else {
+                    (prev.distance_m, prev.energy_j)
+                };
+                tally.distance_m += obs.distance_m - d0;
+                tally.energy_j += obs.energy_j - e0;
+                tally.sim_time_s += (obs.t_s - prev.t_s).max(0.0);
+            }
+            // where the intake was before this state: the previous state of this run, or, for
+            // the first state seen of a run already under way (a mothership restarted before
+            // any of its tracks were stored), the run's start
+            let from = match prev {
+                Some(p) if p.run == t.run.0 => Some(p),
+                _ if first_of_run && t.waypoints.len() >= 2 => Some(Obs {
+                    p: t.waypoints[0],
+                    mode: RobotMode::Transiting,
+                    run: t.run.0,
+                    target: 1,
+                    ..obs
+                }),
+                Some(p) if obs.run != t.run.0 => Some(p),
+                _ => None,
+            };
+            let room = r.capacity_kg - r.hopper.iter().map(|h| h.1).sum::<f64>();
+            if let Some(prev) = from
+                && prev.run == t.run.0
+                && room > 0.0
+            {
+                let mut taken = 0.0;
+                // a pass: one segment (lane or turn) of one run
+                let pass = |target: u32| (t.run.0 as u32).wrapping_mul(1024).wrapping_add(target);
+                let mut sweep = |a: [f64; 2], b: [f64; 2], target: u32| {
+                    taken += m.field.sweep(a, b, r.intake_m, room - taken, pass(target));
+                };
+                let n = t.waypoints.len() as u32;
+                if obs.run == prev.run
+                    && obs.target >= prev.target
+                    && obs.target < n
+                    && (dist(prev.p, obs.p) > MIN_BRIDGE_M || obs.t_s - prev.t_s > MIN_GAP_S)
+                {
+                    // a gap in the stream: along the run's path (back onto its segment, through
+                    // the waypoints it passed), the intake on where the run sweeps (whatever
+                    // modes the two states show)
+                    let mut a = t.rejoin(prev, &mut sweep);
+                    for k in prev.target..obs.target {
+                        let b = t.waypoints[k as usize];
+                        if t.sweeps_towards(k) {
+                            sweep(a, b, k);
+                        }
+                        a = b;
+                    }
+                    if t.sweeps_towards(obs.target) {
+                        sweep(a, obs.p, obs.target);
+                    }
+                } else if obs.run != prev.run
+                    && obs.unloads > prev.unloads
+                    && obs.distance_m >= prev.distance_m
+                {
+                    // the run ended in a gap of the stream, and the robot unloaded: it flew
+                    // the run to its end (no one could send it home meanwhile: the gap is the
+                    // mothership's), so along the run's path from where it was
+                    let mut a = t.rejoin(prev, &mut sweep);
+                    for k in prev.target..n {
+                        let b = t.waypoints[k as usize];
+                        if t.sweeps_towards(k) {
+                            sweep(a, b, k);
+                        }
+                        a = b;
+                    }
+                } else if prev.mode == RobotMode::Sweeping
+                    && (obs.run == prev.run || dist(prev.p, obs.p) <= MAX_LOOSE_CHORD_M)
+                {
+                    sweep(prev.p, obs.p, prev.target);
+                }
+                if taken > 0.0 {
+                    m.remaining_kg -= taken;
+                    tally.collected_kg += taken;
+                    *m.runs.entry(t.run).or_default() += taken;
+                    match r.hopper.iter_mut().find(|h| h.0 == t.mission) {
+                        Some(h) => h.1 += taken,
+                        None => r.hopper.push((t.mission, taken)),
+                    }
+                }
+            }
+            // full (now, or since before this run: an unload the world did not see) while the
+            // intake is on: the robot is to go home
+            let room_left = r.capacity_kg - r.hopper.iter().map(|h| h.1).sum::<f64>();
+            if let Some(prev) = from
+                && prev.run == t.run.0
+                && (prev.mode == RobotMode::Sweeping || obs.mode == RobotMode::Sweeping)
+                && room_left <= 1e-9 * r.capacity_kg.max(1.0)
+                && !t.full_sent
+            {
+                t.full_sent = true;
+                full = Some(HopperFull {
+                    robot_id: r.id.clone(),
+                    run_id: t.run,
+                    trash_kg: r.hopper.iter().map(|h| h.1).sum(),
+                    waypoint_index: obs.target,
+                    at: obs.p,
+                });
+            }
+        }
+        // an unload begun since the last state (its counter restarts with a restarted worker)
+        let unloaded = prev.is_some_and(|p| {
+            obs.unloads > p.unloads || (obs.distance_m < p.distance_m && obs.unloads > 0)
+        });
+        if unloaded {
+            for (mission, kg) in r.hopper.drain(..) {
+                if let Some(m) = self.missions.get_mut(&mission) {
+                    m.unloaded_kg += kg;
+                }
+            }
+        }
+        if record
+            && let Some(t) = &r.task
+            && t.started
+            && (obs.t_s >= r.next_track_s || prev.is_none_or(|p| p.mode != obs.mode))
+        {
+            self.tracks.push(TrackRow {
+                robot_id: r.id.clone(),
+                mission_id: t.mission.0,
+                t_unix_ms: unix_ms,
+                t_sim_s: obs.t_s,
+                x: obs.p[0],
+                y: obs.p[1],
+                theta: obs.theta,
+                mode: obs.mode.as_str().to_string(),
+                run_id: obs.run,
+                waypoint: obs.target,
+                distance_m: obs.distance_m,
+                energy_j: obs.energy_j,
+                unloads: obs.unloads,
+            });
+            let k = (obs.t_s / self.track_period_s).floor() + 1.0;
+            r.next_track_s = k * self.track_period_s;
+        }
+        full
+    }
+
+    /// The track samples recorded since the last call, for the store.
+    pub fn take_tracks(&mut self) -> Vec<TrackRow> {
+        std::mem::take(&mut self.tracks)
+    }
+
+    /// Forgets where the robots were last seen and what they flew (before a replay of other
+    /// tracks; the hoppers stay).
+    pub fn forget_positions(&mut self) {
+        for r in &mut self.robots {
+            r.last = None;
+            r.task = None;
+        }
+    }
+
+    /// Rebuilds the world from stored track samples in the order they were recorded (after a
+    /// restart, with the missions added): each sample is an observation, as it was live.
+    /// `run(id)` gives a run's mission, waypoints and densities. Each robot ends where its last
+    /// sample left it, still on that run if `in_flight(run)`: its next live state is swept
+    /// from there (along the run's path if it passed waypoints meanwhile).
+    pub fn replay(
+        &mut self,
+        tracks: &[TrackRow],
+        run: &dyn Fn(RunId) -> Option<RunPath>,
+        in_flight: &dyn Fn(RunId) -> bool,
+    ) {
+        for row in tracks {
+            let Some(&slot) = self.index.get(&row.robot_id) else {
+                continue;
+            };
+            let Ok(mode) = row.mode.parse::<RobotMode>() else {
+                continue;
+            };
+            let on = self.robots[slot].task.as_ref().map(|t| t.run.0);
+            if row.run_id != 0
+                && on != Some(row.run_id)
+                && let Some((mission, wps, ds)) = run(RunId(row.run_id))
+            {
+                let id = row.robot_id.clone();
+                self.assign(&id, mission, RunId(row.run_id), &wps, &ds);
+            }
+            let obs = Obs {
+                p: [row.x, row.y],
+                theta: row.theta,
+                mode,
+                run: row.run_id,
+                target: row.waypoint,
+                t_s: row.t_sim_s,
+                distance_m: row.distance_m,
+                energy_j: row.energy_j,
+                unloads: row.unloads,
+            };
+            // a hopper that filled before the crash was dealt with then (its run is not in
+            // flight any more)
+            let _ = self.step(slot, obs, row.t_unix_ms, false);
+        }
+        for r in &mut self.robots {
+            if r.task.as_ref().is_some_and(|t| !in_flight(t.run)) {
+                r.task = None;
+            }
+            if let Some(l) = &r.last {
+                r.next_track_s = l.t_s;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,464 @@
+//! The world's rules, on a 10 m × 10 m field of 0.1 kg/m² (1 m cells, 10 kg) swept by 2 m
+//! intakes. Each test would fail on the plan-credited collection this replaced: there a robot
+//! was credited its lane's planned mass from its progress along the lane, whoever had been there
+//! and wherever the robot really was.
+
+use super::*;
+use skimmer_proto::{Region, TrashMap};
+
+const MS: MissionId = MissionId(1);
+/// mothership (-5, 1) → lane y = 1 → turn → lane y = 3 → home
+const RUN: [[f64; 2]; 5] = [
+    [-5.0, 1.0],
+    [0.0, 1.0],
+    [10.0, 1.0],
+    [10.0, 3.0],
+    [0.0, 3.0],
+];
+const DENS: [f32; 5] = [0.0, 0.1, 0.0, 0.1, 0.0];
+
+fn field() -> TrashField {
+    TrashField::new(
+        &TrashMap {
+            mothership: [-5.0, 1.0],
+            regions: vec![Region {
+                polygon: vec![[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]],
+                holes: vec![],
+                density_kg_per_m2: 0.1,
+            }],
+            ..TrashMap::default()
+        },
+        1000,
+    )
+}
+
+fn world(robots: &[(&str, f64)]) -> World {
+    let specs: Vec<RobotSpec> = robots
+        .iter()
+        .map(|&(id, capacity_kg)| RobotSpec {
+            id: id.into(),
+            capacity_kg,
+            intake_width_m: 2.0,
+            ..RobotSpec::default()
+        })
+        .collect();
+    let mut w = World::new(&specs, DEFAULT_TRACK_PERIOD_S);
+    w.add_mission(MS, field());
+    w
+}
+
+/// A robot's states along `a → b` every `step_m`, in `mode`, heading for `target` of run 7.
+struct Fly {
+    slot: usize,
+    t_s: f64,
+    odo_m: f64,
+    run: u64,
+    /// unloads begun, and the last mode (an unload begins when the mode becomes `unloading`)
+    unloads: u32,
+    mode: RobotMode,
+}
+
+impl Fly {
+    fn new(slot: usize) -> Fly {
+        Fly {
+            slot,
+            t_s: 0.0,
+            odo_m: 0.0,
+            run: 7,
+            unloads: 0,
+            mode: RobotMode::Idle,
+        }
+    }
+
+    fn state(&self, p: [f64; 2], mode: RobotMode, target: u32) -> RobotState {
+        RobotState {
+            x: p[0],
+            y: p[1],
+            mode: mode as u32,
+            run_id: self.run,
+            waypoint_index: target,
+            sim_time_s: self.t_s,
+            distance_m: self.odo_m,
+            energy_j: self.odo_m * 100.0,
+            unloads: self.unloads,
+            ..RobotState::default()
+        }
+    }
+
+    fn at(&mut self, w: &mut World, p: [f64; 2], mode: RobotMode, target: u32) -> Vec<HopperFull> {
+        if mode == RobotMode::Unloading && self.mode != RobotMode::Unloading {
+            self.unloads += 1;
+        }
+        self.mode = mode;
+        let s = self.state(p, mode, target);
+        w.observe(self.slot, &s, mode, 0).into_iter().collect()
+    }
+
+    /// Flies `a → b` at 2 m/s, one state every `every_s` of sim time.
+    fn line(
+        &mut self,
+        w: &mut World,
+        a: [f64; 2],
+        b: [f64; 2],
+        mode: RobotMode,
+        target: u32,
+        every_s: f64,
+    ) -> Vec<HopperFull> {
+        let len = dist(a, b);
+        let n = ((len / (2.0 * every_s)).ceil() as usize).max(1);
+        let mut full = Vec::new();
+        for k in 0..=n {
+            let f = k as f64 / n as f64;
+            let p = [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])];
+            if k > 0 {
+                self.t_s += len / n as f64 / 2.0;
+                self.odo_m += len / n as f64;
+            }
+            full.extend(self.at(w, p, mode, target));
+        }
+        full
+    }
+}
+
+fn check_conserved(w: &World) -> Figures {
+    let f = w.figures(MS).unwrap();
+    assert!(f.conservation_error_kg().abs() < 1e-9, "{f:?}");
+    let m = w.mission(MS).unwrap();
+    assert!((m.field.remaining_kg() - f.remaining_kg).abs() < 1e-9);
+    f
+}
+
+#[test]
+fn a_robot_aborted_halfway_along_a_lane_took_only_what_its_intake_passed_over() {
+    let mut w = world(&[("a", 100.0)]);
+    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    let mut a = Fly::new(0);
+    a.line(
+        &mut w,
+        [0.0, 1.0],
+        [5.0, 1.0],
+        RobotMode::Sweeping,
+        2,
+        0.005,
+    );
+    // the Abort: idle where it is, no run
+    a.run = 0;
+    a.at(&mut w, [5.0, 1.0], RobotMode::Idle, 0);
+    let f = check_conserved(&w);
+    // cells of rows y = 0.5 and 1.5 with centres x = 0.5 … 4.5, and the 5.5 ones within 1 m of
+    // (5, 1): 0.5² + 0.5² < 1 → 2 × 6 cells × 0.1 kg
+    assert!((f.collected_kg() - 1.2).abs() < 1e-9, "{f:?}");
+    assert!((f.remaining_kg - 8.8).abs() < 1e-9);
+    assert!((w.on_board_kg("a") - 1.2).abs() < 1e-9);
+    // what it did not pass over is still in the world, for the run's remainder
+    let m = w.mission(MS).unwrap();
+    let i = m.field.nx + 8; // (8.5, 1.5)
+    assert!((m.field.mass_kg[i] - 0.1).abs() < 1e-12);
+}
+
+#[test]
+fn two_robots_over_the_same_cells_collect_them_once() {
+    let mut w = world(&[("a", 100.0), ("b", 100.0)]);
+    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    w.assign("b", MS, RunId(8), &RUN, &DENS);
+    let (mut a, mut b) = (Fly::new(0), Fly::new(1));
+    b.run = 8;
+    a.line(
+        &mut w,
+        [0.0, 1.0],
+        [10.0, 1.0],
+        RobotMode::Sweeping,
+        2,
+        0.005,
+    );
+    b.line(
+        &mut w,
+        [0.0, 1.0],
+        [10.0, 1.0],
+        RobotMode::Sweeping,
+        2,
+        0.005,
+    );
+    let f = check_conserved(&w);
+    assert!(
+        (f.collected_kg() - 2.0).abs() < 1e-9,
+        "one lane's 2 kg: {f:?}"
+    );
+    assert!((w.on_board_kg("a") - 2.0).abs() < 1e-9);
+    assert_eq!(w.on_board_kg("b"), 0.0, "nothing left where a had been");
+    let t = &w.mission(MS).unwrap().robots;
+    assert_eq!(t["b"].collected_kg, 0.0);
+    assert!((t["b"].distance_m - 10.0).abs() < 1e-9);
+}
+
+#[test]
+fn a_robot_pushed_off_its_lane_collects_less_than_the_plan() {
+    let mut w = world(&[("a", 100.0)]);
+    // planned: the top lane y = 9, 2 kg; the current holds it 1.5 m north, half off the field
+    let run = [[-5.0, 9.0], [0.0, 9.0], [10.0, 9.0], [-5.0, 9.0]];
+    let dens = [0.0, 0.1, 0.0, 0.0];
+    w.assign("a", MS, RunId(7), &run, &dens);
+    let mut a = Fly::new(0);
+    let (transit, sweep) = (RobotMode::Transiting, RobotMode::Sweeping);
+    a.line(&mut w, [-5.0, 10.5], [0.0, 10.5], transit, 1, 0.005);
+    a.line(&mut w, [0.0, 10.5], [10.0, 10.5], sweep, 2, 0.005);
+    let f = check_conserved(&w);
+    // only the row y = 9.5 lies within 1 m of its path
+    assert!((f.collected_kg() - 1.0).abs() < 1e-9, "{f:?}");
+}
+
+#[test]
+fn a_full_hopper_says_so_once_and_leaves_the_rest_floating() {
+    let mut w = world(&[("a", 0.75)]);
+    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    let mut a = Fly::new(0);
+    let full = a.line(
+        &mut w,
+        [0.0, 1.0],
+        [10.0, 1.0],
+        RobotMode::Sweeping,
+        2,
+        0.005,
+    );
+    assert_eq!(full.len(), 1, "{full:?}");
+    assert_eq!(full[0].run_id, RunId(7));
+    assert!((full[0].trash_kg - 0.75).abs() < 1e-12);
+    assert!(
+        full[0].at[0] < 4.0,
+        "filled after 7.5 cells: {:?}",
+        full[0].at
+    );
+    let f = check_conserved(&w);
+    assert!((f.on_board_kg - 0.75).abs() < 1e-12);
+    assert!((f.remaining_kg - 9.25).abs() < 1e-9);
+    // home and unloaded: on board → unloaded
+    a.line(
+        &mut w,
+        [10.0, 1.0],
+        [-5.0, 1.0],
+        RobotMode::Returning,
+        4,
+        0.005,
+    );
+    a.at(&mut w, [-5.0, 1.0], RobotMode::Unloading, 4);
+    let f = check_conserved(&w);
+    assert_eq!((f.on_board_kg, f.unloaded_kg), (0.0, 0.75));
+    assert_eq!(w.on_board_kg("a"), 0.0);
+}
+
+#[test]
+fn the_same_path_gives_the_same_figures_at_any_state_rate() {
+    // every control step (real time), every 4th (headless), at 20 Hz (a remote link)
+    let mut got = Vec::new();
+    for every_s in [0.005, 0.02, 0.05] {
+        let mut w = world(&[("a", 100.0)]);
+        w.assign("a", MS, RunId(7), &RUN, &DENS);
+        let mut a = Fly::new(0);
+        a.line(
+            &mut w,
+            [0.0, 1.0],
+            [10.0, 1.0],
+            RobotMode::Sweeping,
+            2,
+            every_s,
+        );
+        a.line(
+            &mut w,
+            [10.0, 1.0],
+            [10.0, 3.0],
+            RobotMode::Sweeping,
+            3,
+            every_s,
+        );
+        a.line(
+            &mut w,
+            [10.0, 3.0],
+            [0.0, 3.0],
+            RobotMode::Sweeping,
+            4,
+            every_s,
+        );
+        got.push(check_conserved(&w));
+    }
+    for f in &got[1..] {
+        assert!(
+            (f.collected_kg() - got[0].collected_kg()).abs() < 1e-9,
+            "{got:?}"
+        );
+        assert_eq!(f.swept_area_fraction, got[0].swept_area_fraction);
+    }
+    // rows 0.5 … 3.5 (and the turn's x = 9.5 column beyond): 4 rows × 10 cells
+    assert!((got[0].collected_kg() - 4.0).abs() < 1e-9, "{:?}", got[0]);
+}
+
+#[test]
+fn a_gap_in_the_stream_is_swept_along_the_run_s_path() {
+    let mut w = world(&[("a", 100.0)]);
+    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    let mut a = Fly::new(0);
+    a.at(&mut w, [2.0, 1.0], RobotMode::Sweeping, 2);
+    // nothing heard while it finished lane 1, turned, and flew half of lane 2
+    a.t_s += 10.0;
+    a.odo_m += 20.0;
+    a.at(&mut w, [5.0, 3.0], RobotMode::Sweeping, 4);
+    let f = check_conserved(&w);
+    let straight = field().sweep([2.0, 1.0], [5.0, 3.0], 2.0, f64::INFINITY, 0);
+    // (2,1)→(10,1): 2 rows × 9 cells, →(10,3) and →(5,3): rows 2.5, 3.5 from x = 4.5 on … well
+    // more than the straight chord would take
+    assert!(
+        f.collected_kg() > 2.0 * straight,
+        "{f:?} vs chord {straight}"
+    );
+    assert!(f.collected_kg() > 2.5, "{f:?}");
+}
+
+#[test]
+fn replaying_the_recorded_tracks_rebuilds_the_world() {
+    let mut w = world(&[("a", 100.0)]);
+    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    let mut a = Fly::new(0);
+    a.line(
+        &mut w,
+        [-5.0, 1.0],
+        [0.0, 1.0],
+        RobotMode::Transiting,
+        1,
+        0.005,
+    );
+    a.line(
+        &mut w,
+        [0.0, 1.0],
+        [10.0, 1.0],
+        RobotMode::Sweeping,
+        2,
+        0.005,
+    );
+    a.line(
+        &mut w,
+        [10.0, 1.0],
+        [10.0, 3.0],
+        RobotMode::Sweeping,
+        3,
+        0.005,
+    );
+    a.line(
+        &mut w,
+        [10.0, 3.0],
+        [4.0, 3.0],
+        RobotMode::Sweeping,
+        4,
+        0.005,
+    );
+    let live = check_conserved(&w);
+    let tracks = w.take_tracks();
+    // every 0.5 s of sim time and at each mode change, not every state
+    assert!(tracks.len() < 40, "{} samples", tracks.len());
+    let mut w2 = world(&[("a", 100.0)]);
+    let run = |id: RunId| (id == RunId(7)).then(|| (MS, RUN.to_vec(), DENS.to_vec()));
+    w2.replay(&tracks, &run, &|_| true);
+    let f = check_conserved(&w2);
+    assert!(
+        (f.collected_kg() - live.collected_kg()).abs() <= 0.005 * live.collected_kg(),
+        "replayed {f:?} live {live:?}"
+    );
+    let (t1, t2) = (
+        &w.mission(MS).unwrap().robots["a"],
+        &w2.mission(MS).unwrap().robots["a"],
+    );
+    assert!((t1.distance_m - t2.distance_m).abs() < 1e-9);
+    // the robot goes on where the replay left it: the rest of lane 2
+    a.line(
+        &mut w2,
+        [4.0, 3.0],
+        [0.0, 3.0],
+        RobotMode::Sweeping,
+        4,
+        0.005,
+    );
+    let f = check_conserved(&w2);
+    assert!((f.collected_kg() - 4.0).abs() < 1e-9, "{f:?}");
+}
+
+#[test]
+fn a_run_first_seen_under_way_is_swept_from_its_start() {
+    // a mothership restarted before any track of the run was stored: the first state it hears
+    // is mid-run, heading for waypoint 4
+    let mut w = world(&[("a", 100.0)]);
+    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    let mut a = Fly::new(0);
+    a.at(&mut w, [5.0, 3.0], RobotMode::Sweeping, 4);
+    let f = check_conserved(&w);
+    // lane 1 whole (2 kg), the turn, and lane 2 from x = 10 back to 5
+    assert!(f.collected_kg() > 3.0 && f.collected_kg() < 4.0, "{f:?}");
+}
+
+#[test]
+fn a_run_that_ended_in_a_gap_of_the_stream_is_swept_to_its_end() {
+    // the mothership was down while the robot finished lane 2, went home and unloaded: its next
+    // state is idle, with no run and one more unload
+    let mut w = world(&[("a", 100.0)]);
+    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    let mut a = Fly::new(0);
+    a.line(
+        &mut w,
+        [0.0, 1.0],
+        [10.0, 1.0],
+        RobotMode::Sweeping,
+        2,
+        0.005,
+    );
+    a.line(
+        &mut w,
+        [10.0, 1.0],
+        [10.0, 3.0],
+        RobotMode::Sweeping,
+        3,
+        0.005,
+    );
+    a.line(
+        &mut w,
+        [10.0, 3.0],
+        [6.0, 3.0],
+        RobotMode::Sweeping,
+        4,
+        0.005,
+    );
+    a.run = 0;
+    a.odo_m += 20.0;
+    a.unloads += 1;
+    a.at(&mut w, [-5.0, 1.0], RobotMode::Idle, 0);
+    let f = check_conserved(&w);
+    assert!((f.collected_kg() - 4.0).abs() < 1e-9, "{f:?}");
+    assert_eq!(f.on_board_kg, 0.0, "and unloaded");
+}
+
+#[test]
+fn a_gap_that_ends_near_where_it_began_is_still_swept_along_the_path() {
+    // 30 s unheard: down lane 1 to its end, the turn, and lane 2 back to just above the start
+    let mut w = world(&[("a", 100.0)]);
+    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    let mut a = Fly::new(0);
+    a.at(&mut w, [9.0, 1.0], RobotMode::Sweeping, 2);
+    a.t_s += 30.0;
+    a.odo_m += 60.0;
+    a.at(&mut w, [9.0, 2.5], RobotMode::Sweeping, 4);
+    let f = check_conserved(&w);
+    assert!(f.collected_kg() > 0.5, "{f:?}");
+}
+
+#[test]
+fn a_gap_from_a_turn_along_the_same_lane_rejoins_the_lane() {
+    // heard mid-turn (heading for the far end of lane 2, 1.5 m below it), then 20 s later half
+    // way along lane 2: the robot went onto the lane, not straight across
+    let mut w = world(&[("a", 100.0)]);
+    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    let mut a = Fly::new(0);
+    a.at(&mut w, [9.5, 1.5], RobotMode::Sweeping, 4);
+    a.t_s += 20.0;
+    a.odo_m += 8.0;
+    a.at(&mut w, [2.0, 3.0], RobotMode::Sweeping, 4);
+    let m = w.mission(MS).unwrap();
+    // (5.5, 3.5): 0.5 m from lane 2, 1.5 m from the straight line between the two states
+    let i = 3 * m.field.nx + 5;
+    assert_eq!(m.field.mass_kg[i], 0.0, "{:?}", check_conserved(&w));
+}
