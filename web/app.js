@@ -70,7 +70,7 @@ window.skimmerDebug = {
   // missed)
   trashGrid() {
     const g = state.trashGrid;
-    return g ? { missionId: g.missionId, nx: g.nx, ny: g.ny } : null;
+    return g ? { missionId: g.missionId, nx: g.cols, ny: g.rows } : null;
   },
   frameStats,
   resetFrameStats,

@@ -8,15 +8,32 @@ import { $, fmtTime, toast, showError } from './ui.js';
 // returns Map(robot id -> {t: Float64Array (s), x, y, th: Float32Array}) in time order.
 function normaliseTracks(body) {
   const out = new Map();
+  // the clock: the robot's sim time (t_sim_s) when the samples carry it, so that a headless
+  // mission replays as a real-time one does; a restarted worker's clock starts again from 0, so
+  // in recorded order a step back continues from where the clock was
+  const simClock = (samples) => {
+    let offset = 0, last = -Infinity;
+    return samples.map((p) => {
+      let t = p.t_sim_s + offset;
+      if (t < last) {
+        offset += last - t;
+        t = last;
+      }
+      last = t;
+      return { t, x: p.x, y: p.y, theta: p.theta ?? 0 };
+    });
+  };
   const add = (id, samples) => {
-    const s = samples
-      .map((p) => (Array.isArray(p) ? { t: p[0], x: p[1], y: p[2], theta: p[3] } : { t: p.t_unix_ms != null ? p.t_unix_ms / 1000 : p.t, x: p.x, y: p.y, theta: p.theta ?? 0 }))
+    const sim = samples.length && !Array.isArray(samples[0]) && Number.isFinite(samples[0].t_sim_s);
+    const s = (sim ? simClock(samples) : samples
+      .map((p) => (Array.isArray(p) ? { t: p[0], x: p[1], y: p[2], theta: p[3] } : { t: p.t_unix_ms != null ? p.t_unix_ms / 1000 : p.t, x: p.x, y: p.y, theta: p.theta ?? 0 })))
       .filter((p) => Number.isFinite(p.t))
       .sort((a, b) => a.t - b.t);
     if (!s.length) return;
     out.set(String(id), { t: Float64Array.from(s, (p) => p.t), x: Float32Array.from(s, (p) => p.x), y: Float32Array.from(s, (p) => p.y), th: Float32Array.from(s, (p) => p.theta) });
   };
-  // the API: {mission_id, tracks: [{robot_id, mission_id, t_unix_ms, x, y, theta, mode}, ...]} in time order
+  // the API: {mission_id, tracks: [{robot_id, mission_id, t_unix_ms, t_sim_s, x, y, theta, mode, ...}, ...]}
+  // in recorded order
   if (Array.isArray(body?.tracks) && (body.tracks.length === 0 || body.tracks[0].x !== undefined)) body = body.tracks;
   const robotsArr = Array.isArray(body) ? null : body?.robots || body?.tracks;
   if (Array.isArray(robotsArr)) for (const r of robotsArr) add(r.robot_id, r.samples || r.poses || r.track || []);

@@ -324,4 +324,11 @@ pub struct PlanTotals {
     pub total_length_m: f64,
     /// time until the last robot is back at the mothership [s]
     pub makespan_s: f64,
+    /// the planned overlap of adjacent lanes' swaths [m] (`params.lane_overlap_m`; the mission
+    /// report states the overlap achieved)
+    #[serde(default)]
+    pub lane_overlap_m: f64,
+    /// how far lanes run on past the region's edge [m] (`params.lane_extension_m` in effect)
+    #[serde(default)]
+    pub lane_extension_m: f64,
 }

@@ -64,7 +64,7 @@ pub struct MissionCreated {
 pub struct TracksView {
     /// mission id
     pub mission_id: MissionId,
-    /// samples in the order recorded: every 0.5 s of each robot's sim time while it flies a run
+    /// samples in the order recorded: every 1 s of each robot's sim time while it flies a run
     /// of the mission, and at each change of its mode
     pub tracks: Vec<TrackRow>,
 }

@@ -38,7 +38,8 @@ impl Book {
         }
     }
 
-    /// Hands the running missions' figures, and their runs', to the store.
+    /// Hands the running missions' figures to the store (a run's is stored with its progress and
+    /// its end).
     pub fn persist(&mut self, fx: &mut Effects) {
         for m in self.missions.values() {
             if m.record.status == MissionStatus::Running {
@@ -48,11 +49,6 @@ impl Book {
                     trash_collected_kg: m.figures.collected_kg(),
                     covered_fraction: m.figures.covered_fraction(),
                 });
-                for r in m.run_ids.iter().filter_map(|r| self.runs.get(r)) {
-                    if r.status.in_flight() {
-                        fx.push(Effect::UpdateRun(r.clone()));
-                    }
-                }
             }
         }
     }

@@ -354,7 +354,10 @@ impl Missions {
         let (request, planned_kg) = book.request(id)?;
         let w = lock(&self.world);
         let (m, f) = (w.mission(id)?, w.figures(id)?);
-        Some(MissionReport::build(id, request, planned_kg, m, &f))
+        let tallies = w.tallies(id);
+        Some(MissionReport::build(
+            id, request, planned_kg, m, &f, &tallies,
+        ))
     }
 
     /// Mission `id`'s report as GeoJSON (the trash left and the tracks; see

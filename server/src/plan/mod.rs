@@ -163,6 +163,8 @@ pub fn plan_with(
         } else {
             1.0
         },
+        lane_overlap_m: req.params.lane_overlap_m,
+        lane_extension_m: extension_m,
         ..PlanTotals::default()
     };
     let (robot_plans, totals, greedy_makespan_s) = robot_plans(best, robots, &speeds, totals);

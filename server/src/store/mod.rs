@@ -96,7 +96,7 @@ impl StoreError {
     }
 }
 
-/// One track sample of a robot: taken by the world every 0.5 s of the robot's sim time and at
+/// One track sample of a robot: taken by the world every 1 s of the robot's sim time and at
 /// each change of mode (see `world`).
 #[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct TrackRow {

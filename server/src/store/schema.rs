@@ -61,6 +61,8 @@ ALTER TABLE tracks ADD COLUMN waypoint INTEGER NOT NULL DEFAULT 0;
 ALTER TABLE tracks ADD COLUMN distance_m REAL NOT NULL DEFAULT 0;
 ALTER TABLE tracks ADD COLUMN energy_j REAL NOT NULL DEFAULT 0;
 ALTER TABLE tracks ADD COLUMN unloads INTEGER NOT NULL DEFAULT 0;
+DROP INDEX tracks_by_mission;
+CREATE INDEX tracks_by_mission ON tracks(mission_id);
 "#,
 ];
 

@@ -37,11 +37,15 @@ use skimmer_proto::shm::{RobotMode, RobotState};
 
 pub use self::field::TrashField;
 use crate::ids::{MissionId, RunId};
-use crate::plan::geometry::dist;
 use crate::store::TrackRow;
 
 /// Default sim time between two track samples of a robot [s].
-pub const DEFAULT_TRACK_PERIOD_S: f64 = 0.5;
+pub const DEFAULT_TRACK_PERIOD_S: f64 = 1.0;
+
+/// Squared distance [m²] (no square root on the per-state path).
+fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)
+}
 
 /// The point of segment `a`–`b` nearest `p`.
 fn nearest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
@@ -63,6 +67,11 @@ pub type RunPath = (MissionId, Vec<[f64; 2]>, Vec<f32>);
 /// short of a waypoint, so the path through it would credit water the intake never saw [m].
 const MIN_BRIDGE_M: f64 = 2.0;
 
+/// The intake is swept in chords of at least this length [m] along a lane (and at every change
+/// of mode or target): on a turn of 1 m radius a 0.5 m chord strays 3 cm from the arc, against
+/// 1 m cells, while sweeping every 4 cm state cost the mothership a fifth of a core headless.
+const SWEEP_STEP_M: f64 = 0.5;
+
 /// Likewise, two states of a run further apart than this in sim time [s] (the stream's spacing is
 /// 5–50 ms; the robot may have come back near where it was, a lane over).
 const MIN_GAP_S: f64 = 0.5;
@@ -80,8 +89,8 @@ pub struct MissionWorld {
     pub remaining_kg: f64,
     /// unloaded at the mothership [kg]
     pub unloaded_kg: f64,
-    /// what each robot did for this mission
-    pub robots: BTreeMap<String, Tally>,
+    /// what each robot did for this mission, by robot slot (see [`World::tallies`])
+    tally: Vec<Option<Tally>>,
     /// what each run's intake took [kg]
     pub runs: BTreeMap<RunId, f64>,
 }
@@ -249,6 +258,9 @@ struct RobotWorld {
     task: Option<Task>,
     last: Option<Obs>,
     next_track_s: f64,
+    /// where the intake's pending chord begins: the states of a lane are centimetres apart, so
+    /// the sweep is taken in chords of [`SWEEP_STEP_M`] (and at every change of mode or target)
+    anchor: Option<[f64; 2]>,
 }
 
 impl RobotWorld {
@@ -285,6 +297,7 @@ impl World {
                     task: None,
                     last: None,
                     next_track_s: 0.0,
+                    anchor: None,
                 })
                 .collect(),
             index: robots
@@ -304,7 +317,7 @@ impl World {
             remaining_kg: field.initial_kg,
             field,
             unloaded_kg: 0.0,
-            robots: BTreeMap::new(),
+            tally: Vec::new(),
             runs: BTreeMap::new(),
         });
     }
@@ -312,6 +325,19 @@ impl World {
     /// Mission `id`'s trash.
     pub fn mission(&self, id: MissionId) -> Option<&MissionWorld> {
         self.missions.get(&id)
+    }
+
+    /// What each robot did for mission `id`, by robot id (robots that flew none of its runs
+    /// left out).
+    pub fn tallies(&self, id: MissionId) -> BTreeMap<String, Tally> {
+        let Some(m) = self.missions.get(&id) else {
+            return BTreeMap::new();
+        };
+        m.tally
+            .iter()
+            .enumerate()
+            .filter_map(|(i, t)| Some((self.robots.get(i)?.id.clone(), (*t)?)))
+            .collect()
     }
 
     /// Mission `id`'s figures.
@@ -445,10 +471,10 @@ impl World {
             && t.started
             && let Some(m) = self.missions.get_mut(&t.mission)
         {
-            let tally = match m.robots.get_mut(&r.id) {
-                Some(x) => x,
-                None => m.robots.entry(r.id.clone()).or_default(),
-            };
+            if m.tally.len() <= slot {
+                m.tally.resize(slot + 1, None);
+            }
+            let tally = m.tally[slot].get_or_insert_with(Tally::default);
             if let Some(prev) = prev
                 && (prev.run == t.run.0 || obs.run == t.run.0)
             {
@@ -491,10 +517,20 @@ impl World {
                     taken += m.field.sweep(a, b, r.intake_m, room - taken, pass(target));
                 };
                 let n = t.waypoints.len() as u32;
+                let chord = prev.mode == RobotMode::Sweeping
+                    && obs.run == prev.run
+                    && obs.target == prev.target
+                    && dist2(prev.p, obs.p) <= MIN_BRIDGE_M * MIN_BRIDGE_M
+                    && obs.t_s - prev.t_s <= MIN_GAP_S;
+                if !chord && let Some(a) = r.anchor.take() {
+                    // the pending chord up to the last state, before anything else
+                    sweep(a, prev.p, prev.target);
+                }
                 if obs.run == prev.run
                     && obs.target >= prev.target
                     && obs.target < n
-                    && (dist(prev.p, obs.p) > MIN_BRIDGE_M || obs.t_s - prev.t_s > MIN_GAP_S)
+                    && (dist2(prev.p, obs.p) > MIN_BRIDGE_M * MIN_BRIDGE_M
+                        || obs.t_s - prev.t_s > MIN_GAP_S)
                 {
                     // a gap in the stream: along the run's path (back onto its segment, through
                     // the waypoints it passed), the intake on where the run sweeps (whatever
@@ -526,9 +562,19 @@ impl World {
                         a = b;
                     }
                 } else if prev.mode == RobotMode::Sweeping
-                    && (obs.run == prev.run || dist(prev.p, obs.p) <= MAX_LOOSE_CHORD_M)
+                    && (obs.run == prev.run
+                        || dist2(prev.p, obs.p) <= MAX_LOOSE_CHORD_M * MAX_LOOSE_CHORD_M)
                 {
-                    sweep(prev.p, obs.p, prev.target);
+                    let a = r.anchor.unwrap_or(prev.p);
+                    let same = obs.mode == RobotMode::Sweeping
+                        && obs.run == prev.run
+                        && obs.target == prev.target;
+                    if same && dist2(a, obs.p) < SWEEP_STEP_M * SWEEP_STEP_M {
+                        r.anchor = Some(a);
+                    } else {
+                        sweep(a, obs.p, prev.target);
+                        r.anchor = None;
+                    }
                 }
                 if taken > 0.0 {
                     m.remaining_kg -= taken;
@@ -558,6 +604,9 @@ impl World {
                     at: obs.p,
                 });
             }
+        }
+        if obs.mode != RobotMode::Sweeping {
+            r.anchor = None;
         }
         // an unload begun since the last state (its counter restarts with a restarted worker)
         let unloaded = prev.is_some_and(|p| {
@@ -606,6 +655,7 @@ impl World {
     pub fn forget_positions(&mut self) {
         for r in &mut self.robots {
             r.last = None;
+            r.anchor = None;
             r.task = None;
         }
     }

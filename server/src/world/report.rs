@@ -63,17 +63,17 @@ pub struct MissionReport {
 
 impl MissionReport {
     /// The report of mission `id` (asked with `request`, planned at `planned_kg`) from its
-    /// world `m` and figures `f`.
+    /// world `m`, figures `f` and robots' `tallies`.
     pub fn build(
         id: MissionId,
         request: &PlanRequest,
         planned_kg: f64,
         m: &MissionWorld,
         f: &Figures,
+        tallies: &std::collections::BTreeMap<String, Tally>,
     ) -> MissionReport {
         let remaining_kg = m.field.remaining_kg();
-        let robots: Vec<RobotReport> = m
-            .robots
+        let robots: Vec<RobotReport> = tallies
             .iter()
             .map(|(id, t)| RobotReport {
                 robot_id: id.clone(),

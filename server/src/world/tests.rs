@@ -4,6 +4,7 @@
 //! and wherever the robot really was.
 
 use super::*;
+use crate::plan::geometry::dist;
 use skimmer_proto::{Region, TrashMap};
 
 const MS: MissionId = MissionId(1);
@@ -186,7 +187,7 @@ fn two_robots_over_the_same_cells_collect_them_once() {
     );
     assert!((w.on_board_kg("a") - 2.0).abs() < 1e-9);
     assert_eq!(w.on_board_kg("b"), 0.0, "nothing left where a had been");
-    let t = &w.mission(MS).unwrap().robots;
+    let t = w.tallies(MS);
     assert_eq!(t["b"].collected_kg, 0.0);
     assert!((t["b"].distance_m - 10.0).abs() < 1e-9);
 }
@@ -351,21 +352,21 @@ fn replaying_the_recorded_tracks_rebuilds_the_world() {
     );
     let live = check_conserved(&w);
     let tracks = w.take_tracks();
-    // every 0.5 s of sim time and at each mode change, not every state
+    // every second of sim time and at each mode change, not every state
     assert!(tracks.len() < 40, "{} samples", tracks.len());
     let mut w2 = world(&[("a", 100.0)]);
     let run = |id: RunId| (id == RunId(7)).then(|| (MS, RUN.to_vec(), DENS.to_vec()));
     w2.replay(&tracks, &run, &|_| true);
     let f = check_conserved(&w2);
+    // all but what the intake passed over after the last sample (at most a second: 2 m of
+    // lane, 0.4 kg); the robot's next live state sweeps that from the last sample on
+    let behind = live.collected_kg() - f.collected_kg();
     assert!(
-        (f.collected_kg() - live.collected_kg()).abs() <= 0.005 * live.collected_kg(),
+        (-1e-9..=0.4 + 1e-9).contains(&behind),
         "replayed {f:?} live {live:?}"
     );
-    let (t1, t2) = (
-        &w.mission(MS).unwrap().robots["a"],
-        &w2.mission(MS).unwrap().robots["a"],
-    );
-    assert!((t1.distance_m - t2.distance_m).abs() < 1e-9);
+    let (t1, t2) = (w.tallies(MS)["a"], w2.tallies(MS)["a"]);
+    assert!(t1.distance_m - t2.distance_m < 2.0 + 1e-9 && t2.distance_m > 0.0);
     // the robot goes on where the replay left it: the rest of lane 2
     a.line(
         &mut w2,
