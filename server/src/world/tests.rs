@@ -95,6 +95,15 @@ impl Fly {
         w.observe(self.slot, &s, mode, 0).into_iter().collect()
     }
 
+    /// Flies [`RUN`]'s lane 1, the turn and lane 2 as far as `x_end`, sweeping, one state every
+    /// `every_s`.
+    fn lanes(&mut self, w: &mut World, x_end: f64, every_s: f64) {
+        let sweep = RobotMode::Sweeping;
+        self.line(w, [0.0, 1.0], [10.0, 1.0], sweep, 2, every_s);
+        self.line(w, [10.0, 1.0], [10.0, 3.0], sweep, 3, every_s);
+        self.line(w, [10.0, 3.0], [x_end, 3.0], sweep, 4, every_s);
+    }
+
     /// Flies `a → b` at 2 m/s, one state every `every_s` of sim time.
     fn line(
         &mut self,
@@ -326,30 +335,7 @@ fn replaying_the_recorded_tracks_rebuilds_the_world() {
         1,
         0.005,
     );
-    a.line(
-        &mut w,
-        [0.0, 1.0],
-        [10.0, 1.0],
-        RobotMode::Sweeping,
-        2,
-        0.005,
-    );
-    a.line(
-        &mut w,
-        [10.0, 1.0],
-        [10.0, 3.0],
-        RobotMode::Sweeping,
-        3,
-        0.005,
-    );
-    a.line(
-        &mut w,
-        [10.0, 3.0],
-        [4.0, 3.0],
-        RobotMode::Sweeping,
-        4,
-        0.005,
-    );
+    a.lanes(&mut w, 4.0, 0.005);
     let live = check_conserved(&w);
     let tracks = w.take_tracks();
     // every second of sim time and at each mode change, not every state
@@ -400,30 +386,7 @@ fn a_run_that_ended_in_a_gap_of_the_stream_is_swept_to_its_end() {
     let mut w = world(&[("a", 100.0)]);
     w.assign("a", MS, RunId(7), &RUN, &DENS);
     let mut a = Fly::new(0);
-    a.line(
-        &mut w,
-        [0.0, 1.0],
-        [10.0, 1.0],
-        RobotMode::Sweeping,
-        2,
-        0.005,
-    );
-    a.line(
-        &mut w,
-        [10.0, 1.0],
-        [10.0, 3.0],
-        RobotMode::Sweeping,
-        3,
-        0.005,
-    );
-    a.line(
-        &mut w,
-        [10.0, 3.0],
-        [6.0, 3.0],
-        RobotMode::Sweeping,
-        4,
-        0.005,
-    );
+    a.lanes(&mut w, 6.0, 0.005);
     a.run = 0;
     a.odo_m += 20.0;
     a.unloads += 1;
