@@ -40,7 +40,6 @@ fn run(run_id: u64, y: f64) -> RunDispatch {
         density_kg_per_m2: vec![0.0, 0.1, 0.0, 0.0],
         waypoints,
         first_waypoint: 1,
-        mission_id: MissionId(1),
         v_d_mps: 2.0,
         l_min_m: 1.5,
         l_max_m: 8.0,
@@ -103,6 +102,12 @@ async fn runs_finish_and_a_killed_worker_is_detected_and_restarted() {
         .lock()
         .unwrap()
         .add_mission(mission, TrashField::new(&map, 10_000));
+    // the runs the robots will fly, as the mission core registers them when it queues them
+    for (id, y) in [(11, 10.0), (12, 14.0)] {
+        let r = run(id, y);
+        let world = &mut handle.world.lock().unwrap();
+        world.register_run(r.run_id, mission, &r.waypoints, &r.density_kg_per_m2);
+    }
     let cfg =
         ShmFleetConfig::one_robot_per_worker(&instance, worker_bin(), &specs, [0.0, 0.0], 0.0);
     let backend = shm::spawn(cfg, backend).unwrap();

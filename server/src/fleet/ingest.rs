@@ -2,7 +2,8 @@
 //! (which sweeps the trash along them) and the robots' [`RobotTelemetry`] (and the
 //! [`FleetSnapshot`] published from it), worker events into [`FleetEvent`]s. Nothing here
 //! touches iceoryx2 or reads a clock; the steady state (a batch in, a snapshot out every 5 ms)
-//! allocates nothing.
+//! allocates nothing but the world's track samples (a row per robot per second of sim time,
+//! `world`).
 
 use super::process::Worker;
 use super::shm::WorkerSpec;
@@ -143,14 +144,7 @@ impl Telemetry {
             {
                 let now_ms = (now_ns / 1_000_000) as i64;
                 if let Some(full) = world.observe(slot, s, m, now_ms) {
-                    events.push(FleetEvent::HopperFull {
-                        robot_id: full.robot_id,
-                        run_id: full.run_id,
-                        trash_kg: full.trash_kg,
-                        waypoint_index: full.waypoint_index,
-                        x: full.at[0],
-                        y: full.at[1],
-                    });
+                    events.push(full.into());
                 }
                 update(r, s, m, batch.publish_unix_ns, now_ns, world.hopper(slot));
             }

@@ -18,7 +18,7 @@ use serde::Serialize;
 use skimmer_proto::RobotSpec;
 use skimmer_proto::shm::RobotMode;
 
-use crate::ids::{MissionId, RunId};
+use crate::ids::RunId;
 use crate::world::{DEFAULT_TRACK_PERIOD_S, World};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -211,13 +211,24 @@ pub enum FleetEvent {
     },
 }
 
+impl From<crate::world::HopperFull> for FleetEvent {
+    fn from(f: crate::world::HopperFull) -> Self {
+        FleetEvent::HopperFull {
+            robot_id: f.robot_id,
+            run_id: f.run_id,
+            trash_kg: f.trash_kg,
+            waypoint_index: f.waypoint_index,
+            x: f.at[0],
+            y: f.at[1],
+        }
+    }
+}
+
 /// A run as sent to a robot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunDispatch {
     /// run id, unique in the mothership's store, never 0
     pub run_id: RunId,
-    /// its mission (whose trash the robot's intake takes)
-    pub mission_id: MissionId,
     /// path [m]; first and last are the mothership
     pub waypoints: Vec<[f64; 2]>,
     /// density swept on segment i → i+1 [kg/m²]; 0 on transits and turns; same length as

@@ -441,18 +441,6 @@ impl Fleet<'_> {
             let spec = w.spec.robots[s.index as usize].clone();
             if let Err(e) = send_command(w, &ports[s.worker], s.index, &spec, &cmd) {
                 tracing::warn!(robot = cmd.robot_id(), "command not sent: {e}");
-            } else if let FleetCommand::StartRun { robot_id, run } = &cmd {
-                self.backend
-                    .world
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .assign(
-                        robot_id,
-                        run.mission_id,
-                        run.run_id,
-                        &run.waypoints,
-                        &run.density_kg_per_m2,
-                    );
             }
         }
     }

@@ -207,14 +207,6 @@ impl Book {
             .collect()
     }
 
-    /// (robot, run) for every robot flying one of our runs.
-    pub fn busy_runs(&self) -> Vec<(String, RunId)> {
-        self.robots
-            .iter()
-            .filter_map(|(id, b)| Some((id.clone(), b.busy?)))
-            .collect()
-    }
-
     /// Whether run `id` is being flown (dispatched or active).
     pub fn in_flight(&self, id: RunId) -> bool {
         self.runs.get(&id).is_some_and(|r| r.status.in_flight())

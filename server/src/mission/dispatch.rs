@@ -126,7 +126,6 @@ impl Book {
         let params = m.record.request.params;
         let dispatch = RunDispatch {
             run_id,
-            mission_id: run.mission_id,
             waypoints: run.waypoints.clone(),
             density_kg_per_m2: run.densities.clone(),
             first_waypoint: 1,

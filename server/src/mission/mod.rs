@@ -177,17 +177,10 @@ impl Missions {
                     book.set_figures(id, f);
                 }
             }
+            // a run given back to its robot, or queued, is followed from the next state that
+            // shows it (from the run's start if no stored track showed it yet)
             for (run, (mission, wps, ds)) in book.open_runs() {
                 w.register_run(run, mission, &wps, &ds);
-            }
-            // a run given back to its robot that no stored track showed yet is followed from
-            // the robot's next state
-            for (robot, run) in book.busy_runs() {
-                if w.task_run(&robot) != Some(run)
-                    && let Some((mission, wps, ds)) = book.run_path(run)
-                {
-                    w.assign(&robot, mission, run, &wps, &ds);
-                }
             }
         }
         missions.apply(|b, fx| b.requeue_orphans(now(), fx));

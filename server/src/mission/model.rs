@@ -154,11 +154,4 @@ impl RunRecord {
     pub fn last_index(&self) -> u32 {
         self.waypoints.len().saturating_sub(1) as u32
     }
-
-    /// Takes `on_board_kg` (the robot's hopper now) as this run's figure if it is more than the
-    /// run has: a robot reports its hopper, which held `start_trash_kg` when the run began.
-    pub fn note_on_board(&mut self, on_board_kg: f64) {
-        let collected = (on_board_kg - self.start_trash_kg).max(0.0);
-        self.trash_kg = self.trash_kg.max(collected);
-    }
 }

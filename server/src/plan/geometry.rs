@@ -29,6 +29,19 @@ pub fn orient(a: P, b: P, c: P) -> f64 {
 
 /// Distance from `p` to the segment `a`–`b` [m].
 pub fn seg_dist(p: P, a: P, b: P) -> f64 {
+    dist(p, nearest_on_segment(p, a, b))
+}
+
+/// Squared distance from `p` to the segment `a`–`b` [m²] (no square root, for hot loops).
+#[inline]
+pub fn seg_dist2(p: P, a: P, b: P) -> f64 {
+    let q = nearest_on_segment(p, a, b);
+    (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)
+}
+
+/// The point of the segment `a`–`b` nearest `p` (`a` for a segment of length 0).
+#[inline]
+pub fn nearest_on_segment(p: P, a: P, b: P) -> P {
     let d = sub(b, a);
     let l2 = d[0] * d[0] + d[1] * d[1];
     let t = if l2 > 0.0 {
@@ -36,7 +49,7 @@ pub fn seg_dist(p: P, a: P, b: P) -> f64 {
     } else {
         0.0
     };
-    dist(p, [a[0] + t * d[0], a[1] + t * d[1]])
+    [a[0] + t * d[0], a[1] + t * d[1]]
 }
 
 /// Rotates by `-phi`: the direction `phi` becomes the +x axis (lane frame).

@@ -3,7 +3,7 @@
 
 use skimmer_proto::TrashMap;
 
-use crate::plan::geometry::in_ring;
+use crate::plan::geometry::{in_ring, seg_dist2};
 
 /// The trash of one mission, per cell of a square raster over its trash regions.
 ///
@@ -143,17 +143,6 @@ impl TrashField {
         }
         let r = width_m / 2.0;
         let r2 = r * r;
-        // the segment, for the squared distance of each centre to it
-        let d = [b[0] - a[0], b[1] - a[1]];
-        let l2 = d[0] * d[0] + d[1] * d[1];
-        let dist2 = |c: [f64; 2]| {
-            let t = if l2 > 0.0 {
-                (((c[0] - a[0]) * d[0] + (c[1] - a[1]) * d[1]) / l2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            (c[0] - a[0] - t * d[0]).powi(2) + (c[1] - a[1] - t * d[1]).powi(2)
-        };
         let (x0, x1) = (a[0].min(b[0]) - r, a[0].max(b[0]) + r);
         let (y0, y1) = (a[1].min(b[1]) - r, a[1].max(b[1]) + r);
         let east = self.origin[0] + self.nx as f64 * self.cell_m;
@@ -174,7 +163,7 @@ impl TrashField {
         for iy in iy0 as isize..=iy1 {
             for ix in ix0 as isize..=ix1 {
                 let i = iy as usize * self.nx + ix as usize;
-                if !self.had_trash[i] || dist2(self.centre(i)) > r2 {
+                if !self.had_trash[i] || seg_dist2(self.centre(i), a, b) > r2 {
                     continue;
                 }
                 if !self.swept[i] {

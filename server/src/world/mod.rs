@@ -37,6 +37,7 @@ use skimmer_proto::shm::{RobotMode, RobotState};
 
 pub use self::field::TrashField;
 use crate::ids::{MissionId, RunId};
+use crate::plan::geometry::nearest_on_segment;
 use crate::store::TrackRow;
 
 /// Default sim time between two track samples of a robot [s].
@@ -45,17 +46,6 @@ pub const DEFAULT_TRACK_PERIOD_S: f64 = 1.0;
 /// Squared distance [m²] (no square root on the per-state path).
 fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)
-}
-
-/// The point of segment `a`–`b` nearest `p`.
-fn nearest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let l2 = dx * dx + dy * dy;
-    if l2 == 0.0 {
-        return a;
-    }
-    let t = (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0);
-    [a[0] + t * dx, a[1] + t * dy]
 }
 
 /// A run as the world follows it: its mission, waypoints and densities.
@@ -69,7 +59,8 @@ const MIN_BRIDGE_M: f64 = 2.0;
 
 /// The intake is swept in chords of at least this length [m] along a lane (and at every change
 /// of mode or target): on a turn of 1 m radius a 0.5 m chord strays 3 cm from the arc, against
-/// 1 m cells, while sweeping every 4 cm state cost the mothership a fifth of a core headless.
+/// 1 m cells; sweeping every state (4 cm apart headless) was the largest of the world's costs in
+/// a profile of the headless benchmark (BENCHMARKS.md, "The world in the loop").
 const SWEEP_STEP_M: f64 = 0.5;
 
 /// Likewise, two states of a run further apart than this in sim time [s] (the stream's spacing is
@@ -277,8 +268,8 @@ pub struct World {
     index: HashMap<String, usize>,
     tracks: Vec<TrackRow>,
     track_period_s: f64,
-    /// the runs not yet over, so that a robot seen flying one is followed on it whoever sent it
-    /// (a run dispatched just before a mothership crash, its dispatch never stored)
+    /// the runs not yet over: a robot seen flying one is followed on it, whoever sent it (also a
+    /// run dispatched just before a mothership crash, its dispatch never stored)
     runs: HashMap<RunId, RunPath>,
 }
 
@@ -390,26 +381,10 @@ impl World {
             .map_or(0.0, |&i| self.robots[i].on_board_kg())
     }
 
-    /// Robot `robot` was sent run `run` of mission `mission` (path `waypoints`, lanes where
-    /// `densities` > 0): from its first state of that run, what its intake passes over in mode
-    /// `sweeping` is taken for that mission.
-    pub fn assign(
-        &mut self,
-        robot: &str,
-        mission: MissionId,
-        run: RunId,
-        waypoints: &[[f64; 2]],
-        densities: &[f32],
-    ) {
-        self.register_run(run, mission, waypoints, densities);
-        let Some(&i) = self.index.get(robot) else {
-            return;
-        };
-        self.robots[i].task = Some(Task::new(mission, run, waypoints, densities));
-    }
-
-    /// Run `run` of mission `mission` may be flown: a robot whose state shows it is followed on
-    /// it (see [`World::assign`]).
+    /// Run `run` of mission `mission` (path `waypoints`, lanes where `densities` > 0) may be
+    /// flown: from the first state of a robot that shows it, what that robot's intake passes over
+    /// in mode `sweeping` is taken for that mission. The one way the world learns of runs,
+    /// whoever sent them (the mission core registers every run it queues).
     pub fn register_run(
         &mut self,
         run: RunId,
@@ -425,12 +400,6 @@ impl World {
     /// Run `run` is over (a robot still on it keeps it until it leaves it).
     pub fn forget_run(&mut self, run: RunId) {
         self.runs.remove(&run);
-    }
-
-    /// The run the world follows robot `id` on, if any.
-    pub fn task_run(&self, id: &str) -> Option<RunId> {
-        let i = *self.index.get(id)?;
-        self.robots[i].task.as_ref().map(|t| t.run)
     }
 
     /// Robot `slot`'s state `s` (mode `mode`, already checked), received at `unix_ms`: its intake
@@ -449,7 +418,7 @@ impl World {
     fn step(&mut self, slot: usize, obs: Obs, unix_ms: i64, record: bool) -> Option<HopperFull> {
         let r = self.robots.get_mut(slot)?;
         let prev = r.last.replace(obs);
-        // a run it flies that the world was not told it was sent (see `runs`)
+        // the run it flies, if the world does not follow it on that one yet (see `runs`)
         if obs.run != 0
             && r.task.as_ref().is_none_or(|t| t.run.0 != obs.run)
             && let Some((mission, wps, ds)) = self.runs.get(&RunId(obs.run))
@@ -678,13 +647,11 @@ impl World {
             let Ok(mode) = row.mode.parse::<RobotMode>() else {
                 continue;
             };
-            let on = self.robots[slot].task.as_ref().map(|t| t.run.0);
             if row.run_id != 0
-                && on != Some(row.run_id)
+                && !self.runs.contains_key(&RunId(row.run_id))
                 && let Some((mission, wps, ds)) = run(RunId(row.run_id))
             {
-                let id = row.robot_id.clone();
-                self.assign(&id, mission, RunId(row.run_id), &wps, &ds);
+                self.register_run(RunId(row.run_id), mission, &wps, &ds);
             }
             let obs = Obs {
                 p: [row.x, row.y],
@@ -701,6 +668,7 @@ impl World {
             // flight any more)
             let _ = self.step(slot, obs, row.t_unix_ms, false);
         }
+        self.runs.retain(|id, _| in_flight(*id));
         for r in &mut self.robots {
             if r.task.as_ref().is_some_and(|t| !in_flight(t.run)) {
                 r.task = None;

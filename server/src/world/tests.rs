@@ -141,7 +141,7 @@ fn check_conserved(w: &World) -> Figures {
 #[test]
 fn a_robot_aborted_halfway_along_a_lane_took_only_what_its_intake_passed_over() {
     let mut w = world(&[("a", 100.0)]);
-    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    w.register_run(RunId(7), MS, &RUN, &DENS);
     let mut a = Fly::new(0);
     a.line(
         &mut w,
@@ -169,8 +169,8 @@ fn a_robot_aborted_halfway_along_a_lane_took_only_what_its_intake_passed_over() 
 #[test]
 fn two_robots_over_the_same_cells_collect_them_once() {
     let mut w = world(&[("a", 100.0), ("b", 100.0)]);
-    w.assign("a", MS, RunId(7), &RUN, &DENS);
-    w.assign("b", MS, RunId(8), &RUN, &DENS);
+    w.register_run(RunId(7), MS, &RUN, &DENS);
+    w.register_run(RunId(8), MS, &RUN, &DENS);
     let (mut a, mut b) = (Fly::new(0), Fly::new(1));
     b.run = 8;
     a.line(
@@ -207,7 +207,7 @@ fn a_robot_pushed_off_its_lane_collects_less_than_the_plan() {
     // planned: the top lane y = 9, 2 kg; the current holds it 1.5 m north, half off the field
     let run = [[-5.0, 9.0], [0.0, 9.0], [10.0, 9.0], [-5.0, 9.0]];
     let dens = [0.0, 0.1, 0.0, 0.0];
-    w.assign("a", MS, RunId(7), &run, &dens);
+    w.register_run(RunId(7), MS, &run, &dens);
     let mut a = Fly::new(0);
     let (transit, sweep) = (RobotMode::Transiting, RobotMode::Sweeping);
     a.line(&mut w, [-5.0, 10.5], [0.0, 10.5], transit, 1, 0.005);
@@ -220,7 +220,7 @@ fn a_robot_pushed_off_its_lane_collects_less_than_the_plan() {
 #[test]
 fn a_full_hopper_says_so_once_and_leaves_the_rest_floating() {
     let mut w = world(&[("a", 0.75)]);
-    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    w.register_run(RunId(7), MS, &RUN, &DENS);
     let mut a = Fly::new(0);
     let full = a.line(
         &mut w,
@@ -262,7 +262,7 @@ fn the_same_path_gives_the_same_figures_at_any_state_rate() {
     let mut got = Vec::new();
     for every_s in [0.005, 0.02, 0.05] {
         let mut w = world(&[("a", 100.0)]);
-        w.assign("a", MS, RunId(7), &RUN, &DENS);
+        w.register_run(RunId(7), MS, &RUN, &DENS);
         let mut a = Fly::new(0);
         a.line(
             &mut w,
@@ -304,7 +304,7 @@ fn the_same_path_gives_the_same_figures_at_any_state_rate() {
 #[test]
 fn a_gap_in_the_stream_is_swept_along_the_run_s_path() {
     let mut w = world(&[("a", 100.0)]);
-    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    w.register_run(RunId(7), MS, &RUN, &DENS);
     let mut a = Fly::new(0);
     a.at(&mut w, [2.0, 1.0], RobotMode::Sweeping, 2);
     // nothing heard while it finished lane 1, turned, and flew half of lane 2
@@ -325,7 +325,7 @@ fn a_gap_in_the_stream_is_swept_along_the_run_s_path() {
 #[test]
 fn replaying_the_recorded_tracks_rebuilds_the_world() {
     let mut w = world(&[("a", 100.0)]);
-    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    w.register_run(RunId(7), MS, &RUN, &DENS);
     let mut a = Fly::new(0);
     a.line(
         &mut w,
@@ -371,7 +371,7 @@ fn a_run_first_seen_under_way_is_swept_from_its_start() {
     // a mothership restarted before any track of the run was stored: the first state it hears
     // is mid-run, heading for waypoint 4
     let mut w = world(&[("a", 100.0)]);
-    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    w.register_run(RunId(7), MS, &RUN, &DENS);
     let mut a = Fly::new(0);
     a.at(&mut w, [5.0, 3.0], RobotMode::Sweeping, 4);
     let f = check_conserved(&w);
@@ -384,7 +384,7 @@ fn a_run_that_ended_in_a_gap_of_the_stream_is_swept_to_its_end() {
     // the mothership was down while the robot finished lane 2, went home and unloaded: its next
     // state is idle, with no run and one more unload
     let mut w = world(&[("a", 100.0)]);
-    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    w.register_run(RunId(7), MS, &RUN, &DENS);
     let mut a = Fly::new(0);
     a.lanes(&mut w, 6.0, 0.005);
     a.run = 0;
@@ -400,7 +400,7 @@ fn a_run_that_ended_in_a_gap_of_the_stream_is_swept_to_its_end() {
 fn a_gap_that_ends_near_where_it_began_is_still_swept_along_the_path() {
     // 30 s unheard: down lane 1 to its end, the turn, and lane 2 back to just above the start
     let mut w = world(&[("a", 100.0)]);
-    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    w.register_run(RunId(7), MS, &RUN, &DENS);
     let mut a = Fly::new(0);
     a.at(&mut w, [9.0, 1.0], RobotMode::Sweeping, 2);
     a.t_s += 30.0;
@@ -415,7 +415,7 @@ fn a_gap_from_a_turn_along_the_same_lane_rejoins_the_lane() {
     // heard mid-turn (heading for the far end of lane 2, 1.5 m below it), then 20 s later half
     // way along lane 2: the robot went onto the lane, not straight across
     let mut w = world(&[("a", 100.0)]);
-    w.assign("a", MS, RunId(7), &RUN, &DENS);
+    w.register_run(RunId(7), MS, &RUN, &DENS);
     let mut a = Fly::new(0);
     a.at(&mut w, [9.5, 1.5], RobotMode::Sweeping, 4);
     a.t_s += 20.0;

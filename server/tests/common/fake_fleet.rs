@@ -117,17 +117,7 @@ impl Bot {
             .unwrap()
             .observe(self.slot, &s, mode, 0);
         if let Some(f) = full {
-            emit(
-                backend,
-                FleetEvent::HopperFull {
-                    robot_id: f.robot_id,
-                    run_id: f.run_id,
-                    trash_kg: f.trash_kg,
-                    waypoint_index: f.waypoint_index,
-                    x: f.at[0],
-                    y: f.at[1],
-                },
-            );
+            emit(backend, f.into());
         }
     }
 }
@@ -170,13 +160,6 @@ async fn run(
                             emit(&backend, FleetEvent::CommandRejected { robot_id: id, command: 1 });
                         } else {
                             b.target = run.first_waypoint as usize;
-                            backend.world.lock().unwrap().assign(
-                                &id,
-                                run.mission_id,
-                                run.run_id,
-                                &run.waypoints,
-                                &run.density_kg_per_m2,
-                            );
                             emit(&backend, FleetEvent::RunStarted { robot_id: id, run_id: run.run_id });
                             b.run = Some(run);
                             b.mode = RobotMode::Transiting;
