@@ -24,6 +24,7 @@ use crate::fleet::FleetCommand;
 use crate::ids::{MissionId, RunId};
 use crate::store::EventRow;
 use crate::world::Figures;
+use crate::world::RunFate;
 
 /// The core's tuning.
 #[derive(Debug, Clone)]
@@ -210,6 +211,15 @@ impl Book {
     /// Whether run `id` is being flown (dispatched or active).
     pub fn in_flight(&self, id: RunId) -> bool {
         self.runs.get(&id).is_some_and(|r| r.status.in_flight())
+    }
+
+    /// What became of run `id`, for the world's replay.
+    pub fn run_fate(&self, id: RunId) -> RunFate {
+        match self.runs.get(&id).map(|r| r.status) {
+            Some(s) if s.in_flight() => RunFate::InFlight,
+            Some(RunStatus::Finished) => RunFate::Finished,
+            _ => RunFate::Over,
+        }
     }
 
     /// Missions that are not done or cancelled (those whose figures can still change).

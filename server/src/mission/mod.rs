@@ -35,7 +35,7 @@ use crate::fleet::{FleetCommand, FleetError, FleetEvent, FleetHandle};
 use crate::ids::MissionId;
 use crate::store::{Store, TrackRow};
 use crate::world::report::MissionReport;
-use crate::world::{TrashField, World};
+use crate::world::{RunFate, TrashField, World};
 
 /// Tuning of the manager.
 #[derive(Debug, Clone)]
@@ -148,7 +148,12 @@ impl Missions {
             lock(&fleet.world).add_mission(id, TrashField::new(&map, config.raster_max_cells));
             if terminal {
                 let tracks = store.tracks(id.0, 10_000_000).await?;
-                lock(&fleet.world).replay(&tracks, &|r| book.run_path(r), &|_| false);
+                // (none of its runs is still in flight)
+                let fate = |r| match book.run_fate(r) {
+                    RunFate::InFlight => RunFate::Over,
+                    f => f,
+                };
+                lock(&fleet.world).replay(&tracks, &|r| book.run_path(r), &fate);
             } else {
                 open_ids.push(id.0);
             }
@@ -157,7 +162,7 @@ impl Missions {
             let tracks = store.tracks_of(open_ids, 50_000_000).await?;
             let mut w = lock(&fleet.world);
             w.forget_positions();
-            w.replay(&tracks, &|r| book.run_path(r), &|r| book.in_flight(r));
+            w.replay(&tracks, &|r| book.run_path(r), &|r| book.run_fate(r));
         }
         let missions = Missions {
             book: Arc::new(Mutex::new(book)),
@@ -217,6 +222,9 @@ impl Missions {
     ) -> (R, Option<FleetError>) {
         let mut book = self.lock();
         self.refresh(&mut book);
+        // the tracks of what the world saw go to the store before any write that follows from
+        // it: a crash between a run's end and its last samples would leave the replay short
+        self.store_tracks();
         let mut fx = Effects::new();
         let r = input(&mut book, &mut fx);
         let refused = self.carry_out(&mut book, fx);
@@ -426,13 +434,11 @@ impl Missions {
                         }
                         b.dispatch(&snap, t, fx);
                     });
-                    self.store_tracks();
                 }
                 _ = self.wake.notified() => self.dispatch(),
             }
         }
         self.apply(|b, fx| b.persist(fx));
-        self.store_tracks();
     }
 
     /// Hands the world's new track samples to the store.

@@ -234,9 +234,38 @@ impl Task {
         q
     }
 
+    /// From `prev` along the rest of the run's path to its end (rejoining its segment first),
+    /// sweeping where the run sweeps: the run was flown to its end while the world was not told.
+    fn fly_rest(&self, prev: Obs, sweep: &mut impl FnMut([f64; 2], [f64; 2], u32)) {
+        let mut a = self.rejoin(prev, sweep);
+        for k in prev.target..self.waypoints.len() as u32 {
+            let b = self.waypoints[k as usize];
+            if self.sweeps_towards(k) {
+                sweep(a, b, k);
+            }
+            a = b;
+        }
+    }
+
     fn sweeps_towards(&self, target: u32) -> bool {
         self.sweep.is_some_and(|(a, b)| (a..=b).contains(&target))
     }
+
+    /// The field's pass of the segment towards `target`: one segment (lane or turn) of one run.
+    fn pass(&self, target: u32) -> u32 {
+        (self.run.0 as u32).wrapping_mul(1024).wrapping_add(target)
+    }
+}
+
+/// What became of a run, as the mission core has it (for [`World::replay`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunFate {
+    /// queued, dispatched or active: a robot may still be flying it
+    InFlight,
+    /// flown to its end and unloaded
+    Finished,
+    /// lost, cancelled or unknown
+    Over,
 }
 
 #[derive(Debug, Clone)]
@@ -257,6 +286,40 @@ struct RobotWorld {
 impl RobotWorld {
     fn on_board_kg(&self) -> f64 {
         self.hopper.iter().map(|h| h.1).sum()
+    }
+
+    /// Empties the hopper at the mothership.
+    fn unload(&mut self, missions: &mut BTreeMap<MissionId, MissionWorld>) {
+        for (mission, kg) in self.hopper.drain(..) {
+            if let Some(m) = missions.get_mut(&mission) {
+                m.unloaded_kg += kg;
+            }
+        }
+    }
+}
+
+/// `kg` taken from mission `m`'s field by robot slot `slot` flying `run`, into `hopper`.
+fn credit(
+    hopper: &mut Vec<(MissionId, f64)>,
+    m: &mut MissionWorld,
+    (mission, run): (MissionId, RunId),
+    slot: usize,
+    kg: f64,
+) {
+    if kg <= 0.0 {
+        return;
+    }
+    m.remaining_kg -= kg;
+    if m.tally.len() <= slot {
+        m.tally.resize(slot + 1, None);
+    }
+    m.tally[slot]
+        .get_or_insert_with(Tally::default)
+        .collected_kg += kg;
+    *m.runs.entry(run).or_default() += kg;
+    match hopper.iter_mut().find(|h| h.0 == mission) {
+        Some(h) => h.1 += kg,
+        None => hopper.push((mission, kg)),
     }
 }
 
@@ -480,10 +543,10 @@ impl World {
                 && room > 0.0
             {
                 let mut taken = 0.0;
-                // a pass: one segment (lane or turn) of one run
-                let pass = |target: u32| (t.run.0 as u32).wrapping_mul(1024).wrapping_add(target);
                 let mut sweep = |a: [f64; 2], b: [f64; 2], target: u32| {
-                    taken += m.field.sweep(a, b, r.intake_m, room - taken, pass(target));
+                    taken += m
+                        .field
+                        .sweep(a, b, r.intake_m, room - taken, t.pass(target));
                 };
                 let n = t.waypoints.len() as u32;
                 let chord = prev.mode == RobotMode::Sweeping
@@ -522,14 +585,7 @@ impl World {
                     // the run ended in a gap of the stream, and the robot unloaded: it flew
                     // the run to its end (no one could send it home meanwhile: the gap is the
                     // mothership's), so along the run's path from where it was
-                    let mut a = t.rejoin(prev, &mut sweep);
-                    for k in prev.target..n {
-                        let b = t.waypoints[k as usize];
-                        if t.sweeps_towards(k) {
-                            sweep(a, b, k);
-                        }
-                        a = b;
-                    }
+                    t.fly_rest(prev, &mut sweep);
                 } else if prev.mode == RobotMode::Sweeping
                     && (obs.run == prev.run
                         || dist2(prev.p, obs.p) <= MAX_LOOSE_CHORD_M * MAX_LOOSE_CHORD_M)
@@ -545,15 +601,7 @@ impl World {
                         r.anchor = None;
                     }
                 }
-                if taken > 0.0 {
-                    m.remaining_kg -= taken;
-                    tally.collected_kg += taken;
-                    *m.runs.entry(t.run).or_default() += taken;
-                    match r.hopper.iter_mut().find(|h| h.0 == t.mission) {
-                        Some(h) => h.1 += taken,
-                        None => r.hopper.push((t.mission, taken)),
-                    }
-                }
+                credit(&mut r.hopper, m, (t.mission, t.run), slot, taken);
             }
             // full (now, or since before this run: an unload the world did not see) while the
             // intake is on: the robot is to go home
@@ -582,11 +630,7 @@ impl World {
             obs.unloads > p.unloads || (obs.distance_m < p.distance_m && obs.unloads > 0)
         });
         if unloaded {
-            for (mission, kg) in r.hopper.drain(..) {
-                if let Some(m) = self.missions.get_mut(&mission) {
-                    m.unloaded_kg += kg;
-                }
-            }
+            r.unload(&mut self.missions);
         }
         if record
             && let Some(t) = &r.task
@@ -631,15 +675,21 @@ impl World {
 
     /// Rebuilds the world from stored track samples in the order they were recorded (after a
     /// restart, with the missions added): each sample is an observation, as it was live.
-    /// `run(id)` gives a run's mission, waypoints and densities. Each robot ends where its last
-    /// sample left it, still on that run if `in_flight(run)`: its next live state is swept
-    /// from there (along the run's path if it passed waypoints meanwhile).
+    /// `run(id)` gives a run's mission, waypoints and densities, `fate(id)` what became of it.
+    /// Each robot ends where its last sample left it, and then:
+    /// - on a run in flight, it stays on it: its next live state is swept from there (along the
+    ///   run's path if it passed waypoints meanwhile);
+    /// - on a finished run, it flew the rest to the end and unloaded (the last samples can be
+    ///   lost in a crash after the run's end was stored: the run's end is a robot's event, which
+    ///   may overtake the states before it);
+    /// - on any other run, it left it.
     pub fn replay(
         &mut self,
         tracks: &[TrackRow],
         run: &dyn Fn(RunId) -> Option<RunPath>,
-        in_flight: &dyn Fn(RunId) -> bool,
+        fate: &dyn Fn(RunId) -> RunFate,
     ) {
+        let in_flight = |id: RunId| fate(id) == RunFate::InFlight;
         for row in tracks {
             let Some(&slot) = self.index.get(&row.robot_id) else {
                 continue;
@@ -669,10 +719,29 @@ impl World {
             let _ = self.step(slot, obs, row.t_unix_ms, false);
         }
         self.runs.retain(|id, _| in_flight(*id));
-        for r in &mut self.robots {
-            if r.task.as_ref().is_some_and(|t| !in_flight(t.run)) {
-                r.task = None;
+        for slot in 0..self.robots.len() {
+            let r = &mut self.robots[slot];
+            let Some(t) = r.task.take_if(|t| !in_flight(t.run)) else {
+                continue;
+            };
+            if fate(t.run) == RunFate::Finished
+                && let Some(last) = r.last.filter(|l| l.run == t.run.0)
+                && let Some(m) = self.missions.get_mut(&t.mission)
+            {
+                let room = r.capacity_kg - r.on_board_kg();
+                let mut taken = 0.0;
+                if room > 0.0 {
+                    t.fly_rest(last, &mut |a, b, target| {
+                        taken += m
+                            .field
+                            .sweep(a, b, r.intake_m, room - taken, t.pass(target));
+                    });
+                }
+                credit(&mut r.hopper, m, (t.mission, t.run), slot, taken);
+                r.unload(&mut self.missions);
             }
+        }
+        for r in &mut self.robots {
             if let Some(l) = &r.last {
                 r.next_track_s = l.t_s;
             }

@@ -342,7 +342,7 @@ fn replaying_the_recorded_tracks_rebuilds_the_world() {
     assert!(tracks.len() < 40, "{} samples", tracks.len());
     let mut w2 = world(&[("a", 100.0)]);
     let run = |id: RunId| (id == RunId(7)).then(|| (MS, RUN.to_vec(), DENS.to_vec()));
-    w2.replay(&tracks, &run, &|_| true);
+    w2.replay(&tracks, &run, &|_| RunFate::InFlight);
     let f = check_conserved(&w2);
     // all but what the intake passed over after the last sample (at most a second: 2 m of
     // lane, 0.4 kg); the robot's next live state sweeps that from the last sample on
@@ -364,6 +364,29 @@ fn replaying_the_recorded_tracks_rebuilds_the_world() {
     );
     let f = check_conserved(&w2);
     assert!((f.collected_kg() - 4.0).abs() < 1e-9, "{f:?}");
+}
+
+#[test]
+fn a_finished_run_whose_last_samples_were_lost_is_replayed_to_its_end_and_unloaded() {
+    // the crash came after the run's end was stored but before its last track samples were:
+    // the tracks stop 4 m into lane 2
+    let mut w = world(&[("a", 100.0)]);
+    w.register_run(RunId(7), MS, &RUN, &DENS);
+    let mut a = Fly::new(0);
+    a.lanes(&mut w, 6.0, 0.005);
+    let tracks = w.take_tracks();
+    let run = |id: RunId| (id == RunId(7)).then(|| (MS, RUN.to_vec(), DENS.to_vec()));
+    let replayed = |fate: RunFate| {
+        let mut w2 = world(&[("a", 100.0)]);
+        w2.replay(&tracks, &run, &|_| fate);
+        check_conserved(&w2)
+    };
+    let f = replayed(RunFate::Finished);
+    assert!((f.collected_kg() - 4.0).abs() < 1e-9, "{f:?}");
+    assert_eq!(f.on_board_kg, 0.0, "and unloaded");
+    // a run lost there was not flown on: its remainder sweeps the rest
+    let f = replayed(RunFate::Over);
+    assert!(f.collected_kg() < 3.5, "{f:?}");
 }
 
 #[test]
