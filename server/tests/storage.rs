@@ -36,6 +36,27 @@ async fn a_full_store_refuses_durable_writes_and_writes_its_backlog_when_space_r
         .limit_pages(Some(store.page_count().await.unwrap()))
         .await
         .unwrap();
+    // the disk fills: three robots' tracks (one sample per 2 s of sim time) would take their
+    // time to spill out of the last pages, so a busier fleet's worth of samples of mission b
+    // comes too (far from its map; nothing below looks at them)
+    let rows = (0..2000)
+        .map(|i| skimmer_server::store::TrackRow {
+            robot_id: "r1".into(),
+            mission_id: b,
+            t_unix_ms: i,
+            t_sim_s: i as f64,
+            x: 1.0e4,
+            y: i as f64,
+            theta: 0.0,
+            mode: "transiting".into(),
+            run_id: 0,
+            waypoint: 0,
+            distance_m: 0.0,
+            energy_j: 0.0,
+            unloads: 0,
+        })
+        .collect();
+    store.add_tracks(rows);
     let h = wait_health(&t, "degraded", Duration::from_secs(15)).await;
     assert!(
         h["reason"].as_str().unwrap().contains("full"),

@@ -2,7 +2,8 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use skimmer_sim::experiments::paper::fig8_setting;
-use skimmer_sim::guidance::PurePursuit;
+use skimmer_sim::guidance::{Law, PurePursuit};
+use skimmer_sim::vessel::environment::{Current, Environment, Wind};
 use skimmer_sim::vessel::{BodyForces, VesselParams, VesselState, integrator::rk4_step};
 use skimmer_sim::{Mode, Robot, RobotParams};
 use std::hint::black_box;
@@ -22,6 +23,49 @@ fn benches(c: &mut Criterion) {
             black_box(rec)
         })
     });
+    // the fleet's law, in still water and at sea (what the environment costs in the step)
+    let sea = |env: Environment| {
+        move || {
+            let mut setting = fig8_setting();
+            setting.guidance.law = Law::Course;
+            let mut r = setting.robot(&RobotParams::default());
+            r.set_environment(env, 0);
+            r
+        }
+    };
+    let at_sea = Environment {
+        current: Current {
+            speed_mps: 0.3,
+            to_deg: 60.0,
+            ..Current::default()
+        },
+        wind: Wind {
+            speed_mps: 6.0,
+            from_deg: 200.0,
+            gust_std_mps: 1.5,
+            gust_tau_s: 4.0,
+            seed: 1,
+        },
+    };
+    for (name, env) in [
+        ("robot_step course law, still water", Environment::default()),
+        (
+            "robot_step course law, current 0.3 m/s + gusty wind 6 m/s",
+            at_sea,
+        ),
+    ] {
+        let fresh = sea(env);
+        let mut r = fresh();
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                let rec = r.step();
+                if rec.mode == Mode::Finished {
+                    r = fresh();
+                }
+                black_box(rec)
+            })
+        });
+    }
     let p = VesselParams::default();
     let s = VesselState {
         x: 1.0,

@@ -45,6 +45,7 @@ impl Default for AgentParams {
                 l_max_m: 2.0,
                 epsilon_m: 0.0,
                 l_d_m: 0.5,
+                law: crate::guidance::Law::Course,
             },
         }
     }
@@ -179,6 +180,12 @@ pub struct SkimmerAgent {
 }
 
 impl SkimmerAgent {
+    /// Puts the robot in sea state `env` (validated); `stream` tells its gusts from other
+    /// robots' (its index in the fleet, say).
+    pub fn set_environment(&mut self, env: crate::vessel::Environment, stream: u64) {
+        self.robot.set_environment(env, stream);
+    }
+
     /// An idle robot at rest at `start` = (x, y, θ). `robot` and `params` must have passed their
     /// `validate`. Allocates every buffer a run may need.
     pub fn new(index: u32, params: AgentParams, robot: RobotParams, start: [f64; 3]) -> Self {
@@ -562,14 +569,17 @@ impl SkimmerAgent {
         self.state(&rec)
     }
 
-    /// Adds the step's travel over ground and thrust work (∫ (T_l + T_r)·v_x dt, the power the
-    /// thrusters put into surge; negative while braking) to the robot's counters.
+    /// Adds the step's travel over ground and thrust work (∫ (T_l + T_r)·v_x dt with v_x through
+    /// the water, the power the thrusters put into surge; negative while braking) to the robot's
+    /// counters.
     fn account(&mut self, rec: &crate::StepRecord) {
         let dt = self.robot.params().control_period_s;
         let th = &self.robot.params().vessel.thruster;
         let thrust_n = th.thrust_n(rec.u_left_pct) + th.thrust_n(rec.u_right_pct);
         let s = self.robot.state();
-        self.distance_m += s.v_x.hypot(s.v_y) * dt;
+        let v = rec.ground_velocity;
+        // a plain square root: `hypot`'s care for overflow costs here as in the guidance
+        self.distance_m += (v[0] * v[0] + v[1] * v[1]).sqrt() * dt;
         self.energy_j += thrust_n * s.v_x * dt;
     }
 

@@ -80,6 +80,78 @@ pub struct RunArgs {
     #[arg(long, value_name = "N", default_value_t = crate::worker::RT_PRIORITY,
           value_parser = clap::value_parser!(u8).range(0..=99))]
     pub rt_priority: u8,
+    #[command(flatten)]
+    pub sea: SeaArgs,
+    /// what the pursuit steers: `course` (the course over ground: holds the lane in a current)
+    /// or `paper` (the heading, as the paper)
+    #[arg(long, value_name = "LAW", default_value = "course")]
+    pub guidance: crate::guidance::Law,
+}
+
+/// The simulated sea state, as flags.
+#[derive(Debug, Clone, Args)]
+pub struct SeaArgs {
+    /// a uniform surface current: speed [m/s] @ where it flows to [deg clockwise from north],
+    /// e.g. `0.3@60`
+    #[arg(long, value_name = "SPEED_MPS@TO_DEG", value_parser = parse_speed_at)]
+    pub current: Option<(f64, f64)>,
+    /// tidal amplitude along the current's axis [m/s] and period [s], e.g. `0.2@44714`
+    #[arg(long, value_name = "AMPLITUDE_MPS@PERIOD_S", value_parser = parse_speed_at)]
+    pub tide: Option<(f64, f64)>,
+    /// the wind 10 m above the sea: speed [m/s] @ where it comes from [deg clockwise from
+    /// north], e.g. `6@200`
+    #[arg(long, value_name = "SPEED_MPS@FROM_DEG", value_parser = parse_speed_at)]
+    pub wind: Option<(f64, f64)>,
+    /// gusts: standard deviation about the wind's speed [m/s] @ correlation time [s], e.g.
+    /// `1.5@4`
+    #[arg(long, value_name = "STD_MPS@TAU_S", value_parser = parse_speed_at)]
+    pub gusts: Option<(f64, f64)>,
+    /// seed of the gusts
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub wind_seed: u64,
+}
+
+impl SeaArgs {
+    /// The sea state these flags describe, checked.
+    pub fn environment(&self) -> Result<crate::vessel::Environment> {
+        use crate::vessel::environment::{Current, Environment, Wind};
+        let (speed_mps, to_deg) = self.current.unwrap_or_default();
+        let (tidal_amplitude_mps, tidal_period_s) = self.tide.unwrap_or_default();
+        let (wind_mps, from_deg) = self.wind.unwrap_or_default();
+        let (gust_std_mps, gust_tau_s) = self.gusts.unwrap_or_default();
+        let env = Environment {
+            current: Current {
+                speed_mps,
+                to_deg,
+                tidal_amplitude_mps,
+                tidal_period_s,
+            },
+            wind: Wind {
+                speed_mps: wind_mps,
+                from_deg,
+                gust_std_mps,
+                gust_tau_s,
+                seed: self.wind_seed,
+            },
+        };
+        env.validate("environment")?;
+        Ok(env)
+    }
+}
+
+/// Parses `A@B` into two finite numbers.
+pub fn parse_speed_at(s: &str) -> std::result::Result<(f64, f64), String> {
+    let (a, b) = s
+        .split_once('@')
+        .ok_or_else(|| format!("{s:?}: want SPEED@DEGREES, e.g. 0.3@60"))?;
+    let num = |t: &str| {
+        t.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("{s:?}: {t:?} is not a finite number"))
+    };
+    Ok((num(a)?, num(b)?))
 }
 
 /// The experiments.
@@ -99,6 +171,9 @@ pub enum Experiment {
     Fig7b,
     /// Fig. 8: the collection mission (§4.5)
     Fig8,
+    /// not in the paper: every guidance law on the same lanes in still water, cross, head and
+    /// following current, and gusty wind (not part of `all`, which is the paper's)
+    Current,
     /// every experiment, written as JSON and SVG into --out
     All,
 }
@@ -147,6 +222,9 @@ pub struct BenchArgs {
     /// print the result as JSON
     #[arg(long)]
     pub json: bool,
+    /// the guidance law stepped: `paper` (the paper's Fig. 8 robot) or `course` (the fleet's)
+    #[arg(long, value_name = "LAW", default_value = "paper")]
+    pub guidance: crate::guidance::Law,
 }
 
 /// Runs the parsed command.
@@ -174,16 +252,20 @@ pub fn run(cli: Cli) -> Result<()> {
                 a.link_min_wall_s.is_finite() && a.link_min_wall_s >= 0.0,
                 "--link-min-wall-s: must be a finite number ≥ 0"
             );
+            let mut robot = cfg.robot;
+            robot.guidance.law = a.guidance;
             let cfg = crate::worker::WorkerConfig {
                 link_min_wall_s: a.link_min_wall_s,
                 state_every: a.state_every.unwrap_or(cfg.state_every),
                 rt_priority: a.rt_priority,
+                environment: a.sea.environment()?,
+                robot,
                 ..cfg
             };
             crate::worker::run(&cfg)
         }
         Command::Bench(a) => {
-            let r = bench::run(a.steps);
+            let r = bench::run(a.steps, a.guidance);
             if a.json {
                 print_json(&r)
             } else {
@@ -449,6 +531,28 @@ fn one(e: Experiment, robot: &RobotParams, plot_file: Option<&Path>, out: Output
                         r.value, r.overshoot_m, r.mae_m, r.crossings, r.settle_5cm_s
                     );
                 }
+            })
+        }
+        Experiment::Current => {
+            let r = crate::experiments::current::run(robot);
+            if let Some(f) = plot_file {
+                crate::experiments::current::plot(f, &r)?;
+            }
+            out.emit(&r, || {
+                println!("guidance  sea                                          xte rms [m]  xte max [m]  arrived  time [s]  energy [kJ]");
+                for c in &r.cases {
+                    println!(
+                        "{:<8}  {:<44} {:>11.3} {:>12.3} {:>8} {:>9.1} {:>12.1}",
+                        c.guidance,
+                        c.sea,
+                        c.cross_track_rms_m,
+                        c.cross_track_max_m,
+                        c.arrived,
+                        c.time_s,
+                        c.energy_j / 1e3
+                    );
+                }
+                println!("cross-track on both lanes from {} m along each", r.settle_m);
             })
         }
         Experiment::All => unreachable!("handled by the caller"),

@@ -5,6 +5,7 @@
 
 use crate::control::{SpeedControlParams, SpeedController};
 use crate::guidance::{GuidanceOutput, GuidanceParams, PurePursuit};
+use crate::vessel::environment::{Environment, Gusts};
 use crate::vessel::{BodyForces, VesselParams, VesselState, integrator::rk4_step_with_trig};
 use serde::{Deserialize, Serialize};
 
@@ -37,6 +38,14 @@ impl Default for RobotParams {
 }
 
 impl RobotParams {
+    /// The fleet's robots: the paper's setting, steering on the course over ground so that a
+    /// current does not push them off their lanes ([`crate::guidance::Law::Course`]).
+    pub fn fleet() -> Self {
+        let mut p = Self::default();
+        p.guidance.law = crate::guidance::Law::Course;
+        p
+    }
+
     /// Checks every parameter; errors name the field by its path.
     pub fn validate(&self) -> Result<(), crate::ConfigError> {
         self.vessel.validate("vessel")?;
@@ -77,7 +86,21 @@ pub struct StepRecord {
     pub arrived: Option<usize>,
     /// mode after the step
     pub mode: Mode,
+    /// velocity over ground at the start of the step [m/s, east and north]
+    pub ground_velocity: [f64; 2],
 }
+
+/// The course law's least speed reference, in multiples of the estimated current's speed (at
+/// most v_d). The velocity profile slows to v_d·l_min/l_max near a waypoint; slower than about
+/// three times the current, the crab angle has to change faster than the yaw loop turns the
+/// hull, and the water sets the boat off the lane (`experiment current`: 0.09 m RMS in 0.5 m/s
+/// across at 1.5×, 0.053 m at 2.5×, 0.034 m at 3×). The price: turns taken faster in a current.
+pub const CURRENT_SPEED_FLOOR: f64 = 3.0;
+
+/// Time constant of the robot's estimate of the current [s] (10 s left 0.15 m RMS of cross-track
+/// in `experiment current` after a standing start, 2 s 0.09 m: a simulated GNSS is exact; a real
+/// one's 5 cm/s of velocity noise would want more).
+pub const CURRENT_ESTIMATE_TAU_S: f64 = 2.0;
 
 /// A skimmer robot: its vessel state and its two control loops.
 #[derive(Debug, Clone)]
@@ -91,6 +114,13 @@ pub struct Robot {
     target: usize,
     mode: Mode,
     t_s: f64,
+    env: Environment,
+    gusts: Gusts,
+    /// the current as the robot estimates it from its own motion: ground velocity (GNSS) less
+    /// velocity through the water (a speed log), low-passed [m/s, east and north]
+    current_estimate: [f64; 2],
+    /// the last step's speed reference [m/s]
+    last_v_ref_mps: f64,
 }
 
 impl Robot {
@@ -105,7 +135,29 @@ impl Robot {
             target: 0,
             mode: Mode::Idle,
             t_s: 0.0,
+            env: Environment::default(),
+            gusts: Gusts::new(&Default::default(), 0),
+            current_estimate: [0.0; 2],
+            last_v_ref_mps: 0.0,
         }
+    }
+
+    /// Puts the robot (index `index` in its fleet, for its own gusts) in sea state `env` from
+    /// the next step on. `env` must have passed [`Environment::validate`].
+    pub fn set_environment(&mut self, env: Environment, index: u64) {
+        // the gusts start again from their seed: the same sea state gives the same run
+        self.gusts = Gusts::new(&env.wind, index);
+        self.env = env;
+    }
+
+    /// The sea state.
+    pub fn environment(&self) -> &Environment {
+        &self.env
+    }
+
+    /// The robot's estimate of the current [m/s, east and north].
+    pub fn current_estimate(&self) -> [f64; 2] {
+        self.current_estimate
     }
 
     /// Follow `waypoints` from the current position (which becomes W_0). An empty list idles.
@@ -142,15 +194,58 @@ impl Robot {
         let pose = (s.x, s.y, s.theta);
         // one sin_cos for the guidance and the integrator's first stage
         let trig = s.theta.sin_cos();
+        let (sin, cos) = trig;
+        // the water's velocity now, and over the step (for the kinematics; the same unless tidal)
+        let still = self.env.current.is_still();
+        let (v_c, v_c_mid) = if still {
+            ([0.0; 2], [0.0; 2])
+        } else {
+            let c = &self.env.current;
+            (c.velocity(self.t_s), c.velocity(self.t_s + 0.5 * dt))
+        };
+        // over ground: what GNSS measures, and what the speed loop and the guidance use
+        let v_ground = [
+            s.v_x * cos - s.v_y * sin + v_c[0],
+            s.v_x * sin + s.v_y * cos + v_c[1],
+        ];
+        let surge_og = if still {
+            s.v_x
+        } else {
+            s.v_x + cos * v_c[0] + sin * v_c[1]
+        };
+        // ground velocity (GNSS) less velocity through the water (a speed log); in still water
+        // that is exactly zero, and so is the estimate, without the arithmetic
+        if !still || self.current_estimate != [0.0; 2] {
+            let k = dt / CURRENT_ESTIMATE_TAU_S;
+            let through = [s.v_x * cos - s.v_y * sin, s.v_x * sin + s.v_y * cos];
+            for ((e, g), w) in self.current_estimate.iter_mut().zip(v_ground).zip(through) {
+                *e += k * (g - w - *e);
+            }
+        }
+        let reference = if self.params.guidance.law == crate::guidance::Law::Course {
+            // the ground velocity it will have at the commanded speed (the last step's) with
+            // the estimated current across the heading and the sway measured through the
+            // water, so that a change of speed or current is steered for before it shows
+            let c = self.current_estimate;
+            let along = c[0] * cos + c[1] * sin;
+            let v = self.last_v_ref_mps;
+            let predicted = [
+                v * cos + (c[0] - along * cos) - s.v_y * sin,
+                v * sin + (c[1] - along * sin) + s.v_y * cos,
+            ];
+            self.guidance.reference_direction(trig, predicted)
+        } else {
+            trig
+        };
         let mut arrived = None;
         let mut g = GuidanceOutput::default();
         if self.mode == Mode::Tracking {
-            g = self.guide(pose, trig, s.v_x);
+            g = self.guide(pose, reference, surge_og);
             if g.arrived {
                 arrived = Some(self.target);
                 if self.target + 1 < self.path.len() {
                     self.target += 1;
-                    g = self.guide(pose, trig, s.v_x);
+                    g = self.guide(pose, reference, surge_og);
                 } else {
                     self.mode = Mode::Finished;
                     g = GuidanceOutput {
@@ -160,16 +255,30 @@ impl Robot {
                 }
             }
         }
+        self.last_v_ref_mps = g.v_ref_mps;
         let (u_l, u_r) = self
             .speed
-            .step(g.v_ref_mps, g.omega_ref_rad_s, s.v_x, s.omega, dt);
-        let th = &self.params.vessel.thruster;
-        let forces = BodyForces::from_thrusts(
-            th.thrust_n(u_l),
-            th.thrust_n(u_r),
-            self.params.vessel.shaft_distance_m,
-        );
-        self.state = rk4_step_with_trig(&self.params.vessel, &s, &forces, dt, trig);
+            .step(g.v_ref_mps, g.omega_ref_rad_s, surge_og, s.omega, dt);
+        let vessel = &self.params.vessel;
+        let th = &vessel.thruster;
+        let mut forces =
+            BodyForces::from_thrusts(th.thrust_n(u_l), th.thrust_n(u_r), vessel.shaft_distance_m);
+        if !self.env.wind.is_calm() {
+            // the wind relative to the moving hull, held over the step as the thrust is
+            let w = self.gusts.step(&self.env.wind, dt);
+            let a = [w[0] - v_ground[0], w[1] - v_ground[1]];
+            let (a_x, a_y) = (cos * a[0] + sin * a[1], -sin * a[0] + cos * a[1]);
+            let (x, y, n) = vessel.windage.force(vessel.length_m, a_x, a_y);
+            forces.surge_n += x;
+            forces.sway_n += y;
+            forces.yaw_nm += n;
+        }
+        self.state = rk4_step_with_trig(vessel, &s, &forces, dt, trig);
+        if !still {
+            // the water carries the vessel (the relative-velocity form's kinematics)
+            self.state.x += v_c_mid[0] * dt;
+            self.state.y += v_c_mid[1] * dt;
+        }
         let record = StepRecord {
             t_s: self.t_s,
             state: s,
@@ -179,20 +288,37 @@ impl Robot {
             target: self.target,
             arrived,
             mode: self.mode,
+            ground_velocity: v_ground,
         };
         self.t_s += dt;
         record
     }
 
     #[inline]
-    fn guide(&self, pose: (f64, f64, f64), trig: (f64, f64), v_x: f64) -> GuidanceOutput {
-        self.guidance.step_with_trig(
+    fn guide(&self, pose: (f64, f64, f64), reference: (f64, f64), v_x: f64) -> GuidanceOutput {
+        let mut g = self.guidance.step_with_trig(
             pose,
-            trig,
+            reference,
             v_x,
             self.path[self.target - 1],
             self.path[self.target],
-        )
+        );
+        if self.params.guidance.law == crate::guidance::Law::Course
+            && g.v_ref_mps > 0.0
+            && self.current_estimate != [0.0; 2]
+        {
+            // the velocity profile slows to v_d·l_min/l_max near a waypoint (0.25 m/s for the
+            // fleet): slower than a current, the water would have the boat. Not below
+            // CURRENT_SPEED_FLOOR × the estimated current (nor above v_d), the same curvature.
+            let c = self.current_estimate;
+            let floor = (CURRENT_SPEED_FLOOR * (c[0] * c[0] + c[1] * c[1]).sqrt())
+                .min(self.params.guidance.v_d_mps);
+            if g.v_ref_mps < floor {
+                g.omega_ref_rad_s *= floor / g.v_ref_mps;
+                g.v_ref_mps = floor;
+            }
+        }
+        g
     }
 
     /// The current state.

@@ -37,6 +37,8 @@ pub struct WorkerConfig {
     pub agent: AgentParams,
     /// control parameters
     pub robot: RobotParams,
+    /// the sea state the robots sail in
+    pub environment: crate::vessel::Environment,
     /// wall-clock silence the link must also have before it counts as lost [s]: at high time
     /// scales 1.5 s of simulated silence is only tens of ms of wall time, which a scheduler
     /// hiccup on a loaded machine can produce
@@ -108,7 +110,8 @@ impl WorkerConfig {
             time_scale,
             starts,
             agent,
-            robot: RobotParams::default(),
+            robot: RobotParams::fleet(),
+            environment: Default::default(),
             link_min_wall_s: LINK_MIN_WALL_S,
             state_every: if time_scale == 0.0 {
                 STATE_EVERY_HEADLESS
@@ -231,7 +234,15 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
         .starts
         .iter()
         .enumerate()
-        .map(|(i, s)| SkimmerAgent::new(i as u32, cfg.agent, cfg.robot, *s))
+        .map(|(i, s)| {
+            let mut a = SkimmerAgent::new(i as u32, cfg.agent, cfg.robot, *s);
+            // each robot its own gusts: its index, and the worker's id
+            let stream = cfg.worker_id.bytes().fold(i as u64, |h, b| {
+                (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01B3)
+            });
+            a.set_environment(cfg.environment, stream);
+            a
+        })
         .collect();
     let mut events = EventOut {
         publisher: &ports.events,

@@ -193,7 +193,8 @@ impl Write {
         }
     }
 
-    fn apply(&self, c: &mut Connection) -> Result<(), StoreError> {
+    /// Writes this inside the caller's transaction.
+    fn apply_in(&self, c: &Connection) -> Result<(), StoreError> {
         match self {
             Write::InsertRun(r) => insert_run_tx(c, r).map(|_| ()),
             Write::UpdateRun(r) => update_run(c, r),
@@ -204,15 +205,30 @@ impl Write {
                 covered_fraction,
             } => update_mission(c, *id, *status, *trash_collected_kg, *covered_fraction),
             Write::Event(e) => add_event(c, e),
-            Write::Tracks(rows) => {
-                let tx = c.transaction()?;
-                add_tracks(&tx, rows.iter())?;
-                tx.commit()?;
-                Ok(())
-            }
+            Write::Tracks(rows) => add_tracks(c, rows.iter()),
         }
     }
 }
+
+/// Writes `batch` in order in one transaction: all or nothing.
+fn apply_batch(c: &mut Connection, batch: &[Write]) -> Result<(), StoreError> {
+    let tx = c.transaction()?;
+    for w in batch {
+        w.apply_in(&tx)?;
+    }
+    tx.commit()?;
+    Ok(())
+}
+
+/// Writes taken from the queue into one transaction at most.
+const MAX_BATCH_WRITES: usize = 4096;
+
+/// How long the store gathers writes into one transaction after the first (group commit): a
+/// headless fleet's mission loop hands over a track batch 20 times a second and an event at
+/// every waypoint, a hundred a second in all, and each commit costs an fsync (the store thread
+/// was a third of the mothership's CPU, mostly in the kernel, with one commit per write). Nobody
+/// waits for these writes; a crash loses at most this much more of them, in order.
+pub const BATCH_LINGER: Duration = Duration::from_millis(50);
 
 fn update_run(c: &Connection, r: &RunRecord) -> Result<(), StoreError> {
     c.execute(
@@ -292,8 +308,12 @@ fn add_tracks<'a>(
 pub(super) fn serve(mut conn: Connection, rx: std_mpsc::Receiver<Msg>, health: &StoreHealth) {
     let mut backlog = Backlog::default();
     let mut last_try = Instant::now();
+    // a message read while gathering a batch, to be served next
+    let mut next: Option<Msg> = None;
     loop {
-        let msg = if backlog.is_empty() {
+        let msg = if let Some(m) = next.take() {
+            Some(m)
+        } else if backlog.is_empty() {
             rx.recv().ok()
         } else {
             match rx.recv_timeout(RETRY_PERIOD) {
@@ -304,14 +324,44 @@ pub(super) fn serve(mut conn: Connection, rx: std_mpsc::Receiver<Msg>, health: &
         };
         match msg {
             Some(Msg::Write(w)) if backlog.is_empty() => {
-                if let Err(e) = w.apply(&mut conn) {
-                    if e.is_unavailable() {
-                        health.failed(w.what(), &e);
-                        backlog.push(w);
-                        last_try = Instant::now();
-                    } else {
-                        health.failures.fetch_add(1, Ordering::Relaxed);
-                        tracing::error!(what = w.what(), error = %e, "store write failed; dropped");
+                // the writes that come within BATCH_LINGER go in the same transaction (a job or
+                // a stop ends the batch at once: it is served after the batch is committed)
+                let mut batch = vec![w];
+                let deadline = Instant::now() + BATCH_LINGER;
+                while batch.len() < MAX_BATCH_WRITES {
+                    let left = deadline.saturating_duration_since(Instant::now());
+                    match rx.recv_timeout(left) {
+                        Ok(Msg::Write(w)) => batch.push(w),
+                        Ok(other) => {
+                            next = Some(other);
+                            break;
+                        }
+                        Err(_) => break,
+                    }
+                }
+                match apply_batch(&mut conn, &batch) {
+                    Ok(()) => {}
+                    // one at a time: a write the database refuses is dropped alone, and from
+                    // the first that finds it unavailable on, they wait in the backlog
+                    Err(_) => {
+                        for w in batch {
+                            if !backlog.is_empty() {
+                                let dropped = backlog.push(w);
+                                health.dropped_rows.fetch_add(dropped, Ordering::Relaxed);
+                                continue;
+                            }
+                            let Err(e) = apply_batch(&mut conn, std::slice::from_ref(&w)) else {
+                                continue;
+                            };
+                            if e.is_unavailable() {
+                                health.failed(w.what(), &e);
+                                backlog.push(w);
+                                last_try = Instant::now();
+                            } else {
+                                health.failures.fetch_add(1, Ordering::Relaxed);
+                                tracing::error!(what = w.what(), error = %e, "store write failed; dropped");
+                            }
+                        }
                     }
                 }
             }

@@ -22,8 +22,8 @@
 //! Conservation: for every mission, initial = remaining + on board + unloaded, to rounding
 //! ([`Figures::conservation_error_kg`]). Unloading is the moment a robot enters mode `unloading`.
 //!
-//! The world also records each robot's track at a fixed sim-time period (and at every mode
-//! change) for replay and for the world's own restart: [`World::replay`] rebuilds it from the
+//! The world also records each robot's track at a fixed sim-time period (and at every change of
+//! mode or target) for replay and for the world's own restart: [`World::replay`] rebuilds it from the
 //! stored tracks.
 
 pub mod field;
@@ -40,8 +40,11 @@ use crate::ids::{MissionId, RunId};
 use crate::plan::geometry::nearest_on_segment;
 use crate::store::TrackRow;
 
-/// Default sim time between two track samples of a robot [s].
-pub const DEFAULT_TRACK_PERIOD_S: f64 = 1.0;
+/// Default sim time between two track samples of a robot [s] (4 m at 2 m/s; a sample is also
+/// taken at every change of mode and of target waypoint, so the turns are in the track). Each
+/// row costs the store about 2 µs of a core, most of it in the kernel: a headless fleet of 50
+/// records tens of thousands a second.
+pub const DEFAULT_TRACK_PERIOD_S: f64 = 2.0;
 
 /// Squared distance [m²] (no square root on the per-state path).
 fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
@@ -281,11 +284,76 @@ struct RobotWorld {
     /// where the intake's pending chord begins: the states of a lane are centimetres apart, so
     /// the sweep is taken in chords of [`SWEEP_STEP_M`] (and at every change of mode or target)
     anchor: Option<[f64; 2]>,
+    /// distance, time and work of the states taken by [`RobotWorld::quick`] since the last full
+    /// step, for the task's tally (added at the next full step: a chord or a mode change later)
+    pending: Tally,
 }
 
 impl RobotWorld {
     fn on_board_kg(&self) -> f64 {
         self.hopper.iter().map(|h| h.1).sum()
+    }
+
+    /// The common state, centimetres on from the last with nothing new in it, taken in a few
+    /// comparisons (most of the 1.5 million states a second of a headless fleet): the same run
+    /// (the one followed), target, mode and unload count, no gap, no track due, and in mode
+    /// `sweeping` still short of the pending chord's end with room in the hopper. What the full
+    /// step would do with it is only to move the tally's counters and the last state; `false`:
+    /// take the full step.
+    fn quick(&mut self, obs: &Obs) -> bool {
+        let (Some(p), Some(t)) = (&self.last, &self.task) else {
+            return false;
+        };
+        let dt = obs.t_s - p.t_s;
+        let plain = t.started
+            && t.run.0 == obs.run
+            && obs.run == p.run
+            && obs.target == p.target
+            && obs.mode == p.mode
+            && obs.unloads == p.unloads
+            && obs.distance_m >= p.distance_m
+            && (0.0..=MIN_GAP_S).contains(&dt)
+            && obs.t_s < self.next_track_s
+            && dist2(p.p, obs.p) <= MIN_BRIDGE_M * MIN_BRIDGE_M;
+        if !plain {
+            return false;
+        }
+        if obs.mode == RobotMode::Sweeping {
+            let short = self
+                .anchor
+                .is_some_and(|a| dist2(a, obs.p) < SWEEP_STEP_M * SWEEP_STEP_M);
+            let room = self.capacity_kg - self.on_board_kg();
+            if !short || room <= 1e-9 * self.capacity_kg.max(1.0) {
+                return false;
+            }
+        }
+        self.pending.distance_m += obs.distance_m - p.distance_m;
+        self.pending.energy_j += obs.energy_j - p.energy_j;
+        self.pending.sim_time_s += dt;
+        self.last = Some(*obs);
+        true
+    }
+
+    /// Adds [`RobotWorld::pending`] to the tally of the run it was taken on.
+    fn flush_pending(&mut self, missions: &mut BTreeMap<MissionId, MissionWorld>, slot: usize) {
+        let p = std::mem::take(&mut self.pending);
+        if p == Tally::default() {
+            return;
+        }
+        let Some(m) = self
+            .task
+            .as_ref()
+            .and_then(|t| missions.get_mut(&t.mission))
+        else {
+            return;
+        };
+        if m.tally.len() <= slot {
+            m.tally.resize(slot + 1, None);
+        }
+        let tally = m.tally[slot].get_or_insert_with(Tally::default);
+        tally.distance_m += p.distance_m;
+        tally.energy_j += p.energy_j;
+        tally.sim_time_s += p.sim_time_s;
     }
 
     /// Empties the hopper at the mothership.
@@ -352,6 +420,7 @@ impl World {
                     last: None,
                     next_track_s: 0.0,
                     anchor: None,
+                    pending: Tally::default(),
                 })
                 .collect(),
             index: robots
@@ -390,7 +459,16 @@ impl World {
         m.tally
             .iter()
             .enumerate()
-            .filter_map(|(i, t)| Some((self.robots.get(i)?.id.clone(), (*t)?)))
+            .filter_map(|(i, t)| {
+                let r = self.robots.get(i)?;
+                let mut t = (*t)?;
+                if r.task.as_ref().is_some_and(|t| t.mission == id) {
+                    t.distance_m += r.pending.distance_m;
+                    t.energy_j += r.pending.energy_j;
+                    t.sim_time_s += r.pending.sim_time_s;
+                }
+                Some((r.id.clone(), t))
+            })
             .collect()
     }
 
@@ -480,6 +558,10 @@ impl World {
     /// One observation of robot `slot`; `record`: keep track samples.
     fn step(&mut self, slot: usize, obs: Obs, unix_ms: i64, record: bool) -> Option<HopperFull> {
         let r = self.robots.get_mut(slot)?;
+        if r.quick(&obs) {
+            return None;
+        }
+        r.flush_pending(&mut self.missions, slot);
         let prev = r.last.replace(obs);
         // the run it flies, if the world does not follow it on that one yet (see `runs`)
         if obs.run != 0
@@ -635,7 +717,8 @@ impl World {
         if record
             && let Some(t) = &r.task
             && t.started
-            && (obs.t_s >= r.next_track_s || prev.is_none_or(|p| p.mode != obs.mode))
+            && (obs.t_s >= r.next_track_s
+                || prev.is_none_or(|p| p.mode != obs.mode || p.target != obs.target))
         {
             self.tracks.push(TrackRow {
                 robot_id: r.id.clone(),
@@ -666,7 +749,8 @@ impl World {
     /// Forgets where the robots were last seen and what they flew (before a replay of other
     /// tracks; the hoppers stay).
     pub fn forget_positions(&mut self) {
-        for r in &mut self.robots {
+        for (slot, r) in self.robots.iter_mut().enumerate() {
+            r.flush_pending(&mut self.missions, slot);
             r.last = None;
             r.anchor = None;
             r.task = None;
@@ -721,6 +805,7 @@ impl World {
         self.runs.retain(|id, _| in_flight(*id));
         for slot in 0..self.robots.len() {
             let r = &mut self.robots[slot];
+            r.flush_pending(&mut self.missions, slot);
             let Some(t) = r.task.take_if(|t| !in_flight(t.run)) else {
                 continue;
             };

@@ -289,6 +289,13 @@ fn the_same_path_gives_the_same_figures_at_any_state_rate() {
             every_s,
         );
         got.push(check_conserved(&w));
+        // the odometer's 22 m and 11 s, whichever states took the quick way
+        let t = w.tallies(MS)["a"];
+        assert!(
+            (t.distance_m - 22.0).abs() < 1e-9 && (t.sim_time_s - 11.0).abs() < 1e-9,
+            "{every_s} s: {t:?}"
+        );
+        assert!((t.energy_j - 2200.0).abs() < 1e-6, "{t:?}");
     }
     for f in &got[1..] {
         assert!(
@@ -338,21 +345,23 @@ fn replaying_the_recorded_tracks_rebuilds_the_world() {
     a.lanes(&mut w, 4.0, 0.005);
     let live = check_conserved(&w);
     let tracks = w.take_tracks();
-    // every second of sim time and at each mode change, not every state
-    assert!(tracks.len() < 40, "{} samples", tracks.len());
+    // every track period of sim time and at each change of mode or target, not every state
+    assert!(tracks.len() < 30, "{} samples", tracks.len());
     let mut w2 = world(&[("a", 100.0)]);
     let run = |id: RunId| (id == RunId(7)).then(|| (MS, RUN.to_vec(), DENS.to_vec()));
     w2.replay(&tracks, &run, &|_| RunFate::InFlight);
     let f = check_conserved(&w2);
-    // all but what the intake passed over after the last sample (at most a second: 2 m of
-    // lane, 0.4 kg); the robot's next live state sweeps that from the last sample on
+    // all but what the intake passed over after the last sample (at most a track period:
+    // 2 m/s × 2 s = 4 m of lane, 0.8 kg); the robot's next live state sweeps that from the last
+    // sample on
+    let period_m = 2.0 * DEFAULT_TRACK_PERIOD_S;
     let behind = live.collected_kg() - f.collected_kg();
     assert!(
-        (-1e-9..=0.4 + 1e-9).contains(&behind),
+        (-1e-9..=period_m * 0.2 + 1e-9).contains(&behind),
         "replayed {f:?} live {live:?}"
     );
     let (t1, t2) = (w.tallies(MS)["a"], w2.tallies(MS)["a"]);
-    assert!(t1.distance_m - t2.distance_m < 2.0 + 1e-9 && t2.distance_m > 0.0);
+    assert!(t1.distance_m - t2.distance_m < period_m + 1e-9 && t2.distance_m > 0.0);
     // the robot goes on where the replay left it: the rest of lane 2
     a.line(
         &mut w2,

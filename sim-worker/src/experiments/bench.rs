@@ -25,8 +25,9 @@ pub struct BenchResult {
 }
 
 /// Times `steps` control steps of one robot flying the Fig. 8 mission over and over.
-pub fn run(steps: u64) -> BenchResult {
-    let setting = fig8_setting();
+pub fn run(steps: u64, law: crate::guidance::Law) -> BenchResult {
+    let mut setting = fig8_setting();
+    setting.guidance.law = law;
     let params = RobotParams::default();
     let fresh = || setting.robot(&params);
     let mut robot = fresh();

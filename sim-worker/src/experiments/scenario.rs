@@ -3,9 +3,9 @@
 use super::trace::{self, Arrival, Sample};
 use crate::ConfigError;
 use crate::control::SpeedControlParams;
-use crate::guidance::{Algorithm, GuidanceParams};
+use crate::guidance::{Algorithm, GuidanceParams, Law};
 use crate::robot::{Robot, RobotParams};
-use crate::vessel::{VesselParams, VesselState};
+use crate::vessel::{Environment, VesselParams, VesselState};
 use serde::{Deserialize, Serialize};
 
 /// Longest simulation a scenario may ask for [s]: one hour is 720 000 samples of output.
@@ -57,6 +57,13 @@ pub struct Scenario {
     pub speed_control: SpeedControlParams,
     /// control period [s] (default 0.005)
     pub control_period_s: Option<f64>,
+    /// what the pursuit steers: "paper" (default: the heading) or "course" (over ground)
+    #[serde(default)]
+    pub guidance: Law,
+    /// the sea state: `{"current": {"speed_mps", "to_deg"}, "wind": {"speed_mps", "from_deg"}}`
+    /// (and optionally the tide and the gusts; default still water, no wind)
+    #[serde(default)]
+    pub environment: Environment,
 }
 
 /// The effective configuration a scenario ran with: every parameter, defaults included.
@@ -72,6 +79,8 @@ pub struct EffectiveConfig {
     pub stop_at_finish: bool,
     /// vessel, controllers, guidance and control period
     pub robot: RobotParams,
+    /// the sea state
+    pub environment: Environment,
 }
 
 /// The output of `simulate --json`.
@@ -131,6 +140,7 @@ impl Scenario {
             l_max_m: self.l_max.unwrap_or(d.l_max_m),
             epsilon_m: self.epsilon.unwrap_or(d.epsilon_m),
             l_d_m: self.l_d.unwrap_or(d.l_d_m),
+            law: self.guidance,
         };
         // name the scenario's own fields, not the internal ones
         guidance.validate("").map_err(rename_guidance_error)?;
@@ -158,6 +168,10 @@ impl Scenario {
             duration_s,
             stop_at_finish: self.stop_at_finish.unwrap_or(true),
             robot,
+            environment: {
+                self.environment.validate("environment")?;
+                self.environment
+            },
         })
     }
 }
@@ -191,6 +205,7 @@ pub fn run(config: EffectiveConfig) -> Output {
         config.robot,
         VesselState::at_rest(config.start.x, config.start.y, config.start.theta),
     );
+    robot.set_environment(config.environment, 0);
     robot.set_path(&config.waypoints);
     let t = trace::run(&mut robot, config.duration_s, config.stop_at_finish);
     Output {

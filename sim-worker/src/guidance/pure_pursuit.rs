@@ -14,8 +14,49 @@ pub enum Algorithm {
     Original,
 }
 
+/// What the pursuit steers: the paper's heading, or the course over ground.
+///
+/// In a cross current the paper's law (the look-ahead angle measured from the heading) settles
+/// off the lane, on the side the water pushes it to: 1.1 m in 0.3 m/s across a 2 m/s lane, and
+/// at 0.4 m/s it passes its waypoint too far off to enter the arrival circle. Measuring the
+/// angle from the course over ground instead (the ground velocity's direction, which a GNSS
+/// receiver gives, as ArduPilot's L1 controller does) makes the boat crab: it holds its ground
+/// track on the line to the look-ahead point, so the lane is held whatever the current, with
+/// nothing to wind up. The robot steers the ground velocity it expects at the commanded speed
+/// (its estimate of the current across its heading added), so that slowing down for a waypoint
+/// or a turn into the current is steered for before the water shows it. Below
+/// [`COURSE_MIN_MPS`] over ground the course is unknown and the heading is used, blended in over
+/// as much again.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Law {
+    /// the paper's: the look-ahead angle from the heading (eqs 16–17)
+    #[default]
+    Paper,
+    /// the look-ahead angle from the course over ground (the fleet's default)
+    Course,
+}
+
+impl Law {
+    /// Whether this is the paper's law.
+    pub fn is_paper(&self) -> bool {
+        *self == Law::Paper
+    }
+
+    /// Name as in JSON.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Law::Paper => "paper",
+            Law::Course => "course",
+        }
+    }
+}
+
+/// Ground speed below which the course over ground is not trusted [m/s] (see [`Law::Course`]).
+pub const COURSE_MIN_MPS: f64 = 0.2;
+
 /// Guidance parameters; `Default` is the paper's §4.3–4.5 setting (v_d = 2 m/s, l_max = 8 m,
-/// l_min = 1.5 m, ε = 0).
+/// l_min = 1.5 m, ε = 0) and its law.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GuidanceParams {
@@ -31,6 +72,10 @@ pub struct GuidanceParams {
     pub epsilon_m: f64,
     /// fixed look-ahead l_d [m] of the original algorithm
     pub l_d_m: f64,
+    /// what the look-ahead angle is measured from (left out of the JSON when it is the
+    /// paper's, so that the paper's experiments print what they printed before it existed)
+    #[serde(skip_serializing_if = "Law::is_paper")]
+    pub law: Law,
 }
 
 impl Default for GuidanceParams {
@@ -42,6 +87,7 @@ impl Default for GuidanceParams {
             l_max_m: 8.0,
             epsilon_m: 0.0,
             l_d_m: 1.5,
+            law: Law::Paper,
         }
     }
 }
@@ -84,7 +130,8 @@ pub struct GuidanceOutput {
     /// false when the look-ahead circle misses the path line and the foot of the
     /// perpendicular is pursued instead
     pub on_path: bool,
-    /// eq 23: W_k lies inside the look-ahead circle
+    /// eq 23: W_k lies inside the look-ahead circle, or the robot has crossed the line through
+    /// W_k perpendicular to the segment (so that no robot sails on past a waypoint it missed)
     pub arrived: bool,
 }
 
@@ -103,6 +150,39 @@ impl PurePursuit {
     /// The parameters.
     pub fn params(&self) -> &GuidanceParams {
         &self.params
+    }
+
+    /// (sin, cos) of the direction the look-ahead angle is measured from: the heading's
+    /// `heading_trig` for [`Law::Paper`]; for [`Law::Course`], that of the ground velocity
+    /// `v_ground` [m/s, world frame] (the robot gives the one it expects), blended with the
+    /// heading's between [`COURSE_MIN_MPS`] and twice that.
+    #[inline]
+    pub fn reference_direction(&self, heading_trig: (f64, f64), v_ground: [f64; 2]) -> (f64, f64) {
+        if self.params.law == Law::Paper {
+            return heading_trig;
+        }
+        let speed2 = v_ground[0] * v_ground[0] + v_ground[1] * v_ground[1];
+        if speed2 <= COURSE_MIN_MPS * COURSE_MIN_MPS {
+            return heading_trig;
+        }
+        let speed = speed2.sqrt();
+        if speed >= 2.0 * COURSE_MIN_MPS {
+            // the common case: the course alone, one division
+            let inv = 1.0 / speed;
+            return (v_ground[1] * inv, v_ground[0] * inv);
+        }
+        let w = (speed - COURSE_MIN_MPS) / COURSE_MIN_MPS;
+        let (hs, hc) = heading_trig;
+        let (s, c) = (
+            w * v_ground[1] / speed + (1.0 - w) * hs,
+            w * v_ground[0] / speed + (1.0 - w) * hc,
+        );
+        let n = (s * s + c * c).sqrt();
+        if n > 1e-9 {
+            (s / n, c / n)
+        } else {
+            heading_trig
+        }
     }
 
     /// The adaptive look-ahead of eqs 18–20 for distances `d_a` to W_{k−1} and `d_b` to W_k [m].
@@ -133,7 +213,9 @@ impl PurePursuit {
         self.step_with_trig(pose, pose.2.sin_cos(), v_x_mps, w_prev, w_k)
     }
 
-    /// [`PurePursuit::step`] with (sin θ, cos θ) supplied by a caller that has them.
+    /// [`PurePursuit::step`] with (sin θ, cos θ) supplied by a caller that has them; for
+    /// [`Law::Course`], those of the direction the angle is measured from
+    /// ([`PurePursuit::reference_direction`]).
     #[inline]
     pub fn step_with_trig(
         &self,
@@ -153,10 +235,13 @@ impl PurePursuit {
         };
         let q_r = conic::circle(x, y, l_d);
         let wk = conic::point(w_k[0], w_k[1]);
-        let arrived = conic::is_inside(&q_r, &wk, l_d);
-
         let seg = [w_k[0] - w_prev[0], w_k[1] - w_prev[1]];
         let seg_len2 = seg[0] * seg[0] + seg[1] * seg[1];
+        // eq 23, or past W_k along the segment (ArduPilot Rover's rule); in still water eq 23
+        // always comes first, so the paper's runs are unchanged
+        let passed = seg_len2 > 0.0 && (x - w_k[0]) * seg[0] + (y - w_k[1]) * seg[1] >= 0.0;
+        let arrived = conic::is_inside(&q_r, &wk, l_d) || passed;
+
         let (lookahead, on_path) = if seg_len2 == 0.0 {
             (w_k, false)
         } else {

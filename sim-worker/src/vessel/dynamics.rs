@@ -3,7 +3,8 @@
 use super::VesselParams;
 use serde::{Deserialize, Serialize};
 
-/// The vessel's state: pose in the world frame and velocities in the body frame.
+/// The vessel's state: pose in the world frame and velocities in the body frame, through the
+/// water (over ground when there is no current; see [`super::environment`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct VesselState {
     /// east [m]
@@ -20,11 +21,13 @@ pub struct VesselState {
     pub omega: f64,
 }
 
-/// Body-frame force and moment produced by the two thrusters (eqs 7–8).
+/// Body-frame force and moment produced by the two thrusters (eqs 7–8), and the wind's.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct BodyForces {
     /// surge force f [N]
     pub surge_n: f64,
+    /// sway force [N] (the thrusters have none: the wind's)
+    pub sway_n: f64,
     /// yaw moment T [N·m]
     pub yaw_nm: f64,
 }
@@ -35,6 +38,7 @@ impl BodyForces {
     pub fn from_thrusts(left_n: f64, right_n: f64, shaft_distance_m: f64) -> Self {
         Self {
             surge_n: right_n + left_n,
+            sway_n: 0.0,
             yaw_nm: 0.5 * (right_n - left_n) * shaft_distance_m,
         }
     }
@@ -190,7 +194,7 @@ pub fn derivative_damped(
         y: s.v_x * sin + s.v_y * cos,
         theta: s.omega,
         v_x: (u.surge_n + p.m22_kg * s.v_y * s.omega - p.d1 * d[0]) / p.m11_kg,
-        v_y: (-p.m11_kg * s.v_x * s.omega - p.d2 * d[1]) / p.m22_kg,
+        v_y: (u.sway_n - p.m11_kg * s.v_x * s.omega - p.d2 * d[1]) / p.m22_kg,
         omega: (u.yaw_nm - (p.m22_kg - p.m11_kg) * s.v_x * s.v_y - p.d3 * d[2]) / p.m33_kg_m2,
     }
 }
@@ -293,6 +297,7 @@ mod tests {
             &s,
             &BodyForces {
                 surge_n: 1000.0,
+                sway_n: 0.0,
                 yaw_nm: 0.0,
             },
         );
@@ -321,6 +326,7 @@ mod tests {
             &s,
             &BodyForces {
                 surge_n: 20_000.0,
+                sway_n: 0.0,
                 yaw_nm: 0.0,
             },
         );

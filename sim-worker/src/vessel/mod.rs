@@ -3,14 +3,17 @@
 //! [`VesselParams`] holds Table 1, [`dynamics::derivative`] the equations of motion (eqs 1–8),
 //! [`thruster`] the dead-zone/saturation thruster (eq 9) and [`integrator`] the RK4 step that
 //! advances the state by one control period with the thrust held constant (zero-order hold).
+//! [`environment`] is the sea state (current and wind, not in the paper) and the wind's force.
 
 pub mod dynamics;
+pub mod environment;
 pub mod integrator;
 pub mod thruster;
 
 use serde::{Deserialize, Serialize};
 
 pub use dynamics::{BodyForces, VesselState};
+pub use environment::{Environment, Windage};
 pub use thruster::ThrusterParams;
 
 /// Hull and hydrodynamic parameters; `Default` is the paper's Table 1.
@@ -50,6 +53,8 @@ pub struct VesselParams {
     pub shaft_distance_m: f64,
     /// the two thrusters (eq 9)
     pub thruster: ThrusterParams,
+    /// the hull above water, for the wind's force (not in the paper)
+    pub windage: Windage,
 }
 
 impl Default for VesselParams {
@@ -69,6 +74,7 @@ impl Default for VesselParams {
             alpha3: 1.58,
             shaft_distance_m: 2.0,
             thruster: ThrusterParams::default(),
+            windage: Windage::default(),
         }
     }
 }
@@ -101,6 +107,7 @@ impl VesselParams {
         finite_positive(prefix, "alpha2", self.alpha2)?;
         finite_positive(prefix, "alpha3", self.alpha3)?;
         finite_positive(prefix, "shaft_distance_m", self.shaft_distance_m)?;
-        self.thruster.validate(&format!("{prefix}.thruster"))
+        self.thruster.validate(&format!("{prefix}.thruster"))?;
+        self.windage.validate(&format!("{prefix}.windage"))
     }
 }

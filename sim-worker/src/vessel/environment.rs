@@ -1,0 +1,374 @@
+//! The sea state the skimmer sails in: a uniform current (optionally tidal) and a wind (optionally
+//! gusty), in the field's conventions, and the wind's force on the hull.
+//!
+//! Conventions (as in oceanography and meteorology, and as the API takes them):
+//! - the **current's direction is where it flows to**, the **wind's is where it comes from**,
+//!   both in degrees clockwise from north; the local frame is x east, y north; SI units.
+//!
+//! How they enter the vessel model (Fossen, *Handbook of Marine Craft Hydrodynamics and Motion
+//! Control*, 2nd ed., §10.3, the relative-velocity form): with a current that is uniform and
+//! irrotational, the paper's equations of motion (eqs 4–6, masses including added mass) hold for
+//! the velocity **relative to the water** ν_r = (u_r, v_r, r), and the kinematics are over ground:
+//! η̇ = R(ψ)·ν_r + V_c. So [`super::VesselState`]'s velocities are through the water, and the
+//! current only moves the whole vessel with the water (added to x, y after each step). A current
+//! that changes in time (the tide) makes the form approximate: the water's acceleration is not
+//! felt by the hull, a 10⁻⁵ m/s² effect for a semi-diurnal tide of 1 m/s.
+//!
+//! The wind acts as a force and a moment from the wind relative to the moving hull, through the
+//! usual drag model (Fossen §10.1, the coefficients' form of Isherwood 1972 reduced to its
+//! leading terms): with the relative air velocity (a_x, a_y) in the body frame, its speed V and
+//! its angle γ = atan2(a_y, a_x),
+//! X = ½ρ_a·c_x·A_F·|a_x|·a_x, Y = ½ρ_a·c_y·A_L·|a_y|·a_y, N = ½ρ_a·c_n·A_L·L·V²·sin 2γ,
+//! with A_F, A_L the frontal and lateral areas above water ([`Windage`]). c_n > 0 turns the bow
+//! into the wind, as a hull whose superstructure is aft does.
+
+use serde::{Deserialize, Serialize};
+
+/// Density of air at 15 °C, sea level [kg/m³].
+pub const AIR_DENSITY_KG_M3: f64 = 1.225;
+
+/// A uniform current, optionally with a tidal oscillation along its axis.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Current {
+    /// mean speed [m/s]
+    pub speed_mps: f64,
+    /// where it flows to, clockwise from north [deg]
+    pub to_deg: f64,
+    /// tidal amplitude along the same axis [m/s] (0: steady); the speed is
+    /// `speed_mps + tidal_amplitude_mps · sin(2π t / tidal_period_s)` and may reverse
+    pub tidal_amplitude_mps: f64,
+    /// tidal period [s] (the semi-diurnal M2 tide: 44 714 s)
+    pub tidal_period_s: f64,
+}
+
+/// A wind, optionally gusty.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Wind {
+    /// mean speed [m/s]
+    pub speed_mps: f64,
+    /// where it comes from, clockwise from north [deg]
+    pub from_deg: f64,
+    /// standard deviation of the gusts about the mean speed [m/s] (0: steady)
+    pub gust_std_mps: f64,
+    /// correlation time of the gusts [s] (a first-order Gauss–Markov process)
+    pub gust_tau_s: f64,
+    /// seed of the gusts (each robot draws its own sequence from it and its index)
+    pub seed: u64,
+}
+
+/// The sea state: a current and a wind. `Default` is still water and no wind, in which every
+/// result is the paper's to the last digit.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Environment {
+    /// the surface current
+    pub current: Current,
+    /// the wind 10 m above the sea
+    pub wind: Wind,
+}
+
+/// (east, north) of a unit vector `deg` clockwise from north.
+#[inline]
+fn compass(deg: f64) -> [f64; 2] {
+    let (s, c) = deg.to_radians().sin_cos();
+    [s, c]
+}
+
+impl Current {
+    /// The current's velocity at sim time `t_s` [m/s, east and north].
+    #[inline]
+    pub fn velocity(&self, t_s: f64) -> [f64; 2] {
+        let mut v = self.speed_mps;
+        if self.tidal_amplitude_mps != 0.0 && self.tidal_period_s > 0.0 {
+            v += self.tidal_amplitude_mps
+                * (std::f64::consts::TAU * t_s / self.tidal_period_s).sin();
+        }
+        let d = compass(self.to_deg);
+        [v * d[0], v * d[1]]
+    }
+
+    /// How far the water moved from sim time `t0_s` to `t1_s` [m, east and north] (exact for
+    /// the tidal sine).
+    pub fn displacement(&self, t0_s: f64, t1_s: f64) -> [f64; 2] {
+        let mut s = self.speed_mps * (t1_s - t0_s);
+        if self.tidal_amplitude_mps != 0.0 && self.tidal_period_s > 0.0 {
+            let w = std::f64::consts::TAU / self.tidal_period_s;
+            s += self.tidal_amplitude_mps / w * ((w * t0_s).cos() - (w * t1_s).cos());
+        }
+        let d = compass(self.to_deg);
+        [s * d[0], s * d[1]]
+    }
+
+    /// Whether there is any current.
+    pub fn is_still(&self) -> bool {
+        self.speed_mps == 0.0 && self.tidal_amplitude_mps == 0.0
+    }
+}
+
+impl Wind {
+    /// The mean wind's velocity (where the air goes) [m/s, east and north].
+    #[inline]
+    pub fn mean_velocity(&self) -> [f64; 2] {
+        let d = compass(self.from_deg);
+        [-self.speed_mps * d[0], -self.speed_mps * d[1]]
+    }
+
+    /// Whether there is any wind.
+    pub fn is_calm(&self) -> bool {
+        self.speed_mps == 0.0 && self.gust_std_mps == 0.0
+    }
+}
+
+impl Environment {
+    /// Checks every field; `prefix` names the object in the error (e.g. `environment`).
+    pub fn validate(&self, prefix: &str) -> Result<(), crate::ConfigError> {
+        use crate::config::{finite, finite_positive_or_zero};
+        let c = format!("{prefix}.current");
+        finite_positive_or_zero(&c, "speed_mps", self.current.speed_mps)?;
+        finite(&c, "to_deg", self.current.to_deg)?;
+        finite_positive_or_zero(&c, "tidal_amplitude_mps", self.current.tidal_amplitude_mps)?;
+        finite_positive_or_zero(&c, "tidal_period_s", self.current.tidal_period_s)?;
+        if self.current.tidal_amplitude_mps > 0.0 && self.current.tidal_period_s <= 0.0 {
+            return Err(crate::ConfigError::invalid(
+                &c,
+                "tidal_period_s",
+                "must be positive when tidal_amplitude_mps is",
+            ));
+        }
+        let w = format!("{prefix}.wind");
+        finite_positive_or_zero(&w, "speed_mps", self.wind.speed_mps)?;
+        finite(&w, "from_deg", self.wind.from_deg)?;
+        finite_positive_or_zero(&w, "gust_std_mps", self.wind.gust_std_mps)?;
+        finite_positive_or_zero(&w, "gust_tau_s", self.wind.gust_tau_s)?;
+        if self.wind.gust_std_mps > 0.0 && self.wind.gust_tau_s <= 0.0 {
+            return Err(crate::ConfigError::invalid(
+                &w,
+                "gust_tau_s",
+                "must be positive when gust_std_mps is",
+            ));
+        }
+        // beyond these a 6 m skimmer does not work (and the drag model is not meant for them)
+        if self.current.speed_mps + self.current.tidal_amplitude_mps > 3.0 {
+            return Err(crate::ConfigError::invalid(
+                &c,
+                "speed_mps",
+                "with the tide must not exceed 3 m/s",
+            ));
+        }
+        if self.wind.speed_mps + 3.0 * self.wind.gust_std_mps > 40.0 {
+            return Err(crate::ConfigError::invalid(
+                &w,
+                "speed_mps",
+                "with 3 gust deviations must not exceed 40 m/s",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The hull's area above water and its drag coefficients; `Default` sizes them for the paper's
+/// 6 m × 2 m skimmer with about 1 m of freeboard and superstructure (not in the paper).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Windage {
+    /// frontal projected area A_F [m²]
+    pub frontal_area_m2: f64,
+    /// lateral projected area A_L [m²]
+    pub lateral_area_m2: f64,
+    /// surge drag coefficient c_x [-]
+    pub c_x: f64,
+    /// sway drag coefficient c_y [-]
+    pub c_y: f64,
+    /// yaw moment coefficient c_n [-] (× A_L × L)
+    pub c_n: f64,
+}
+
+impl Default for Windage {
+    fn default() -> Self {
+        // Isherwood's (1972) range for small craft: c_x 0.5–0.9, c_y 0.7–1.0, c_n ≈ 0.1
+        Self {
+            frontal_area_m2: 2.0,
+            lateral_area_m2: 6.0,
+            c_x: 0.7,
+            c_y: 0.9,
+            c_n: 0.1,
+        }
+    }
+}
+
+impl Windage {
+    /// Checks every field.
+    pub fn validate(&self, prefix: &str) -> Result<(), crate::ConfigError> {
+        use crate::config::{finite, finite_positive_or_zero};
+        finite_positive_or_zero(prefix, "frontal_area_m2", self.frontal_area_m2)?;
+        finite_positive_or_zero(prefix, "lateral_area_m2", self.lateral_area_m2)?;
+        finite_positive_or_zero(prefix, "c_x", self.c_x)?;
+        finite_positive_or_zero(prefix, "c_y", self.c_y)?;
+        finite(prefix, "c_n", self.c_n)
+    }
+
+    /// Body-frame force (surge, sway) [N] and yaw moment [N·m] on a hull of length `length_m`
+    /// from the air moving at `(a_x, a_y)` relative to it, in the body frame [m/s].
+    #[inline]
+    pub fn force(&self, length_m: f64, a_x: f64, a_y: f64) -> (f64, f64, f64) {
+        let q = 0.5 * AIR_DENSITY_KG_M3;
+        let v2 = a_x * a_x + a_y * a_y;
+        // sin 2γ = 2·sin γ·cos γ = 2·a_x·a_y / V²
+        let sin2g = if v2 > 0.0 { 2.0 * a_x * a_y / v2 } else { 0.0 };
+        (
+            q * self.c_x * self.frontal_area_m2 * a_x.abs() * a_x,
+            q * self.c_y * self.lateral_area_m2 * a_y.abs() * a_y,
+            q * self.c_n * self.lateral_area_m2 * length_m * v2 * sin2g,
+        )
+    }
+}
+
+/// The gusts a robot feels: a first-order Gauss–Markov process on the wind speed, drawn from
+/// its own seeded generator (splitmix64 and Box–Muller: no allocation, the same sequence on
+/// every machine).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gusts {
+    state: u64,
+    /// current deviation from the mean speed [m/s]
+    pub deviation_mps: f64,
+}
+
+impl Gusts {
+    /// Gusts for the robot with index `robot` under wind `w`.
+    pub fn new(w: &Wind, robot: u64) -> Gusts {
+        Gusts {
+            state: w.seed ^ robot.wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            deviation_mps: 0.0,
+        }
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// A standard normal draw.
+    fn normal(&mut self) -> f64 {
+        let u1 = ((self.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+        let u2 = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+
+    /// Advances `dt_s` and returns the wind's velocity now [m/s, east and north].
+    #[inline]
+    pub fn step(&mut self, w: &Wind, dt_s: f64) -> [f64; 2] {
+        if w.gust_std_mps > 0.0 {
+            let a = (-dt_s / w.gust_tau_s).exp();
+            self.deviation_mps =
+                a * self.deviation_mps + w.gust_std_mps * (1.0 - a * a).sqrt() * self.normal();
+        }
+        let speed = (w.speed_mps + self.deviation_mps).max(0.0);
+        let d = compass(w.from_deg);
+        [-speed * d[0], -speed * d[1]]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn directions_follow_the_field_s_conventions() {
+        // a current to the east flows +x; a wind from the north blows −y
+        let c = Current {
+            speed_mps: 0.5,
+            to_deg: 90.0,
+            ..Current::default()
+        };
+        let v = c.velocity(0.0);
+        assert!((v[0] - 0.5).abs() < 1e-12 && v[1].abs() < 1e-12, "{v:?}");
+        let w = Wind {
+            speed_mps: 6.0,
+            from_deg: 0.0,
+            ..Wind::default()
+        };
+        let v = w.mean_velocity();
+        assert!(v[0].abs() < 1e-12 && (v[1] + 6.0).abs() < 1e-12, "{v:?}");
+    }
+
+    #[test]
+    fn the_tide_s_displacement_is_the_integral_of_its_velocity() {
+        let c = Current {
+            speed_mps: 0.2,
+            to_deg: 30.0,
+            tidal_amplitude_mps: 0.5,
+            tidal_period_s: 600.0,
+        };
+        let (t0, t1, n) = (40.0, 1000.0, 200_000);
+        let dt = (t1 - t0) / n as f64;
+        let mut s = [0.0, 0.0];
+        for i in 0..n {
+            let v = c.velocity(t0 + (i as f64 + 0.5) * dt);
+            s[0] += v[0] * dt;
+            s[1] += v[1] * dt;
+        }
+        let d = c.displacement(t0, t1);
+        assert!(
+            (d[0] - s[0]).abs() < 1e-6 && (d[1] - s[1]).abs() < 1e-6,
+            "{d:?} {s:?}"
+        );
+    }
+
+    #[test]
+    fn wind_on_the_beam_pushes_sideways_and_ahead_of_the_beam_turns_the_bow_into_it() {
+        let h = Windage::default();
+        // air moving to port (+y body): wind from starboard
+        let (x, y, n) = h.force(6.0, 0.0, 10.0);
+        assert!(x.abs() < 1e-12 && n.abs() < 1e-9);
+        assert!((y - 0.5 * AIR_DENSITY_KG_M3 * 0.9 * 6.0 * 100.0).abs() < 1e-9);
+        // from starboard ahead (air going aft and to port): the bow turns to starboard (ω < 0)
+        let (x, _, n) = h.force(6.0, -7.0, 7.0);
+        assert!(x < 0.0 && n < 0.0, "{x} {n}");
+    }
+
+    #[test]
+    fn gusts_have_the_asked_spread_and_repeat_with_their_seed() {
+        let w = Wind {
+            speed_mps: 6.0,
+            from_deg: 200.0,
+            gust_std_mps: 1.5,
+            gust_tau_s: 4.0,
+            seed: 7,
+        };
+        let run = || {
+            let mut g = Gusts::new(&w, 3);
+            let (mut s, mut s2, n) = (0.0, 0.0, 400_000);
+            for _ in 0..n {
+                g.step(&w, 0.05);
+                s += g.deviation_mps;
+                s2 += g.deviation_mps * g.deviation_mps;
+            }
+            let mean = s / n as f64;
+            ((s2 / n as f64 - mean * mean).sqrt(), mean)
+        };
+        let (std, mean) = run();
+        assert!(
+            (std - 1.5).abs() < 0.1 && mean.abs() < 0.15,
+            "σ {std} mean {mean}"
+        );
+        assert_eq!(run(), (std, mean));
+    }
+
+    #[test]
+    fn out_of_range_values_are_refused_with_the_field_named() {
+        let mut e = Environment::default();
+        e.current.speed_mps = -0.1;
+        let err = e.validate("environment").unwrap_err().to_string();
+        assert!(err.starts_with("environment.current.speed_mps"), "{err}");
+        let mut e = Environment::default();
+        e.wind.gust_std_mps = 1.0;
+        let err = e.validate("environment").unwrap_err().to_string();
+        assert!(err.contains("gust_tau_s"), "{err}");
+        assert!(Environment::default().validate("environment").is_ok());
+    }
+}
