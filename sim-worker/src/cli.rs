@@ -143,7 +143,7 @@ impl SeaArgs {
 pub fn parse_speed_at(s: &str) -> std::result::Result<(f64, f64), String> {
     let (a, b) = s
         .split_once('@')
-        .ok_or_else(|| format!("{s:?}: want SPEED@DEGREES, e.g. 0.3@60"))?;
+        .ok_or_else(|| format!("{s:?}: want two numbers as A@B, e.g. 0.3@60"))?;
     let num = |t: &str| {
         t.trim()
             .parse::<f64>()

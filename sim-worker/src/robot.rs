@@ -115,6 +115,8 @@ pub struct Robot {
     mode: Mode,
     t_s: f64,
     env: Environment,
+    /// the unit vector the current flows along (kept: one `sin_cos` per sea state)
+    current_to: [f64; 2],
     gusts: Gusts,
     /// the current as the robot estimates it from its own motion: ground velocity (GNSS) less
     /// velocity through the water (a speed log), low-passed [m/s, east and north]
@@ -136,7 +138,8 @@ impl Robot {
             mode: Mode::Idle,
             t_s: 0.0,
             env: Environment::default(),
-            gusts: Gusts::new(&Default::default(), 0),
+            current_to: [0.0; 2],
+            gusts: Gusts::new(&Default::default(), 0, params.control_period_s),
             current_estimate: [0.0; 2],
             last_v_ref_mps: 0.0,
         }
@@ -146,18 +149,9 @@ impl Robot {
     /// the next step on. `env` must have passed [`Environment::validate`].
     pub fn set_environment(&mut self, env: Environment, index: u64) {
         // the gusts start again from their seed: the same sea state gives the same run
-        self.gusts = Gusts::new(&env.wind, index);
+        self.gusts = Gusts::new(&env.wind, index, self.params.control_period_s);
+        self.current_to = env.current.direction();
         self.env = env;
-    }
-
-    /// The sea state.
-    pub fn environment(&self) -> &Environment {
-        &self.env
-    }
-
-    /// The robot's estimate of the current [m/s, east and north].
-    pub fn current_estimate(&self) -> [f64; 2] {
-        self.current_estimate
     }
 
     /// Follow `waypoints` from the current position (which becomes W_0). An empty list idles.
@@ -200,24 +194,23 @@ impl Robot {
         let (v_c, v_c_mid) = if still {
             ([0.0; 2], [0.0; 2])
         } else {
-            let c = &self.env.current;
-            (c.velocity(self.t_s), c.velocity(self.t_s + 0.5 * dt))
+            let (c, d) = (&self.env.current, self.current_to);
+            let (now, mid) = (c.speed(self.t_s), c.speed(self.t_s + 0.5 * dt));
+            ([now * d[0], now * d[1]], [mid * d[0], mid * d[1]])
         };
-        // over ground: what GNSS measures, and what the speed loop and the guidance use
-        let v_ground = [
-            s.v_x * cos - s.v_y * sin + v_c[0],
-            s.v_x * sin + s.v_y * cos + v_c[1],
-        ];
+        // through the water (a speed log) and over ground (GNSS; what the speed loop and the
+        // guidance use)
+        let through = [s.v_x * cos - s.v_y * sin, s.v_x * sin + s.v_y * cos];
+        let v_ground = [through[0] + v_c[0], through[1] + v_c[1]];
         let surge_og = if still {
             s.v_x
         } else {
             s.v_x + cos * v_c[0] + sin * v_c[1]
         };
-        // ground velocity (GNSS) less velocity through the water (a speed log); in still water
-        // that is exactly zero, and so is the estimate, without the arithmetic
+        // the estimate: ground velocity less velocity through the water; in still water that
+        // is exactly zero, and so is the estimate, without the arithmetic
         if !still || self.current_estimate != [0.0; 2] {
             let k = dt / CURRENT_ESTIMATE_TAU_S;
-            let through = [s.v_x * cos - s.v_y * sin, s.v_x * sin + s.v_y * cos];
             for ((e, g), w) in self.current_estimate.iter_mut().zip(v_ground).zip(through) {
                 *e += k * (g - w - *e);
             }
@@ -265,7 +258,7 @@ impl Robot {
             BodyForces::from_thrusts(th.thrust_n(u_l), th.thrust_n(u_r), vessel.shaft_distance_m);
         if !self.env.wind.is_calm() {
             // the wind relative to the moving hull, held over the step as the thrust is
-            let w = self.gusts.step(&self.env.wind, dt);
+            let w = self.gusts.step();
             let a = [w[0] - v_ground[0], w[1] - v_ground[1]];
             let (a_x, a_y) = (cos * a[0] + sin * a[1], -sin * a[0] + cos * a[1]);
             let (x, y, n) = vessel.windage.force(vessel.length_m, a_x, a_y);

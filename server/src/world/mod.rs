@@ -41,9 +41,9 @@ use crate::plan::geometry::nearest_on_segment;
 use crate::store::TrackRow;
 
 /// Default sim time between two track samples of a robot [s] (4 m at 2 m/s; a sample is also
-/// taken at every change of mode and of target waypoint, so the turns are in the track). Each
-/// row costs the store about 2 µs of a core, most of it in the kernel: a headless fleet of 50
-/// records tens of thousands a second.
+/// taken at every change of mode and of target waypoint, so the turns are in the track). A
+/// headless fleet of 50 at 370× records about 9 000 a second (BENCHMARKS.md, "The world in the
+/// loop").
 pub const DEFAULT_TRACK_PERIOD_S: f64 = 2.0;
 
 /// Squared distance [m²] (no square root on the per-state path).
@@ -89,6 +89,16 @@ pub struct MissionWorld {
     pub runs: BTreeMap<RunId, f64>,
 }
 
+impl MissionWorld {
+    /// Robot slot `slot`'s tally, made when it is its first.
+    fn tally_mut(&mut self, slot: usize) -> &mut Tally {
+        if self.tally.len() <= slot {
+            self.tally.resize(slot + 1, None);
+        }
+        self.tally[slot].get_or_insert_with(Tally::default)
+    }
+}
+
 /// What one robot did for one mission, measured from its state stream.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct Tally {
@@ -115,6 +125,15 @@ pub struct Figures {
     pub unloaded_kg: f64,
     /// fraction of the trash cells an intake passed over
     pub swept_area_fraction: f64,
+}
+
+impl Tally {
+    /// Adds `other`'s distance, time and work (not its trash).
+    fn add_motion(&mut self, other: &Tally) {
+        self.distance_m += other.distance_m;
+        self.energy_j += other.energy_j;
+        self.sim_time_s += other.sim_time_s;
+    }
 }
 
 impl Figures {
@@ -347,13 +366,7 @@ impl RobotWorld {
         else {
             return;
         };
-        if m.tally.len() <= slot {
-            m.tally.resize(slot + 1, None);
-        }
-        let tally = m.tally[slot].get_or_insert_with(Tally::default);
-        tally.distance_m += p.distance_m;
-        tally.energy_j += p.energy_j;
-        tally.sim_time_s += p.sim_time_s;
+        m.tally_mut(slot).add_motion(&p);
     }
 
     /// Empties the hopper at the mothership.
@@ -378,12 +391,7 @@ fn credit(
         return;
     }
     m.remaining_kg -= kg;
-    if m.tally.len() <= slot {
-        m.tally.resize(slot + 1, None);
-    }
-    m.tally[slot]
-        .get_or_insert_with(Tally::default)
-        .collected_kg += kg;
+    m.tally_mut(slot).collected_kg += kg;
     *m.runs.entry(run).or_default() += kg;
     match hopper.iter_mut().find(|h| h.0 == mission) {
         Some(h) => h.1 += kg,
@@ -463,9 +471,7 @@ impl World {
                 let r = self.robots.get(i)?;
                 let mut t = (*t)?;
                 if r.task.as_ref().is_some_and(|t| t.mission == id) {
-                    t.distance_m += r.pending.distance_m;
-                    t.energy_j += r.pending.energy_j;
-                    t.sim_time_s += r.pending.sim_time_s;
+                    t.add_motion(&r.pending);
                 }
                 Some((r.id.clone(), t))
             })
@@ -585,10 +591,7 @@ impl World {
             && t.started
             && let Some(m) = self.missions.get_mut(&t.mission)
         {
-            if m.tally.len() <= slot {
-                m.tally.resize(slot + 1, None);
-            }
-            let tally = m.tally[slot].get_or_insert_with(Tally::default);
+            let tally = m.tally_mut(slot);
             if let Some(prev) = prev
                 && (prev.run == t.run.0 || obs.run == t.run.0)
             {
@@ -763,9 +766,9 @@ impl World {
     /// Each robot ends where its last sample left it, and then:
     /// - on a run in flight, it stays on it: its next live state is swept from there (along the
     ///   run's path if it passed waypoints meanwhile);
-    /// - on a finished run, it flew the rest to the end and unloaded (the last samples can be
-    ///   lost in a crash after the run's end was stored: the run's end is a robot's event, which
-    ///   may overtake the states before it);
+    /// - on a finished run, it flew the rest to the end and unloaded (its last samples can be
+    ///   missing: the run's end is a robot's event, applied and stored at once, while the
+    ///   states before it may still be on their way to the world and the store);
     /// - on any other run, it left it.
     pub fn replay(
         &mut self,

@@ -77,15 +77,26 @@ fn compass(deg: f64) -> [f64; 2] {
 }
 
 impl Current {
-    /// The current's velocity at sim time `t_s` [m/s, east and north].
+    /// Its speed at sim time `t_s` along [`Current::direction`] (negative while the tide
+    /// reverses it) [m/s].
     #[inline]
-    pub fn velocity(&self, t_s: f64) -> [f64; 2] {
+    pub fn speed(&self, t_s: f64) -> f64 {
         let mut v = self.speed_mps;
         if self.tidal_amplitude_mps != 0.0 && self.tidal_period_s > 0.0 {
             v += self.tidal_amplitude_mps
                 * (std::f64::consts::TAU * t_s / self.tidal_period_s).sin();
         }
-        let d = compass(self.to_deg);
+        v
+    }
+
+    /// The unit vector it flows along [east, north] (a robot keeps it: one `sin_cos`).
+    pub fn direction(&self) -> [f64; 2] {
+        compass(self.to_deg)
+    }
+
+    /// The current's velocity at sim time `t_s` [m/s, east and north].
+    pub fn velocity(&self, t_s: f64) -> [f64; 2] {
+        let (v, d) = (self.speed(t_s), self.direction());
         [v * d[0], v * d[1]]
     }
 
@@ -108,11 +119,16 @@ impl Current {
 }
 
 impl Wind {
-    /// The mean wind's velocity (where the air goes) [m/s, east and north].
-    #[inline]
-    pub fn mean_velocity(&self) -> [f64; 2] {
+    /// The unit vector the air moves along (from `from_deg`, so the other way) [east, north].
+    pub fn direction(&self) -> [f64; 2] {
         let d = compass(self.from_deg);
-        [-self.speed_mps * d[0], -self.speed_mps * d[1]]
+        [-d[0], -d[1]]
+    }
+
+    /// The mean wind's velocity (where the air goes) [m/s, east and north].
+    pub fn mean_velocity(&self) -> [f64; 2] {
+        let d = self.direction();
+        [self.speed_mps * d[0], self.speed_mps * d[1]]
     }
 
     /// Whether there is any wind.
@@ -130,25 +146,21 @@ impl Environment {
         finite(&c, "to_deg", self.current.to_deg)?;
         finite_positive_or_zero(&c, "tidal_amplitude_mps", self.current.tidal_amplitude_mps)?;
         finite_positive_or_zero(&c, "tidal_period_s", self.current.tidal_period_s)?;
-        if self.current.tidal_amplitude_mps > 0.0 && self.current.tidal_period_s <= 0.0 {
-            return Err(crate::ConfigError::invalid(
-                &c,
-                "tidal_period_s",
-                "must be positive when tidal_amplitude_mps is",
-            ));
-        }
+        needed_by(
+            &c,
+            ("tidal_period_s", self.current.tidal_period_s),
+            ("tidal_amplitude_mps", self.current.tidal_amplitude_mps),
+        )?;
         let w = format!("{prefix}.wind");
         finite_positive_or_zero(&w, "speed_mps", self.wind.speed_mps)?;
         finite(&w, "from_deg", self.wind.from_deg)?;
         finite_positive_or_zero(&w, "gust_std_mps", self.wind.gust_std_mps)?;
         finite_positive_or_zero(&w, "gust_tau_s", self.wind.gust_tau_s)?;
-        if self.wind.gust_std_mps > 0.0 && self.wind.gust_tau_s <= 0.0 {
-            return Err(crate::ConfigError::invalid(
-                &w,
-                "gust_tau_s",
-                "must be positive when gust_std_mps is",
-            ));
-        }
+        needed_by(
+            &w,
+            ("gust_tau_s", self.wind.gust_tau_s),
+            ("gust_std_mps", self.wind.gust_std_mps),
+        )?;
         // beyond these a 6 m skimmer does not work (and the drag model is not meant for them)
         if self.current.speed_mps + self.current.tidal_amplitude_mps > 3.0 {
             return Err(crate::ConfigError::invalid(
@@ -166,6 +178,22 @@ impl Environment {
         }
         Ok(())
     }
+}
+
+/// `field` (a period or a time constant) must be positive when `by` (what it shapes) is.
+fn needed_by(
+    prefix: &str,
+    (field, v): (&str, f64),
+    (by, b): (&str, f64),
+) -> Result<(), crate::ConfigError> {
+    if b > 0.0 && v <= 0.0 {
+        return Err(crate::ConfigError::invalid(
+            prefix,
+            field,
+            format!("must be positive when {by} is"),
+        ));
+    }
+    Ok(())
 }
 
 /// The hull's area above water and its drag coefficients; `Default` sizes them for the paper's
@@ -233,14 +261,30 @@ pub struct Gusts {
     state: u64,
     /// current deviation from the mean speed [m/s]
     pub deviation_mps: f64,
+    /// the mean speed [m/s] and the unit vector the air moves along
+    mean_mps: f64,
+    to: [f64; 2],
+    /// e^(−dt/τ) and σ·√(1 − e^(−2dt/τ)) of the step (0 without gusts)
+    decay: f64,
+    kick_mps: f64,
 }
 
 impl Gusts {
-    /// Gusts for the robot with index `robot` under wind `w`.
-    pub fn new(w: &Wind, robot: u64) -> Gusts {
+    /// Gusts for the robot with index `robot` under wind `w`, stepped every `dt_s`.
+    pub fn new(w: &Wind, robot: u64, dt_s: f64) -> Gusts {
+        let (decay, kick_mps) = if w.gust_std_mps > 0.0 {
+            let a = (-dt_s / w.gust_tau_s).exp();
+            (a, w.gust_std_mps * (1.0 - a * a).sqrt())
+        } else {
+            (0.0, 0.0)
+        };
         Gusts {
             state: w.seed ^ robot.wrapping_mul(0x9E37_79B9_7F4A_7C15),
             deviation_mps: 0.0,
+            mean_mps: w.speed_mps,
+            to: w.direction(),
+            decay,
+            kick_mps,
         }
     }
 
@@ -259,17 +303,14 @@ impl Gusts {
         (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     }
 
-    /// Advances `dt_s` and returns the wind's velocity now [m/s, east and north].
+    /// Advances one step and returns the wind's velocity now [m/s, east and north].
     #[inline]
-    pub fn step(&mut self, w: &Wind, dt_s: f64) -> [f64; 2] {
-        if w.gust_std_mps > 0.0 {
-            let a = (-dt_s / w.gust_tau_s).exp();
-            self.deviation_mps =
-                a * self.deviation_mps + w.gust_std_mps * (1.0 - a * a).sqrt() * self.normal();
+    pub fn step(&mut self) -> [f64; 2] {
+        if self.kick_mps > 0.0 {
+            self.deviation_mps = self.decay * self.deviation_mps + self.kick_mps * self.normal();
         }
-        let speed = (w.speed_mps + self.deviation_mps).max(0.0);
-        let d = compass(w.from_deg);
-        [-speed * d[0], -speed * d[1]]
+        let speed = (self.mean_mps + self.deviation_mps).max(0.0);
+        [speed * self.to[0], speed * self.to[1]]
     }
 }
 
@@ -341,10 +382,10 @@ mod tests {
             seed: 7,
         };
         let run = || {
-            let mut g = Gusts::new(&w, 3);
+            let mut g = Gusts::new(&w, 3, 0.05);
             let (mut s, mut s2, n) = (0.0, 0.0, 400_000);
             for _ in 0..n {
-                g.step(&w, 0.05);
+                g.step();
                 s += g.deviation_mps;
                 s2 += g.deviation_mps * g.deviation_mps;
             }
