@@ -45,4 +45,5 @@ done
 echo "mothership at $url"
 timeout 300 node web/test/e2e.mjs "$url" "$token" "$out" 240
 timeout 120 node web/test/panels.mjs "$url" "$token" "$out"
+timeout 120 node web/test/sea.mjs "$url" "$token" "$out"
 timeout 60 node web/test/banner.mjs "$url" "$out/ws-banner.png" 4

@@ -2,7 +2,7 @@
 # Fuzzes the mothership's API from its own OpenAPI document with schemathesis (PyPI), against a
 # real mothership (2 robots, time scale 0) on 127.0.0.1 with a fresh database and iceoryx2
 # instance. Needs the debug binaries (cargo build --workspace --bins). Creates .venv/ when missing.
-# scripts/schemathesis.toml holds the two rejections of schema-valid requests that no schema can
+# scripts/schemathesis.toml holds the three rejections of schema-valid requests that no schema can
 # state (it says why); everything else runs with schemathesis' defaults.
 #   scripts/fuzz-api.sh [MAX_EXAMPLES_PER_OPERATION]   (default 100; the seed is fixed: 6)
 set -euo pipefail

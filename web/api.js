@@ -56,7 +56,13 @@ export async function get(path) {
 
 // A write: asks the token when none is stored, and again on 401. With {auth: false} (an open
 // route such as /plan) no token is asked for, but a stored one is sent, and a 401 still asks.
-export async function post(path, body, { auth = true } = {}) {
+export function post(path, body, opts) {
+  return write('POST', path, body, opts);
+}
+export function put(path, body, opts) {
+  return write('PUT', path, body, opts);
+}
+async function write(method, path, body, { auth = true } = {}) {
   let reason = null;
   let needToken = auth;
   for (;;) {
@@ -67,7 +73,7 @@ export async function post(path, body, { auth = true } = {}) {
       sessionStorage.setItem(TOKEN_KEY, token);
     }
     const res = await fetch(path, {
-      method: 'POST',
+      method,
       headers: { 'content-type': 'application/json', accept: 'application/json', ...(token ? { authorization: `Bearer ${token}` } : {}) },
       body: body === undefined ? undefined : JSON.stringify(body),
     });

@@ -2,14 +2,15 @@
 // hooks. The state is in state.js; the panels, drafting and replay in modules of their own.
 import { get, connectTelemetry } from './api.js';
 import { MapView } from './map.js';
-import { state, selectRobot, recordFrame, frameStats, resetFrameStats, missionIdOf } from './state.js';
+import { state, selectRobot, recordFrame, frameStats, resetFrameStats, missionIdOf, driftNow } from './state.js';
 import { $ } from './ui.js';
 import { initRobotsPanel } from './robots.js';
-import { initMissions, progressOf } from './missions.js';
+import { initMissions, initSea, progressOf } from './missions.js';
 import { initDrafting } from './drafting.js';
 import { initReplay } from './replay.js';
 import { initTelemetry } from './telemetry.js';
 import { buildScene, fitAll } from './scene.js';
+import { drifts } from './map.js';
 
 const canvas = $('map');
 const view = new MapView(canvas, {
@@ -19,6 +20,7 @@ const view = new MapView(canvas, {
 });
 const robotsPanel = initRobotsPanel();
 const missions = initMissions({ view });
+const sea = initSea();
 const drafting = initDrafting({ view, missions });
 const replay = initReplay();
 const telemetry = initTelemetry({ onFirstRobots: () => fitAll(view), onMissionEvent: missions.refreshSoon });
@@ -37,6 +39,7 @@ function startLoop() {
     if (now - lastPanel > 250) {
       lastPanel = now;
       robotsPanel.update();
+      sea.updateEstimate();
       telemetry.updateBanner();
     }
     replay.updateUi(now);
@@ -72,6 +75,31 @@ window.skimmerDebug = {
     const g = state.trashGrid;
     return g ? { missionId: g.missionId, nx: g.cols, ny: g.rows } : null;
   },
+  // the sea state as last read from GET /environment (null: none)
+  environment: () => state.environment,
+  // the offset mission `id` is drawn with now ([dx, dy] m; null: no drift_m)
+  drift(id) {
+    const d = driftNow(String(id), performance.now());
+    return d ? [d[0], d[1]] : null;
+  },
+  // mission `id`'s planned runs as the map draws them: [{robot_id, run, points: [[pageX, pageY]]}]
+  // (every waypoint moved by the drift but each run's first and last)
+  planOnPage(id) {
+    const d = state.missionDetails.get(String(id));
+    const [dx, dy] = driftNow(String(id), performance.now()) || [0, 0];
+    const rect = canvas.getBoundingClientRect();
+    const out = [];
+    for (const rp of d?.plan?.robots || [])
+      (rp.runs || []).forEach((run, k) => {
+        const w = run.waypoints || [];
+        const points = w.map(([x, y], i) => {
+          const [sx, sy] = drifts(i, w.length) ? view.toScreen(x + dx, y + dy) : view.toScreen(x, y);
+          return [rect.left + sx, rect.top + sy];
+        });
+        out.push({ robot_id: rp.robot_id, run: k, lanes: run.lanes || [], points });
+      });
+    return out;
+  },
   frameStats,
   resetFrameStats,
   ws: () => ({ ...state.ws }),
@@ -92,14 +120,17 @@ window.skimmerDebug = {
 // ------------------------------------------------------------------ start
 async function start() {
   try {
-    // [{id, spec, health, state: RobotTelemetry | null, assignment}]
+    // [{id, spec, health, state: RobotTelemetry | null, assignment}] (current_estimate in the state
+    // or beside it)
     const list = await get('/api/v1/robots');
-    telemetry.onState({ robots: (Array.isArray(list) ? list : []).map((i) => i.state ?? (i.x !== undefined ? i : null)).filter(Boolean) });
+    const stateOf = (i) => (i.state ? (i.current_estimate && !i.state.current_estimate ? { ...i.state, current_estimate: i.current_estimate } : i.state) : i.x !== undefined ? i : null);
+    telemetry.onState({ robots: (Array.isArray(list) ? list : []).map(stateOf).filter(Boolean) });
   } catch (e) {
     console.warn('robots', e);
   }
   connectTelemetry(telemetry, { hz: 20 });
   missions.refresh();
+  sea.refresh();
   drafting.changed();
   startLoop();
 }

@@ -37,9 +37,15 @@ export function robotColor(i) {
   return `hsl(${(i * 137.508) % 360} 75% 62%)`;
 }
 
+// Whether waypoint i of a run of n drifts with its mission's trash: all but the first and the last,
+// which are the mothership (home) and stay where they are.
+export const drifts = (i, n) => i > 0 && i < n - 1;
+
 // The bounding box [x0, y0, x1, y1] of regions' outlines, a plan's waypoints, the point `ms` and
-// `points` ([[x, y]]), or null when there is nothing.
-export function bboxOf({ regions = [], plan = null, ms = null, points = [] }) {
+// `points` ([[x, y]]), or null when there is nothing. `drift` ([dx, dy] or null) moves the regions
+// and the plan's waypoints (but its runs' first and last) as the map draws them.
+export function bboxOf({ regions = [], plan = null, ms = null, points = [], drift = null }) {
+  const dx = drift?.[0] || 0, dy = drift?.[1] || 0;
   let x0 = Infinity, y0 = Infinity, x1 = -Infinity, y1 = -Infinity;
   const add = (x, y) => {
     if (!Number.isFinite(x) || !Number.isFinite(y)) return;
@@ -48,8 +54,9 @@ export function bboxOf({ regions = [], plan = null, ms = null, points = [] }) {
     x1 = Math.max(x1, x);
     y1 = Math.max(y1, y);
   };
-  for (const r of regions) for (const [x, y] of r.polygon) add(x, y);
-  for (const rp of plan?.robots || []) for (const run of rp.runs || []) for (const [x, y] of run.waypoints) add(x, y);
+  for (const r of regions) for (const [x, y] of r.polygon) add(x + dx, y + dy);
+  for (const rp of plan?.robots || [])
+    for (const run of rp.runs || []) run.waypoints.forEach(([x, y], i, w) => (drifts(i, w.length) ? add(x + dx, y + dy) : add(x, y)));
   if (ms) add(ms[0], ms[1]);
   for (const [x, y] of points) add(x, y);
   return x0 <= x1 ? [x0, y0, x1, y1] : null;
@@ -262,29 +269,37 @@ export class MapView {
       ctx.closePath();
     };
 
-    // trash: remaining per cell when a mission is selected, else region density
+    // trash: remaining per cell when a mission is selected, else region density; both moved by
+    // their mission's drift with a canvas translation (the raster's image is not rebuilt)
     const maxD = Math.max(1e-6, scene.maxDensity || 0.05);
     if (scene.trashGrid) {
       const g = scene.trashGrid;
       const img = this._trashImage(g, maxD);
       ctx.imageSmoothingEnabled = false;
+      ctx.translate((scene.trashDx || 0) * s, -(scene.trashDy || 0) * s);
       ctx.drawImage(img, wx(g.origin[0]), wy(g.origin[1] + g.rows * g.cell_m), g.cols * g.cell_m * s, g.rows * g.cell_m * s);
+      ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
     }
-    for (const r of scene.regions || []) {
-      ctx.beginPath();
-      ring(r.polygon);
-      for (const h of r.holes || []) ring(h);
-      if (!scene.trashGrid) {
-        const a = 0.15 + 0.6 * Math.min(1, r.density_kg_per_m2 / maxD);
-        ctx.fillStyle = `rgba(214,140,60,${a.toFixed(3)})`;
-        ctx.fill('evenodd');
+    for (const set of scene.regionSets || []) {
+      if (!set.regions.length) continue;
+      ctx.translate((set.dx || 0) * s, -(set.dy || 0) * s);
+      for (const r of set.regions) {
+        ctx.beginPath();
+        ring(r.polygon);
+        for (const h of r.holes || []) ring(h);
+        if (!scene.trashGrid) {
+          const a = 0.15 + 0.6 * Math.min(1, r.density_kg_per_m2 / maxD);
+          ctx.fillStyle = `rgba(214,140,60,${a.toFixed(3)})`;
+          ctx.fill('evenodd');
+        }
+        ctx.strokeStyle = 'rgba(240,180,100,0.9)';
+        ctx.lineWidth = 1;
+        ctx.stroke();
       }
-      ctx.strokeStyle = 'rgba(240,180,100,0.9)';
-      ctx.lineWidth = 1;
-      ctx.stroke();
+      ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
     }
 
-    // plans: lanes thick, transits/turns thin and dashed
+    // plans: lanes thick, transits/turns thin and dashed; all but each run's ends moved by the drift
     for (const p of scene.plans || []) this._plan(ctx, p, wx, wy);
 
     // mothership
@@ -351,7 +366,7 @@ export class MapView {
     }
     for (const r of robots) {
       if (!r.target) continue;
-      const X = wx(r.target[0]), Y = wy(r.target[1]);
+      const X = wx(r.target[0] + (r.tdx || 0)), Y = wy(r.target[1] + (r.tdy || 0));
       const sel = r.robot_id === scene.selected;
       ctx.strokeStyle = r.color;
       ctx.lineWidth = sel ? 2 : 1.2;
@@ -427,13 +442,17 @@ export class MapView {
     this._scaleBar(ctx);
   }
 
+  // p: {plan, colorOf, draft, dx, dy}: (dx, dy) is the mission's drift, which moves every waypoint
+  // but each run's first and last (home)
   _plan(ctx, p, wx, wy) {
     const alpha = p.draft ? 0.95 : 0.6;
+    const dx = p.dx || 0, dy = p.dy || 0;
     for (const rp of p.plan.robots || []) {
       const color = p.colorOf(rp.robot_id);
       for (const run of rp.runs || []) {
         const w = run.waypoints || [];
-        if (w.length < 2) continue;
+        const n = w.length;
+        if (n < 2) continue;
         const lanes = new Set(run.lanes || []);
         // thin path (transits and turns)
         ctx.globalAlpha = alpha * 0.55;
@@ -441,10 +460,11 @@ export class MapView {
         ctx.lineWidth = 1;
         ctx.setLineDash([4, 4]);
         ctx.beginPath();
-        for (let i = 0; i + 1 < w.length; i++) {
+        for (let i = 0; i + 1 < n; i++) {
           if (lanes.has(i)) continue;
-          ctx.moveTo(wx(w[i][0]), wy(w[i][1]));
-          ctx.lineTo(wx(w[i + 1][0]), wy(w[i + 1][1]));
+          const a = drifts(i, n) ? 1 : 0, b = drifts(i + 1, n) ? 1 : 0;
+          ctx.moveTo(wx(w[i][0] + a * dx), wy(w[i][1] + a * dy));
+          ctx.lineTo(wx(w[i + 1][0] + b * dx), wy(w[i + 1][1] + b * dy));
         }
         ctx.stroke();
         ctx.setLineDash([]);
@@ -453,9 +473,10 @@ export class MapView {
         ctx.lineWidth = Math.max(1.5, Math.min(6, 2 * this.s * 0.5));
         ctx.beginPath();
         for (const i of lanes) {
-          if (i + 1 >= w.length) continue;
-          ctx.moveTo(wx(w[i][0]), wy(w[i][1]));
-          ctx.lineTo(wx(w[i + 1][0]), wy(w[i + 1][1]));
+          if (i + 1 >= n) continue;
+          const a = drifts(i, n) ? 1 : 0, b = drifts(i + 1, n) ? 1 : 0;
+          ctx.moveTo(wx(w[i][0] + a * dx), wy(w[i][1] + a * dy));
+          ctx.lineTo(wx(w[i + 1][0] + b * dx), wy(w[i + 1][1] + b * dy));
         }
         ctx.stroke();
       }

@@ -1,9 +1,10 @@
 // The robots panel: one row per robot (mode, hold fill), the fleet summary in the header, the
-// selected robot's detail with its three charts, and Pause / Resume / Return.
+// selected robot's detail (with the current as the robot estimates it) with its three charts, and
+// Pause / Resume / Return.
 import { post } from './api.js';
 import { drawChart } from './charts.js';
 import { state, subscribe, selectRobot } from './state.js';
-import { $, fmt, toast, showError } from './ui.js';
+import { $, fmt, fmtDir, currentEstimateOf, toast, showError } from './ui.js';
 
 export function modeOf(d) {
   if (!d) return 'unknown';
@@ -84,6 +85,11 @@ export function initRobotsPanel() {
       $('rd-trash-bar').style.transformOrigin = 'left';
       $('rd-trash-bar').style.width = '100%';
       $('rd-trash-text').textContent = `${fmt(d.trash_on_board_kg)} / ${fmt(d.capacity_kg, 0)} kg on board`;
+      // the current as this robot estimates it from its own motion (none from an older server)
+      const ce = currentEstimateOf(d.current_estimate);
+      const ceEl = $('rd-current');
+      ceEl.hidden = !ce;
+      if (ce) ceEl.textContent = `current est. ${fmt(ce.speed, 2)} m/s${ce.speed >= 0.005 ? ` → ${fmtDir(ce.to)}` : ''}`;
       $('robot-pause').disabled = mode === 'paused' || mode === 'lost';
       $('robot-resume').disabled = mode !== 'paused';
       $('robot-return').disabled = mode === 'lost' || d.run_id == null;

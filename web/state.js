@@ -1,8 +1,8 @@
-// The dashboard's state, all of it: the fleet from telemetry, the missions from REST, the draft,
-// the replay, the WebSocket's status and the frame statistics. Other modules read `state` and change
-// it only through the update functions below (assigning a field of `state` throws). Two changes are
-// announced to subscribers: 'robots' (a robot appeared: order and colours changed) and
-// 'selectedRobot'.
+// The dashboard's state, all of it: the fleet from telemetry, the missions from REST (with how far
+// each one's trash has drifted), the sea state, the draft, the replay, the WebSocket's status and
+// the frame statistics. Other modules read `state` and change it only through the update functions
+// below (assigning a field of `state` throws). Two changes are announced to subscribers: 'robots'
+// (a robot appeared: order and colours changed) and 'selectedRobot'.
 import { Trail, robotColor } from './map.js';
 import { History } from './charts.js';
 
@@ -16,6 +16,13 @@ const s = {
   missions: [], // GET /missions entries
   missionDetails: new Map(), // id -> GET /missions/{id}, plus .map and .mothership
   runWaypoints: new Map(), // run id -> planned waypoints (the target markers)
+  runMission: new Map(), // run id -> mission id (whose drift moves the run's target markers)
+  // mission id -> { x, y, vx, vy, t, now: [dx, dy] }: the mission's last drift_m [m] (a
+  // point planned at p is now at p + drift), its rate [m per s of wall time] from the last two
+  // samples, when it came (performance.now()), and the offset drawn this frame (see driftNow)
+  drift: new Map(),
+  // GET /environment ({current, wind, leeway}), or null: an older server without one, or not yet
+  environment: null,
   // The detail has no map: the maps this tab dispatched are kept (sessionStorage) to outline regions.
   missionMaps: new Map(Object.entries(JSON.parse(sessionStorage.getItem(MAPS_KEY) || '{}'))),
   selectedMission: null,
@@ -118,10 +125,12 @@ export function setMissionDetail(id, d) {
       if (rs.parent_run != null) continue;
       const run = plan.robots?.find((x) => x.robot_id === rs.planned_robot)?.runs?.[rs.index];
       if (run && run.waypoints.length === rs.waypoint_count) s.runWaypoints.set(rs.id, run.waypoints);
+      s.runMission.set(rs.id, id);
     }
   }
   d.map = s.missionMaps.get(String(id)) || null;
   d.mothership = d.map?.mothership || mothershipOfPlan(plan);
+  if (d.drift_m) noteDrift(id, d.drift_m);
   return d;
 }
 function mothershipOfPlan(plan) {
@@ -139,6 +148,57 @@ export function rememberMissionMap(id, map) {
   } catch {
     /* full: outlines are a nicety */
   }
+}
+
+// A sample of mission `id`'s drift_m ([dx, dy] m, from its detail or the list entry). The rate
+// between the last two samples extrapolates the drawn offset between polls (driftNow), so that the
+// trash and lanes glide with the water instead of jumping once a poll (the trash of a finished
+// mission drifts on, too).
+export function noteDrift(id, driftM) {
+  const dx = driftM?.[0], dy = driftM?.[1];
+  if (!Number.isFinite(dx) || !Number.isFinite(dy)) return;
+  const t = performance.now();
+  let e = s.drift.get(id);
+  if (!e) {
+    e = { x: dx, y: dy, vx: 0, vy: 0, t, now: [dx, dy] };
+    s.drift.set(id, e);
+    return;
+  }
+  const dt = (t - e.t) / 1000;
+  if (dt < 0.3 && e.x === dx && e.y === dy) return; // the same sample again (the list and the detail)
+  if (dt >= 0.3 && dt <= 5) {
+    e.vx = (dx - e.x) / dt;
+    e.vy = (dy - e.y) / dt;
+  } else if (dt > 5) {
+    e.vx = 0;
+    e.vy = 0;
+  } // else: a second sample of the same poll (the list, then the detail): the rate stays
+  e.x = dx;
+  e.y = dy;
+  e.t = t;
+}
+
+// Mission `id` has no drift_m (an older server): it is drawn where it was planned, as before.
+export function forgetDrift(id) {
+  s.drift.delete(id);
+}
+
+const DRIFT_AHEAD_S = 2.5; // extrapolate no further than this past the last sample
+
+// The offset to draw mission `id` with at time `now` (performance.now()), as [dx, dy] (the same
+// array every call: no allocation per frame), or null when the mission has no drift_m. A replay
+// draws the mission at its latest drift, not the one of the replayed time.
+export function driftNow(id, now) {
+  const e = id != null && s.drift.get(id);
+  if (!e) return null;
+  const ahead = s.replay ? 0 : Math.min(DRIFT_AHEAD_S, Math.max(0, (now - e.t) / 1000));
+  e.now[0] = e.x + e.vx * ahead;
+  e.now[1] = e.y + e.vy * ahead;
+  return e.now;
+}
+
+export function setEnvironment(env) {
+  s.environment = env && typeof env === 'object' ? env : null;
 }
 
 export function setSelectedMission(id) {

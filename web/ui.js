@@ -9,6 +9,17 @@ export const fmtTime = (s) => {
   const h = Math.floor(s / 3600), m = Math.floor((s % 3600) / 60), ss = s % 60;
   return h ? `${h}:${String(m).padStart(2, '0')}:${String(ss).padStart(2, '0')}` : `${m}:${String(ss).padStart(2, '0')}`;
 };
+// A direction in degrees clockwise from north, as 0°…359°.
+export const fmtDir = (deg) => (deg == null || !Number.isFinite(deg) ? '–' : `${((Math.round(deg) % 360) + 360) % 360}°`);
+// A robot's current_estimate ({east_mps, north_mps, speed_mps, to_deg}) as {speed, to} (speed in
+// m/s, to: degrees clockwise from north it flows to), or null when it has none.
+export function currentEstimateOf(ce) {
+  if (!ce || typeof ce !== 'object') return null;
+  const e = ce.east_mps, n = ce.north_mps;
+  const speed = Number.isFinite(ce.speed_mps) ? ce.speed_mps : Number.isFinite(e) && Number.isFinite(n) ? Math.hypot(e, n) : null;
+  const to = Number.isFinite(ce.to_deg) ? ce.to_deg : Number.isFinite(e) && Number.isFinite(n) ? (Math.atan2(e, n) * 180) / Math.PI : null;
+  return speed == null ? null : { speed, to };
+}
 export const esc = (s) => String(s).replace(/[&<>"']/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;', "'": '&#39;' })[c]);
 
 // A message in #toast: errors for 6 s, 'info' for 2.5 s.

@@ -26,6 +26,7 @@ pub use mission::{
     TrashMap,
 };
 
+pub mod sea;
 pub mod shm;
 
 /// The project's one colour palette (sRGB), for series and robots in order: the robot's

@@ -194,7 +194,7 @@ impl RobotMode {
 /// One robot's state after one control step.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("skimmer::RobotState.v2")]
+#[type_name("skimmer::RobotState.v3")]
 pub struct RobotState {
     /// index of the robot in its worker (0 for a one-robot worker)
     pub robot_index: u32,
@@ -245,6 +245,15 @@ pub struct RobotState {
     pub unloads: u32,
     /// explicit padding (keeps the layout free of implicit holes)
     pub _reserved: u32,
+    /// how far the frame of the run's trash has drifted, east [m]: a point of the run's
+    /// waypoints (but the mothership's) is now at `(x + drift_x_m, y + drift_y_m)`
+    pub drift_x_m: f64,
+    /// likewise, north [m]
+    pub drift_y_m: f64,
+    /// the current as the robot estimates it from its own motion, east [m/s]
+    pub current_est_x_mps: f64,
+    /// likewise, north [m/s]
+    pub current_est_y_mps: f64,
 }
 
 /// The header of a state batch: one worker's robots after one control step. The batch itself is
@@ -360,6 +369,8 @@ pub enum CommandKind {
     ReturnHome = 5,
     /// stop the worker process
     Shutdown = 6,
+    /// sail in sea state `sea` from now on (every robot of the worker; `robot_index` unused)
+    SetEnvironment = 7,
 }
 
 impl CommandKind {
@@ -372,6 +383,7 @@ impl CommandKind {
             4 => Self::Abort,
             5 => Self::ReturnHome,
             6 => Self::Shutdown,
+            7 => Self::SetEnvironment,
             _ => return None,
         })
     }
@@ -380,7 +392,7 @@ impl CommandKind {
 /// A command to one robot of a worker.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("skimmer::Command.v2")]
+#[type_name("skimmer::Command.v3")]
 pub struct Command {
     /// command sequence number, from 1, per worker
     pub seq: u64,
@@ -404,6 +416,17 @@ pub struct Command {
     pub waypoints: [[f64; 2]; MAX_RUN_WAYPOINTS],
     /// trash density swept on segment i → i+1 [kg/m²]; 0 on transits and turns
     pub density_kg_per_m2: [f32; MAX_RUN_WAYPOINTS],
+    /// StartRun: the waypoints but the last (the mothership) are in the frame of the run's
+    /// trash, which drifts with the sea; with `drift_set` 1 that frame has drifted
+    /// `drift_origin_m` so far, with 0 it is the frame the robot already follows (its last run
+    /// was of the same mission)
+    pub drift_origin_m: [f64; 2],
+    /// see `drift_origin_m`
+    pub drift_set: u32,
+    /// padding
+    pub _pad: u32,
+    /// SetEnvironment: the sea state
+    pub sea: crate::sea::Environment,
 }
 
 impl Default for Command {
@@ -420,6 +443,10 @@ impl Default for Command {
             first_waypoint: 0,
             waypoints: [[0.0; 2]; MAX_RUN_WAYPOINTS],
             density_kg_per_m2: [0.0; MAX_RUN_WAYPOINTS],
+            drift_origin_m: [0.0; 2],
+            drift_set: 0,
+            _pad: 0,
+            sea: crate::sea::Environment::default(),
         }
     }
 }

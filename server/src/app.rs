@@ -15,6 +15,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::Context;
+use skimmer_proto::sea::Environment;
 use tokio::sync::{mpsc, watch};
 use tokio::task::JoinHandle;
 
@@ -44,6 +45,10 @@ pub struct AppConfig {
     pub max_concurrent_plans: usize,
     /// timeouts and limits on slow and many clients (see [`crate::http`])
     pub http: HttpLimits,
+    /// the sea state at start (`--current`, `--wind`, …; default still water): [`build`] sets
+    /// the fleet's to it. It is not stored: `PUT /environment` changes it until the mothership
+    /// stops, and the next one starts in its own.
+    pub environment: Environment,
 }
 
 /// The default cap on concurrent plans: the number of cores, at least 1 (a plan is one core busy
@@ -68,6 +73,7 @@ impl AppConfig {
             retention: Retention::default(),
             max_concurrent_plans: default_max_concurrent_plans(),
             http: HttpLimits::default(),
+            environment: Environment::default(),
         }
     }
 }
@@ -124,6 +130,10 @@ pub async fn build(
             && config.http.max_ws_clients >= 1,
         "the plan, connection and WebSocket client limits must be at least 1"
     );
+    // the fleet checks it (and leaves the one in force when it is the same)
+    fleet
+        .set_environment(config.environment)
+        .context("the sea state")?;
     let store = Store::open(&config.db_path)
         .with_context(|| format!("opening the store {}", config.db_path.display()))?;
     let missions = Missions::load(store.clone(), fleet.clone(), config.mission.clone())

@@ -6,6 +6,7 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
+use skimmer_proto::sea::{Environment, parse_pair};
 use skimmer_proto::{Fleet, PlanRequest, PlannerParams};
 
 use crate::plan;
@@ -68,7 +69,8 @@ pub struct ServeArgs {
     /// `busy` with `Retry-After` (default: the number of cores)
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..=1024))]
     pub max_concurrent_plans: Option<u16>,
-    /// an extra argument for every worker, e.g. --worker-arg=--link-return-after-s=60 (repeatable)
+    /// an extra argument for every worker, e.g. --worker-arg=--link-return-after-s=60 (repeatable;
+    /// not the sea state's flags, which the mothership passes itself)
     #[arg(long = "worker-arg", allow_hyphen_values = true)]
     pub worker_args: Vec<String>,
     /// retention: track samples of finished missions older than this are thinned to one per
@@ -99,6 +101,74 @@ pub struct ServeArgs {
     /// WebSocket telemetry clients at most; past it 503 before the upgrade
     #[arg(long, default_value_t = crate::http::DEFAULT_MAX_WS_CLIENTS, value_parser = at_least_one)]
     pub max_ws_clients: usize,
+    /// the simulated sea state
+    #[command(flatten)]
+    pub sea: SeaArgs,
+}
+
+/// The simulated sea state the robots start in (`PUT /api/v1/environment` changes it while the
+/// mothership runs; every worker gets the same flags). The field's conventions: the current's
+/// direction is where it flows TO, the wind's where it comes FROM, both in degrees clockwise from
+/// north; x east, y north; SI units. Without flags: still water and no wind.
+#[derive(Debug, Clone, Args)]
+#[command(
+    next_help_heading = "Sea state at start (none: still water, no wind; PUT /api/v1/environment \
+                         changes it; x east, y north, degrees clockwise from north, SI units)"
+)]
+pub struct SeaArgs {
+    /// a uniform surface current: speed [m/s] @ where it flows TO [deg], e.g. `0.3@60` (0.3 m/s
+    /// towards east-north-east); speed ≥ 0, and with the tide's amplitude at most 3 m/s
+    #[arg(long, value_name = "SPEED_MPS@TO_DEG", value_parser = parse_pair, allow_hyphen_values = true)]
+    pub current: Option<(f64, f64)>,
+    /// a tide along the current's axis: amplitude [m/s] @ period [s], e.g. `0.2@44714` (the M2
+    /// tide); the speed is SPEED + AMPLITUDE·sin(2π t / PERIOD), and may reverse; amplitude
+    /// ≥ 0, period > 0 with an amplitude
+    #[arg(long, value_name = "AMPLITUDE_MPS@PERIOD_S", value_parser = parse_pair, allow_hyphen_values = true)]
+    pub tide: Option<(f64, f64)>,
+    /// the wind 10 m above the sea: speed [m/s] @ where it comes FROM [deg], e.g. `6@200` (from
+    /// south-south-west, blowing north-north-east); speed ≥ 0, and with 3 gust deviations at
+    /// most 40 m/s
+    #[arg(long, value_name = "SPEED_MPS@FROM_DEG", value_parser = parse_pair, allow_hyphen_values = true)]
+    pub wind: Option<(f64, f64)>,
+    /// gusts about the wind's speed: standard deviation [m/s] @ correlation time [s], e.g.
+    /// `1.5@4` (a first-order Gauss–Markov process); deviation ≥ 0, time > 0 with a deviation
+    #[arg(long, value_name = "STD_MPS@TAU_S", value_parser = parse_pair, allow_hyphen_values = true)]
+    pub gusts: Option<(f64, f64)>,
+    /// seed of the gusts (each robot draws its own sequence from it)
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub wind_seed: u64,
+    /// floating trash drifts with the current plus this fraction of the mean wind (its leeway),
+    /// within 0–0.1
+    #[arg(long, value_name = "FRACTION", default_value_t = skimmer_proto::sea::DEFAULT_LEEWAY, allow_negative_numbers = true)]
+    pub leeway: f64,
+}
+
+impl SeaArgs {
+    /// The sea state these flags describe, checked; an error is one line naming the flag and the
+    /// field, e.g. `--current: environment.current.speed_mps: with the tide must not exceed 3 m/s`.
+    pub fn environment(&self) -> Result<Environment, String> {
+        Environment::from_flags(
+            self.current,
+            self.tide,
+            self.wind,
+            self.gusts,
+            self.wind_seed,
+            self.leeway,
+        )
+        .map_err(|e| {
+            let flag = match e.field.strip_prefix("environment.").unwrap_or(&e.field) {
+                // the caps on the sums name the speed
+                "current.speed_mps" if self.tide.is_some() => "--current/--tide",
+                "wind.speed_mps" if self.gusts.is_some() => "--wind/--gusts",
+                f if f.starts_with("current.tidal_") => "--tide",
+                f if f.starts_with("current.") => "--current",
+                f if f.starts_with("wind.gust_") => "--gusts",
+                f if f.starts_with("wind.") => "--wind",
+                _ => "--leeway",
+            };
+            format!("{flag}: {e}")
+        })
+    }
 }
 
 fn positive_f64(s: &str) -> Result<f64, String> {
@@ -242,6 +312,7 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         "--time-scale: must be a finite number ≥ 0, got {}",
         args.time_scale
     );
+    let environment = args.sea.environment().map_err(anyhow::Error::msg)?;
     let (retention, http) = (retention(&args), http_limits(&args));
     let worker_bin = match args.worker_bin {
         Some(p) => p,
@@ -276,6 +347,7 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
             .max_concurrent_plans
             .map_or_else(crate::app::default_max_concurrent_plans, usize::from),
         http,
+        environment,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -393,4 +465,105 @@ pub fn run_plan(args: &PlanArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sea(args: &[&str]) -> Result<Environment, String> {
+        let cli = Cli::try_parse_from(std::iter::once("mothership").chain(args.iter().copied()))
+            .map_err(|e| e.to_string())?;
+        cli.serve.sea.environment()
+    }
+
+    #[test]
+    fn the_sea_flags_give_the_sea_state_in_the_field_s_conventions() {
+        assert_eq!(sea(&[]).unwrap(), {
+            let mut still = Environment::default();
+            still.wind.seed = 1;
+            still
+        });
+        let e = sea(&[
+            "--current",
+            "0.3@60",
+            "--tide",
+            "0.2@44714",
+            "--wind",
+            "6@200",
+            "--gusts",
+            "1.5@4",
+            "--wind-seed",
+            "7",
+            "--leeway",
+            "0.02",
+        ])
+        .unwrap();
+        assert_eq!(
+            (e.current.speed_mps, e.current.to_deg),
+            (0.3, 60.0),
+            "{e:?}"
+        );
+        assert_eq!(
+            (e.current.tidal_amplitude_mps, e.current.tidal_period_s),
+            (0.2, 44714.0)
+        );
+        assert_eq!((e.wind.speed_mps, e.wind.from_deg), (6.0, 200.0));
+        assert_eq!(
+            (e.wind.gust_std_mps, e.wind.gust_tau_s, e.wind.seed),
+            (1.5, 4.0, 7)
+        );
+        assert_eq!(e.leeway, 0.02);
+        // the current flows to 60°: east-north-east; the wind from 200° blows north-north-east
+        let v = e.current.velocity(0.0);
+        assert!(v[0] > v[1] && v[1] > 0.0, "{v:?}");
+        let w = e.wind.mean_velocity();
+        assert!(w[1] > w[0] && w[0] > 0.0, "{w:?}");
+    }
+
+    #[test]
+    fn out_of_range_sea_flags_are_one_line_naming_the_flag_and_the_field() {
+        for (args, want) in [
+            (
+                &["--current", "-1@0"][..],
+                "--current: environment.current.speed_mps: must not be negative, got -1",
+            ),
+            (
+                &["--current", "2.5@0", "--tide", "1@600"][..],
+                "--current/--tide: environment.current.speed_mps: with the tide must not exceed 3 m/s",
+            ),
+            (
+                &["--tide", "0.2@0"][..],
+                "--tide: environment.current.tidal_period_s: must be positive when tidal_amplitude_mps is",
+            ),
+            (
+                &["--wind", "30@0", "--gusts", "4@3"][..],
+                "--wind/--gusts: environment.wind.speed_mps: with 3 gust deviations must not exceed 40 m/s",
+            ),
+            (
+                &["--gusts", "1@0"][..],
+                "--gusts: environment.wind.gust_tau_s: must be positive when gust_std_mps is",
+            ),
+            (
+                &["--leeway", "-0.1"][..],
+                "--leeway: environment.leeway: must be within 0–0.1",
+            ),
+            (
+                &["--leeway", "inf"][..],
+                "--leeway: environment.leeway: must be a finite number, got inf",
+            ),
+        ] {
+            let got = sea(args).unwrap_err();
+            assert_eq!(got, want, "{args:?}");
+            assert!(!got.contains('\n'));
+        }
+        // not a pair: clap names the flag
+        let e = sea(&["--current", "0.3"]).unwrap_err();
+        assert!(e.contains("--current") && e.contains("A@B"), "{e}");
+        let e = sea(&["--wind", "6@north"]).unwrap_err();
+        assert!(
+            e.contains("--wind") && e.contains("not a finite number"),
+            "{e}"
+        );
+    }
 }

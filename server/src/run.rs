@@ -42,6 +42,8 @@ pub struct ServerConfig {
     pub max_concurrent_plans: usize,
     /// timeouts and limits on slow and many clients
     pub http: crate::http::HttpLimits,
+    /// the sea state the robots start in (`AppConfig::environment`)
+    pub environment: skimmer_proto::sea::Environment,
 }
 
 /// The mothership's robots: `r1`…`rN` with the default spec.
@@ -92,6 +94,10 @@ pub async fn run(
     let addr: SocketAddr = listener.local_addr().context("listener address")?;
     let robots = default_robots(config.robots);
     let (handle, backend, mission_events) = fleet::channels(robots.clone());
+    // before the workers start: they start in it
+    handle
+        .set_environment(config.environment)
+        .context("the sea state")?;
     let fleet_cfg = fleet_config(&config, &robots);
     let fleet = tokio::task::spawn_blocking(move || fleet_shm::spawn(fleet_cfg, backend))
         .await
@@ -100,6 +106,7 @@ pub async fn run(
     app_config.retention = config.retention;
     app_config.max_concurrent_plans = config.max_concurrent_plans;
     app_config.http = config.http.clone();
+    app_config.environment = config.environment;
     let (router, app) = app::build(app_config, handle.clone(), mission_events).await?;
     let url = format!("http://{addr}/");
     tracing::info!(%url, robots = config.robots, "mothership up");

@@ -10,6 +10,7 @@ use common::fake_fleet::{self, Ctl};
 use common::test_app::{HOME, TOKEN, TestApp, config, metric, mission_body, tmp_db, wait_status};
 use futures_util::StreamExt;
 use serde_json::{Value, json};
+use skimmer_proto::sea::Environment;
 use skimmer_server::app::AppConfig;
 use tokio_tungstenite::tungstenite::Message;
 
@@ -294,10 +295,10 @@ async fn openapi_lists_exactly_the_routes_that_exist() {
                 .unwrap(),
             p.replace("{id}", "1")
         );
-        let r = if m == "get" {
-            t.http.get(&url)
-        } else {
-            t.http.post(&url)
+        let r = match m.as_str() {
+            "get" => t.http.get(&url),
+            "put" => t.http.put(&url),
+            _ => t.http.post(&url),
         }
         .send()
         .await
@@ -437,6 +438,253 @@ async fn openapi_states_the_rules_the_server_enforces() {
             other => panic!("{q}: {:?}", other.map(|_| ())),
         }
     }
+    // the sea state: each field's range is in the document, and the server takes its bounds
+    // and refuses just past them (the rules across fields are in the descriptions: the tide's
+    // period and the gusts' time constant are given where they must be positive); past a cap
+    // on a sum, the error names the speed
+    let sea = [
+        (
+            "Current",
+            "current",
+            "speed_mps",
+            Some(3.0),
+            "current.speed_mps",
+        ),
+        (
+            "Current",
+            "current",
+            "tidal_amplitude_mps",
+            Some(3.0),
+            "current.speed_mps",
+        ),
+        ("Current", "current", "tidal_period_s", None, ""),
+        ("Wind", "wind", "speed_mps", Some(40.0), "wind.speed_mps"),
+        (
+            "Wind",
+            "wind",
+            "gust_std_mps",
+            Some(40.0 / 3.0),
+            "wind.speed_mps",
+        ),
+        ("Wind", "wind", "gust_tau_s", None, ""),
+        ("Environment", "", "leeway", Some(0.1), "leeway"),
+    ];
+    assert_eq!(
+        s["Environment"]["additionalProperties"], false,
+        "{}",
+        s["Environment"]
+    );
+    assert!(
+        s["Environment"]["required"].is_null(),
+        "every field has a default"
+    );
+    let seed = &s["Wind"]["properties"]["seed"];
+    assert_eq!(
+        (&seed["minimum"], &seed["maximum"]),
+        (&json!(0), &json!(u64::MAX)),
+        "{seed}"
+    );
+    for (schema, _, f, max, _) in sea {
+        let p = &s[schema]["properties"][f];
+        assert_eq!(p["minimum"], 0, "{schema}.{f}: {p}");
+        assert_eq!(p["maximum"].as_f64(), max, "{schema}.{f}: {p}");
+    }
+    for schema in ["Current", "Wind"] {
+        let d = s[schema]["description"].as_str().unwrap_or_default();
+        assert!(d.contains("≤") && d.contains("> 0 when"), "{schema}: {d}");
+    }
+    let body = |obj: &str, f: &str, v: f64| {
+        let mut b = json!({"current": {"tidal_period_s": 1.0}, "wind": {"gust_tau_s": 1.0}});
+        if obj.is_empty() {
+            b[f] = json!(v);
+        } else {
+            b[obj][f] = json!(v);
+        }
+        b
+    };
+    for (_, obj, f, max, over) in sea {
+        let name = if obj.is_empty() {
+            f.to_string()
+        } else {
+            format!("{obj}.{f}")
+        };
+        let (st, e) = put(&t, Some(TOKEN), &body(obj, f, max.unwrap_or(1e6))).await;
+        assert_eq!(st, 200, "{name} at its bound: {e}");
+        let mut bad = vec![(-1e-3, name.as_str())];
+        if let Some(m) = max {
+            bad.push((m + 1e-3, over));
+        }
+        for (v, named) in bad {
+            let (st, e) = put(&t, Some(TOKEN), &body(obj, f, v)).await;
+            assert_eq!(
+                (st, &e["error"]["code"]),
+                (422, &json!("invalid_input")),
+                "{name} {v}"
+            );
+            let m = e["error"]["message"].as_str().unwrap();
+            assert!(m.starts_with(&format!("{named}: ")), "{name} {v}: {m}");
+        }
+    }
+    let (st, e) = put(&t, Some(TOKEN), &json!({"wind": {"seed": u64::MAX}})).await;
+    assert_eq!(st, 200, "{e}");
+    let (st, e) = put(&t, Some(TOKEN), &json!({"wind": {"seed": -1}})).await;
+    assert_eq!(
+        (st, &e["error"]["code"]),
+        (422, &json!("invalid_body")),
+        "{e}"
+    );
+    t.stop().await;
+}
+
+/// `PUT path` with `body` and, if given, the bearer token.
+async fn put(t: &TestApp, token: Option<&str>, body: &Value) -> (u16, Value) {
+    let mut rq = t
+        .http
+        .put(t.url("/environment"))
+        .header("content-type", "application/json")
+        .body(body.to_string());
+    if let Some(tok) = token {
+        rq = rq.header("authorization", format!("Bearer {tok}"));
+    }
+    let r = rq.send().await.unwrap();
+    let s = r.status().as_u16();
+    let text = r.text().await.unwrap();
+    (
+        s,
+        serde_json::from_str(&text).unwrap_or(Value::String(text)),
+    )
+}
+
+/// The sea states the fake fleet was given, once it has taken in at least `n` (at most 5 s).
+async fn sea_sent(fake: &fake_fleet::Fake, n: usize) -> Vec<Environment> {
+    let start = Instant::now();
+    loop {
+        let sent = fake.sea_commands.lock().unwrap().clone();
+        if sent.len() >= n || start.elapsed() > Duration::from_secs(5) {
+            return sent;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_sea_state_is_read_by_anyone_and_changed_only_with_the_token() {
+    let mut fake = fake_fleet::start(2, HOME, 100.0, true);
+    let mut c = config("environment");
+    // as `mothership --current 0.3@60 --wind 6@200` starts it
+    c.environment =
+        Environment::from_flags(Some((0.3, 60.0)), None, Some((6.0, 200.0)), None, 1, 0.03)
+            .unwrap();
+    let at_start = c.environment;
+    let t = TestApp::start(c, &mut fake).await;
+    let start = json!({
+        "current": {"speed_mps": 0.3, "to_deg": 60.0, "tidal_amplitude_mps": 0.0,
+            "tidal_period_s": 0.0},
+        "wind": {"speed_mps": 6.0, "from_deg": 200.0, "gust_std_mps": 0.0, "gust_tau_s": 0.0,
+            "seed": 1},
+        "leeway": 0.03
+    });
+    let (s, env) = t.get("/environment").await;
+    assert_eq!((s, &env), (200, &start));
+    // the fleet was put in it as the app started (the fake takes it in on its own task)
+    assert_eq!(sea_sent(&fake, 1).await, vec![at_start]);
+
+    let east = json!({"current": {"speed_mps": 0.5, "to_deg": 90}});
+    // without the token, or with a wrong one: 401, nothing changed, nothing sent
+    for token in [None, Some("wrong")] {
+        let (s, e) = put(&t, token, &east).await;
+        assert_eq!(
+            (s, &e["error"]["code"]),
+            (401, &json!("unauthorized")),
+            "{e}"
+        );
+    }
+    // out of range, alone or across fields, or of the wrong shape: 422 naming the field
+    for (body, code, field) in [
+        (
+            json!({"current": {"speed_mps": -1}}),
+            "invalid_input",
+            "current.speed_mps",
+        ),
+        (
+            json!({"current": {"speed_mps": 2.5, "tidal_amplitude_mps": 1, "tidal_period_s": 600}}),
+            "invalid_input",
+            "current.speed_mps",
+        ),
+        (
+            json!({"current": {"tidal_amplitude_mps": 0.2}}),
+            "invalid_input",
+            "current.tidal_period_s",
+        ),
+        (
+            json!({"wind": {"speed_mps": 30, "gust_std_mps": 4, "gust_tau_s": 3}}),
+            "invalid_input",
+            "wind.speed_mps",
+        ),
+        (
+            json!({"wind": {"gust_std_mps": 1}}),
+            "invalid_input",
+            "wind.gust_tau_s",
+        ),
+        (json!({"leeway": 0.5}), "invalid_input", "leeway"),
+        (json!({"current": {"speed": 1}}), "invalid_body", "current"),
+        (json!({"tide": {}}), "invalid_body", "tide"),
+        (
+            json!({"wind": {"speed_mps": "6"}}),
+            "invalid_body",
+            "wind.speed_mps",
+        ),
+    ] {
+        let (s, e) = put(&t, Some(TOKEN), &body).await;
+        assert_eq!((s, &e["error"]["code"]), (422, &json!(code)), "{body}: {e}");
+        let m = e["error"]["message"].as_str().unwrap();
+        assert!(m.contains(field), "{body}: {m}");
+    }
+    let (_, env) = t.get("/environment").await;
+    assert_eq!(env, start, "unchanged");
+    assert_eq!(fake.sea_commands.lock().unwrap().len(), 1, "nothing sent");
+
+    // a good one: fields left out take their defaults (calm, the default leeway)
+    let (s, set) = put(&t, Some(TOKEN), &east).await;
+    assert_eq!(s, 200, "{set}");
+    let want = json!({
+        "current": {"speed_mps": 0.5, "to_deg": 90.0, "tidal_amplitude_mps": 0.0,
+            "tidal_period_s": 0.0},
+        "wind": {"speed_mps": 0.0, "from_deg": 0.0, "gust_std_mps": 0.0, "gust_tau_s": 0.0,
+            "seed": 0},
+        "leeway": 0.03
+    });
+    assert_eq!(set, want);
+    let (_, env) = t.get("/environment").await;
+    assert_eq!(env, want);
+    // the fleet was given it (once): a real one sends each worker a SetEnvironment
+    let sent = sea_sent(&fake, 2).await;
+    assert_eq!(sent.len(), 2, "{sent:?}");
+    assert_eq!(serde_json::to_value(sent[1]).unwrap(), want);
+    // the same again: 200, and nothing to send
+    let (s, _) = put(&t, Some(TOKEN), &east).await;
+    assert_eq!(s, 200);
+    // the robots' estimates of the current (the fake's robots know it exactly)
+    let start = Instant::now();
+    loop {
+        let (_, r) = t.get("/robots/r1").await;
+        let est = &r["state"]["current_estimate"];
+        if est["east_mps"] == json!(0.5) {
+            assert!(est["north_mps"].as_f64().unwrap().abs() < 1e-12, "{est}");
+            assert!(
+                (est["speed_mps"].as_f64().unwrap() - 0.5).abs() < 1e-12,
+                "{est}"
+            );
+            assert!(
+                (est["to_deg"].as_f64().unwrap() - 90.0).abs() < 1e-9,
+                "{est}"
+            );
+            break;
+        }
+        assert!(start.elapsed() < Duration::from_secs(5), "{r:#}");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    assert_eq!(fake.sea_commands.lock().unwrap().len(), 2);
     t.stop().await;
 }
 
@@ -981,7 +1229,30 @@ async fn past_the_connection_limit_new_connections_are_closed_at_once() {
     }
     drop(silent);
     drop(served);
-    assert!(metric(&t, "skimmer_http_connections_refused_total").await >= 5.0);
+    // the server frees their slots when it reads their FINs; until then a new connection may
+    // still be refused (its request unread, so the close is a reset that can cut the 503 short)
+    let start = Instant::now();
+    let refused = loop {
+        match t.http.get(t.url("/metrics")).send().await {
+            Ok(r) if r.status() == 200 => match r.text().await {
+                Ok(text) => break text,
+                Err(e) => eprintln!("metrics body cut: {e}"),
+            },
+            Ok(r) => eprintln!("metrics: {}", r.status()),
+            Err(e) => eprintln!("metrics: {e}"),
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "no slot for /metrics 5 s after every client left"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
+    let refused: f64 = refused
+        .lines()
+        .find_map(|l| l.strip_prefix("skimmer_http_connections_refused_total"))
+        .and_then(|v| v.trim().parse().ok())
+        .expect("skimmer_http_connections_refused_total in /metrics");
+    assert!(refused >= 5.0, "{refused} connections counted as refused");
     t.stop().await;
 }
 

@@ -82,6 +82,35 @@ fn no_subcommand_is_the_server_and_its_bad_options_fail_before_it_starts() {
 }
 
 #[test]
+fn the_sea_state_flags_are_documented_and_out_of_range_is_one_line_naming_the_field() {
+    let help = mothership(&["--help"]);
+    let help = String::from_utf8_lossy(&help.stdout);
+    for want in [
+        "--current <SPEED_MPS@TO_DEG>",
+        "--tide <AMPLITUDE_MPS@PERIOD_S>",
+        "--wind <SPEED_MPS@FROM_DEG>",
+        "--gusts <STD_MPS@TAU_S>",
+        "--wind-seed <N>",
+        "--leeway <FRACTION>",
+        "where it flows TO",
+        "where it comes FROM",
+        "clockwise from north",
+    ] {
+        assert!(help.contains(want), "{want}: {help}");
+    }
+    // (before it binds a port or spawns a worker)
+    let out = mothership(&["--port", "0", "--current", "4@90"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("--current: environment.current.speed_mps: with the tide must not exceed 3"),
+        "{err}"
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).is_empty());
+}
+
+#[test]
 fn backup_copies_a_database_checks_it_and_never_overwrites() {
     let dir = std::env::temp_dir().join(format!("skimmer-cli-backup-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);

@@ -43,6 +43,7 @@ fn run(run_id: u64, y: f64) -> RunDispatch {
         v_d_mps: 2.0,
         l_min_m: 1.5,
         l_max_m: 8.0,
+        drift_origin_m: Some([0.0; 2]),
     }
 }
 
@@ -296,5 +297,210 @@ async fn a_batch_with_an_unknown_mode_is_rejected_counted_and_changes_no_robot()
     assert_eq!(s.states_received, 1);
     assert_eq!(s.robots[0].mode, RobotMode::Sweeping);
     assert_eq!(s.robots[0].x, 6.0);
+    backend.stop();
+}
+
+/// The pid and arguments of the live `sim-worker` process of iceoryx2 instance `instance` (a
+/// killed one not yet reaped has no command line, so it is not found).
+fn worker_process(instance: &str) -> Option<(u32, Vec<String>)> {
+    for entry in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Some(pid) = entry
+            .file_name()
+            .to_str()
+            .and_then(|s| s.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        let Ok(raw) = std::fs::read(entry.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<String> = raw
+            .split(|&b| b == 0)
+            .filter(|a| !a.is_empty())
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        let ours = args.first().is_some_and(|a| a.ends_with("sim-worker"))
+            && args
+                .windows(2)
+                .any(|w| w[0] == "--instance" && w[1] == instance);
+        if ours {
+            return Some((pid, args));
+        }
+    }
+    None
+}
+
+/// Waits until robot 0's estimate of the current is within 0.02 m/s of `want` [east, north].
+async fn estimate_settles(
+    snap: &mut tokio::sync::watch::Receiver<std::sync::Arc<fleet::FleetSnapshot>>,
+    want: [f64; 2],
+) {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let c = snap.borrow_and_update().robots[0].current_estimate;
+        if (c.east_mps - want[0]).hypot(c.north_mps - want[1]) < 0.02 {
+            return;
+        }
+        let left = deadline.saturating_duration_since(Instant::now());
+        tokio::time::timeout(left, snap.changed())
+            .await
+            .unwrap_or_else(|_| panic!("the estimate {c:?} did not settle at {want:?}"))
+            .unwrap();
+    }
+}
+
+/// A worker starts with the sea state on its command line (only what differs from the worker's
+/// defaults), a running one is brought to a new sea state by a command, and one restarted after
+/// a crash starts in the sea state as it is then, not as it was when the fleet started.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_restarted_worker_starts_in_the_sea_state_as_it_is_now() {
+    use skimmer_proto::sea::Environment;
+    let instance = format!("fw{}", std::process::id());
+    let _fx = Fixture {
+        instance: instance.clone(),
+    };
+    let specs = robots(1);
+    let (handle, backend, mut events) = fleet::channels(specs.clone());
+    // 0.3 m/s flowing east
+    let east = Environment::from_flags(Some((0.3, 90.0)), None, None, None, 1, 0.03).unwrap();
+    handle.set_environment(east).unwrap();
+    let cfg =
+        ShmFleetConfig::one_robot_per_worker(&instance, worker_bin(), &specs, [0.0, 0.0], 0.0);
+    let backend = shm::spawn(cfg, backend).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    next_event(&mut events, deadline, |e| {
+        matches!(e, FleetEvent::RobotUp { .. })
+    })
+    .await;
+    let (pid, args) = worker_process(&instance).expect("the worker runs");
+    let sea: Vec<&String> = args
+        .iter()
+        .filter(|a| {
+            [
+                "--current",
+                "--tide",
+                "--wind",
+                "--gusts",
+                "--wind-seed",
+                "--leeway",
+            ]
+            .iter()
+            .any(|f| a.starts_with(f))
+        })
+        .collect();
+    assert_eq!(sea, ["--current=0.3@90"], "{args:?}");
+    let mut snap = handle.snapshot.clone();
+    estimate_settles(&mut snap, [0.3, 0.0]).await;
+
+    // changed while it runs: 0.4 m/s flowing north, and a wind
+    let north =
+        Environment::from_flags(Some((0.4, 0.0)), None, Some((6.0, 200.0)), None, 1, 0.03).unwrap();
+    handle.set_environment(north).unwrap();
+    estimate_settles(&mut snap, [0.0, 0.4]).await;
+
+    // kill -9 it: the new worker is started in the sea state of now
+    let sim_time_before = snap.borrow().robots[0].sim_time_s;
+    let killed = std::process::Command::new("kill")
+        .args(["-9", &pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    next_event(&mut events, deadline, |e| {
+        matches!(e, FleetEvent::RobotLost { .. })
+    })
+    .await;
+    next_event(&mut events, deadline, |e| {
+        matches!(e, FleetEvent::RobotUp { .. })
+    })
+    .await;
+    let (again, args) = worker_process(&instance).expect("the worker runs again");
+    assert_ne!(again, pid);
+    assert!(
+        args.iter().any(|a| a == "--current=0.4@0") && args.iter().any(|a| a == "--wind=6@200"),
+        "{args:?}"
+    );
+    assert!(!args.iter().any(|a| a == "--current=0.3@90"), "{args:?}");
+    // its own estimate, from nothing (its clock starts again), settles on the current of now
+    while snap.borrow_and_update().robots[0].sim_time_s >= sim_time_before {
+        tokio::time::timeout(Duration::from_secs(10), snap.changed())
+            .await
+            .expect("a state of the new worker")
+            .unwrap();
+    }
+    estimate_settles(&mut snap, [0.0, 0.4]).await;
+    backend.stop();
+}
+
+/// A worker the backend re-attaches to (its sea state unknown: started by an earlier
+/// mothership) is sent the live one as soon as it is up, once; each change is sent once more,
+/// and setting the one in force sends nothing. (The worker is played by the test over real
+/// iceoryx2 ports.)
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_re_attached_worker_is_sent_the_sea_state_once_it_is_up_and_each_change_once() {
+    use skimmer_proto::sea::Environment;
+    use skimmer_proto::shm::{CommandKind, RobotMode, RobotState, WorkerPorts};
+    let instance = format!("fe{}", std::process::id());
+    let _fx = Fixture {
+        instance: instance.clone(),
+    };
+    let cfg = skimmer_proto::shm::config(&instance).unwrap();
+    let worker_node = skimmer_proto::shm::node(&cfg, "worker/w1").unwrap();
+    let worker = WorkerPorts::open(&worker_node, "w1", 1).unwrap();
+    let specs = robots(1);
+    let (handle, backend, _events) = fleet::channels(specs.clone());
+    let first = Environment::from_flags(Some((0.3, 60.0)), None, None, None, 1, 0.03).unwrap();
+    handle.set_environment(first).unwrap();
+    let config = ShmFleetConfig {
+        instance: instance.clone(),
+        worker_bin: worker_bin(),
+        workers: vec![shm::WorkerSpec {
+            worker_id: "w1".into(),
+            robots: specs,
+            starts: vec![[0.0, 0.0, 0.0]],
+        }],
+        time_scale: 1.0,
+        worker_args: Vec::new(),
+    };
+    let backend = shm::spawn(config, backend).unwrap();
+    let mut seq = 0;
+    // plays the worker for `for_`, a state every 20 ms (it stays up); returns the sea states
+    // it was sent
+    let mut play = |for_: Duration| {
+        let until = Instant::now() + for_;
+        let mut got = Vec::new();
+        while Instant::now() < until {
+            seq += 1;
+            let mut s = worker.state.loan_slice_uninit(1).unwrap();
+            s.user_header_mut().seq = seq;
+            s.user_header_mut().pid = 0; // nothing to kill, were it restarted
+            let s = s.write_from_fn(|_| RobotState {
+                mode: RobotMode::Idle as u32,
+                ..RobotState::default()
+            });
+            s.send().unwrap();
+            worker.to_server.notify().unwrap();
+            while let Some(c) = worker.commands.receive().unwrap() {
+                if c.kind == CommandKind::SetEnvironment as u32 {
+                    got.push(c.sea);
+                }
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        got
+    };
+    assert_eq!(play(Duration::from_millis(600)), [first]);
+    let second =
+        Environment::from_flags(None, None, Some((6.0, 200.0)), Some((1.5, 4.0)), 3, 0.02).unwrap();
+    handle.set_environment(second).unwrap();
+    assert_eq!(play(Duration::from_millis(400)), [second]);
+    handle.set_environment(second).unwrap();
+    assert_eq!(play(Duration::from_millis(300)), []);
+    // out of its domain: refused, nothing sent
+    let mut bad = second;
+    bad.leeway = 0.5;
+    let e = handle.set_environment(bad).unwrap_err();
+    assert_eq!(e.to_string(), "environment.leeway: must be within 0–0.1");
+    assert_eq!(handle.environment(), second);
+    assert_eq!(play(Duration::from_millis(300)), []);
     backend.stop();
 }

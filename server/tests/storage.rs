@@ -54,6 +54,7 @@ async fn a_full_store_refuses_durable_writes_and_writes_its_backlog_when_space_r
             distance_m: 0.0,
             energy_j: 0.0,
             unloads: 0,
+            drift_m: [0.0; 2],
         })
         .collect();
     store.add_tracks(rows);

@@ -1,6 +1,8 @@
 //! Criterion benches of the 5 ms control step and its parts.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use skimmer_proto::shm::{Command, RobotMode};
+use skimmer_sim::agent::{AgentParams, SkimmerAgent, example_zigzag_run};
 use skimmer_sim::experiments::paper::fig8_setting;
 use skimmer_sim::guidance::{Law, PurePursuit};
 use skimmer_sim::vessel::environment::{Current, Environment, Wind};
@@ -46,6 +48,7 @@ fn benches(c: &mut Criterion) {
             gust_tau_s: 4.0,
             seed: 1,
         },
+        ..Environment::default()
     };
     for (name, env) in [
         ("robot_step course law, still water", Environment::default()),
@@ -66,6 +69,27 @@ fn benches(c: &mut Criterion) {
             })
         });
     }
+    // the fleet's agent (the worker's step) on a drifting run at sea: the waypoints in the frame
+    // of the trash, the arrival, the modes and the counters
+    let fresh_agent = || {
+        let mut a = SkimmerAgent::new(0, AgentParams::default(), RobotParams::fleet(), [0.0; 3]);
+        a.set_environment(at_sea, 0);
+        let mut c = Box::<Command>::default();
+        example_zigzag_run(&mut c, 0, 1);
+        c.drift_set = 1;
+        a.command(&c, &mut |_| {}).expect("the example run");
+        a
+    };
+    let mut a = fresh_agent();
+    c.bench_function("agent_step, drifting run at sea", |b| {
+        b.iter(|| {
+            let s = a.step(&mut |_| {});
+            if s.mode == RobotMode::Idle as u32 {
+                a = fresh_agent();
+            }
+            black_box(s)
+        })
+    });
     let p = VesselParams::default();
     let s = VesselState {
         x: 1.0,

@@ -177,6 +177,11 @@ pub struct SkimmerAgent {
     unloads: u32,
     scratch: Vec<[f64; 2]>,
     steps: u64,
+    /// where it keeps station with nothing to do (idle or unloading): where it stopped
+    station: [f64; 2],
+    /// a current or a wind: with nothing to do it keeps station instead of stopping its
+    /// thrusters, or the sea would carry it off (in still water it stays put anyway)
+    at_sea: bool,
 }
 
 impl SkimmerAgent {
@@ -184,6 +189,8 @@ impl SkimmerAgent {
     /// robots' (its index in the fleet, say).
     pub fn set_environment(&mut self, env: crate::vessel::Environment, stream: u64) {
         self.robot.set_environment(env, stream);
+        self.at_sea = !(env.current.is_still() && env.wind.is_calm());
+        self.replan = true;
     }
 
     /// An idle robot at rest at `start` = (x, y, θ). `robot` and `params` must have passed their
@@ -217,6 +224,8 @@ impl SkimmerAgent {
             unloads: 0,
             scratch: Vec::with_capacity(MAX_RUN_WAYPOINTS + 3),
             steps: 0,
+            station: [start[0], start[1]],
+            at_sea: false,
         }
     }
 
@@ -317,6 +326,7 @@ impl SkimmerAgent {
                 self.drop_run();
                 self.run_id = 0;
                 self.task = Task::Idle;
+                self.station = self.position();
                 self.paused = None;
                 self.replan = true;
             }
@@ -345,8 +355,8 @@ impl SkimmerAgent {
                 self.paused = None;
                 self.replan = true;
             }
-            CommandKind::Shutdown => {
-                return Err(self.reject(c.kind, "shutdown is for the worker", out));
+            CommandKind::Shutdown | CommandKind::SetEnvironment => {
+                return Err(self.reject(c.kind, "that command is for the worker", out));
             }
         }
         Ok(())
@@ -381,6 +391,9 @@ impl SkimmerAgent {
             ..self.default_guidance
         };
         self.home = waypoints.last().copied();
+        if c.drift_set != 0 {
+            self.robot.set_drift(c.drift_origin_m);
+        }
         self.run = Some(Run {
             id: c.run_id,
             target: c.first_waypoint as usize,
@@ -448,9 +461,18 @@ impl SkimmerAgent {
             return Plan::Hold(p);
         }
         match self.task {
-            Task::Idle | Task::Unload { .. } => Plan::Stop,
+            Task::Idle | Task::Unload { .. } => self.rest_plan(),
             Task::Run => Plan::FollowRun,
             Task::Home => Plan::GoHome,
+        }
+    }
+
+    /// With nothing to do: stop, or at sea keep station where it stopped.
+    fn rest_plan(&self) -> Plan {
+        if self.at_sea {
+            Plan::Hold(self.station)
+        } else {
+            Plan::Stop
         }
     }
 
@@ -469,7 +491,9 @@ impl SkimmerAgent {
 
     fn enter(&mut self, plan: Plan) {
         if self.plan == Plan::FollowRun && self.lead_points == 0 {
-            self.resume_point = Some(self.position());
+            // in the trash's frame, as the run's waypoints
+            let ([x, y], d) = (self.position(), self.robot.drift());
+            self.resume_point = Some([x - d[0], y - d[1]]);
         }
         self.plan = plan;
         self.scratch.clear();
@@ -482,14 +506,24 @@ impl SkimmerAgent {
                     self.robot.set_path(&[]);
                     return;
                 };
+                // the run's waypoints but the last (the mothership) are in the trash's frame,
+                // and so is everything put before them here
+                let d = self.robot.drift();
                 let first = self.resume_point.unwrap_or(run.waypoints[run.target]);
-                self.push_side_point(first, run.guidance.l_min_m);
+                self.push_side_point([first[0] + d[0], first[1] + d[1]], run.guidance.l_min_m);
+                for p in &mut self.scratch {
+                    *p = [p[0] - d[0], p[1] - d[1]];
+                }
                 if let Some(r) = self.resume_point {
                     self.scratch.push(r);
                     // back onto the segment it was on before heading on: from a point off it
                     // (a pause mid-turn), the straight line to the target would cut across
                     // the lane it is to sweep
-                    let (a, b) = (run.waypoints[run.target - 1], run.waypoints[run.target]);
+                    let (mut a, b) = (run.waypoints[run.target - 1], run.waypoints[run.target]);
+                    if run.target == 1 {
+                        // from the mothership, which does not drift
+                        a = [a[0] - d[0], a[1] - d[1]];
+                    }
                     let q = nearest_on_segment(r, a, b);
                     if (q[0] - r[0]).hypot(q[1] - r[1]) > REJOIN_M {
                         self.scratch.push(q);
@@ -498,7 +532,8 @@ impl SkimmerAgent {
                 self.lead_points = self.scratch.len();
                 self.scratch.extend_from_slice(&run.waypoints[run.target..]);
                 self.robot.set_guidance(run.guidance);
-                self.robot.set_path(&self.scratch);
+                self.robot
+                    .set_drifting_path(&self.scratch, self.scratch.len() - 1);
                 self.run = Some(run);
             }
             Plan::GoHome => {
@@ -553,7 +588,7 @@ impl SkimmerAgent {
             self.arrived(rec.mode, out);
         }
         if let Task::Unload { remaining_s } = self.task
-            && self.plan == Plan::Stop
+            && self.plan == self.rest_plan()
         {
             let dt = self.robot.params().control_period_s;
             let left = remaining_s - dt;
@@ -625,6 +660,7 @@ impl SkimmerAgent {
     }
 
     fn start_unloading(&mut self) {
+        self.station = self.position();
         self.task = Task::Unload {
             remaining_s: self.params.unload_time_s,
         };
@@ -662,6 +698,10 @@ impl SkimmerAgent {
             waypoint_count,
             unloads: self.unloads,
             _reserved: 0,
+            drift_x_m: self.robot.drift()[0],
+            drift_y_m: self.robot.drift()[1],
+            current_est_x_mps: self.robot.current_estimate()[0],
+            current_est_y_mps: self.robot.current_estimate()[1],
         }
     }
 }
@@ -688,6 +728,9 @@ fn check_start_run(c: &Command) -> Result<(), Rejection> {
     }
     if c.run_id == 0 {
         return Err("run_id 0 is reserved for no run");
+    }
+    if c.drift_set != 0 && !(c.drift_origin_m[0].is_finite() && c.drift_origin_m[1].is_finite()) {
+        return Err("non-finite drift origin");
     }
     if c.waypoints[..n]
         .iter()
@@ -971,5 +1014,94 @@ mod tests {
         assert_eq!(a.mode(), RobotMode::Idle);
         assert_eq!(*kinds(&ev).last().unwrap(), EventKind::Aborted);
         assert!(a.command(&abort, &mut |e| ev.push(e)).is_err());
+    }
+
+    /// Distance from `p` to the nearest of the zigzag's two lanes [m].
+    fn off_lanes(p: [f64; 2]) -> f64 {
+        let lanes = [([10.0, 10.0], [40.0, 10.0]), ([40.0, 14.0], [10.0, 14.0])];
+        lanes
+            .iter()
+            .map(|&(a, b)| {
+                let q = nearest_on_segment(p, a, b);
+                (p[0] - q[0]).hypot(p[1] - q[1])
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    #[test]
+    fn a_drifting_run_is_swept_in_the_frame_of_the_trash_and_ends_at_the_mothership() {
+        // 0.3 m/s to 60°, and 3 % of a 6 m/s wind from 200°: the lanes drift 0.48 m/s
+        let env = skimmer_proto::sea::Environment::from_flags(
+            Some((0.3, 60.0)),
+            None,
+            Some((6.0, 200.0)),
+            None,
+            1,
+            0.03,
+        )
+        .unwrap();
+        let mut a = SkimmerAgent::new(
+            0,
+            AgentParams::default(),
+            RobotParams::fleet(),
+            [0.0, 0.0, 0.0],
+        );
+        a.set_environment(env, 0);
+        let mut c = zigzag();
+        c.drift_set = 1;
+        c.drift_origin_m = [2.0, -1.0];
+        let mut ev = Vec::new();
+        a.command(&c, &mut |e| ev.push(e)).unwrap();
+        let (mut worst, mut sum2, mut n) = (0.0f64, 0.0, 0);
+        let mut last = RobotState::default();
+        for _ in 0..(300.0 / DT) as usize {
+            a.update_link(Some(0.0), &mut |e| ev.push(e));
+            let s = a.step(&mut |e| ev.push(e));
+            let p = [s.x - s.drift_x_m, s.y - s.drift_y_m];
+            // mid-lane (away from the turns, which the robot cuts by design)
+            if s.mode == RobotMode::Sweeping as u32 && (15.0..35.0).contains(&p[0]) {
+                let e = off_lanes(p);
+                (worst, sum2, n) = (worst.max(e), sum2 + e * e, n + 1);
+            }
+            last = s;
+            if s.mode == RobotMode::Idle as u32 {
+                break;
+            }
+        }
+        // without the frame it would sweep where the lanes were planned, metres off; in it, the
+        // turns' transients are what is left: 0.14 m at worst, 0.08 m RMS (still water: 0.10 m
+        // and 0.05 m on the same short lanes; with the speed held over ground instead of
+        // through the frame, 0.38 m and 0.16 m: the U-turn taken at 1.7 m/s through the frame
+        // one way and 2.3 the other)
+        let rms = (sum2 / f64::from(n)).sqrt();
+        assert!(n > 1000, "{n} states mid-lane");
+        assert!(
+            worst < 0.2 && rms < 0.1,
+            "{worst} m at worst, {rms} m RMS off the lanes"
+        );
+        assert!(
+            kinds(&ev).contains(&EventKind::RunFinished),
+            "{:?}",
+            kinds(&ev)
+        );
+        // the mothership does not drift: the robot ends there, over ground
+        let [x, y] = a.position();
+        assert!(x.hypot(y) < 1.5, "back at the mothership: ({x}, {y})");
+        // the frame drifted from its origin at the trash's velocity for the run's time
+        let v = env.drift_velocity(0.0);
+        let t = last.sim_time_s;
+        let want = [2.0 + v[0] * t, -1.0 + v[1] * t];
+        let got = [last.drift_x_m, last.drift_y_m];
+        assert!(
+            (got[0] - want[0]).hypot(got[1] - want[1]) < 0.05,
+            "{got:?} against {want:?}"
+        );
+        // and the robot's own estimate of the current is the current
+        let c = [last.current_est_x_mps, last.current_est_y_mps];
+        let cv = env.current.velocity(0.0);
+        assert!(
+            (c[0] - cv[0]).hypot(c[1] - cv[1]) < 0.05,
+            "{c:?} against {cv:?}"
+        );
     }
 }

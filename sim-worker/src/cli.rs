@@ -109,50 +109,26 @@ pub struct SeaArgs {
     /// seed of the gusts
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub wind_seed: u64,
+    /// floating trash drifts with the current plus this fraction of the wind
+    #[arg(long, value_name = "FRACTION", default_value_t = skimmer_proto::sea::DEFAULT_LEEWAY)]
+    pub leeway: f64,
 }
 
 impl SeaArgs {
     /// The sea state these flags describe, checked.
     pub fn environment(&self) -> Result<crate::vessel::Environment> {
-        use crate::vessel::environment::{Current, Environment, Wind};
-        let (speed_mps, to_deg) = self.current.unwrap_or_default();
-        let (tidal_amplitude_mps, tidal_period_s) = self.tide.unwrap_or_default();
-        let (wind_mps, from_deg) = self.wind.unwrap_or_default();
-        let (gust_std_mps, gust_tau_s) = self.gusts.unwrap_or_default();
-        let env = Environment {
-            current: Current {
-                speed_mps,
-                to_deg,
-                tidal_amplitude_mps,
-                tidal_period_s,
-            },
-            wind: Wind {
-                speed_mps: wind_mps,
-                from_deg,
-                gust_std_mps,
-                gust_tau_s,
-                seed: self.wind_seed,
-            },
-        };
-        env.validate("environment")?;
-        Ok(env)
+        Ok(crate::vessel::Environment::from_flags(
+            self.current,
+            self.tide,
+            self.wind,
+            self.gusts,
+            self.wind_seed,
+            self.leeway,
+        )?)
     }
 }
 
-/// Parses `A@B` into two finite numbers.
-pub fn parse_speed_at(s: &str) -> std::result::Result<(f64, f64), String> {
-    let (a, b) = s
-        .split_once('@')
-        .ok_or_else(|| format!("{s:?}: want two numbers as A@B, e.g. 0.3@60"))?;
-    let num = |t: &str| {
-        t.trim()
-            .parse::<f64>()
-            .ok()
-            .filter(|v| v.is_finite())
-            .ok_or_else(|| format!("{s:?}: {t:?} is not a finite number"))
-    };
-    Ok((num(a)?, num(b)?))
-}
+pub use skimmer_proto::sea::parse_pair as parse_speed_at;
 
 /// The experiments.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

@@ -77,3 +77,12 @@ pub(crate) fn finite_positive_or_zero(
         ))
     }
 }
+
+impl From<skimmer_proto::sea::SeaError> for ConfigError {
+    fn from(e: skimmer_proto::sea::SeaError) -> Self {
+        Self::Invalid {
+            field: e.field,
+            problem: e.problem,
+        }
+    }
+}

@@ -123,6 +123,14 @@ pub struct Robot {
     current_estimate: [f64; 2],
     /// the last step's speed reference [m/s]
     last_v_ref_mps: f64,
+    /// how far the frame of floating trash has drifted since it was set [m, east and north]
+    drift: [f64; 2],
+    /// the leeway's part of the trash's drift: leeway × the mean wind (kept per sea state)
+    /// [m/s]
+    drift_wind: [f64; 2],
+    /// path points `0..drifting` are in the trash's frame (at `point + drift` over ground), the
+    /// rest over ground ([`Robot::set_drifting_path`])
+    drifting: usize,
 }
 
 impl Robot {
@@ -142,6 +150,9 @@ impl Robot {
             gusts: Gusts::new(&Default::default(), 0, params.control_period_s),
             current_estimate: [0.0; 2],
             last_v_ref_mps: 0.0,
+            drift: [0.0; 2],
+            drift_wind: [0.0; 2],
+            drifting: 0,
         }
     }
 
@@ -151,13 +162,45 @@ impl Robot {
         // the gusts start again from their seed: the same sea state gives the same run
         self.gusts = Gusts::new(&env.wind, index, self.params.control_period_s);
         self.current_to = env.current.direction();
+        let w = env.wind.mean_velocity();
+        self.drift_wind = [env.leeway * w[0], env.leeway * w[1]];
         self.env = env;
+    }
+
+    /// Sets how far the trash's frame has drifted [m] (it drifts on with the sea from here).
+    pub fn set_drift(&mut self, drift_m: [f64; 2]) {
+        self.drift = drift_m;
+    }
+
+    /// How far the trash's frame has drifted [m, east and north].
+    pub fn drift(&self) -> [f64; 2] {
+        self.drift
+    }
+
+    /// The current as the robot estimates it from its own motion [m/s, east and north].
+    pub fn current_estimate(&self) -> [f64; 2] {
+        self.current_estimate
     }
 
     /// Follow `waypoints` from the current position (which becomes W_0). An empty list idles.
     pub fn set_path(&mut self, waypoints: &[[f64; 2]]) {
+        self.set_drifting_path(waypoints, 0);
+    }
+
+    /// Follow `waypoints` from the current position (which becomes W_0), the first `drifting`
+    /// of them in the frame of the floating trash (they drift with it: pure pursuit on points
+    /// that move with the water, so a drifting patch is swept as if it were still), the rest
+    /// over ground (the mothership). An empty list idles.
+    pub fn set_drifting_path(&mut self, waypoints: &[[f64; 2]], drifting: usize) {
         self.path.clear();
-        self.path.push([self.state.x, self.state.y]);
+        self.drifting = if drifting > 0 {
+            self.path
+                .push([self.state.x - self.drift[0], self.state.y - self.drift[1]]);
+            drifting.min(waypoints.len()) + 1
+        } else {
+            self.path.push([self.state.x, self.state.y]);
+            0
+        };
         self.path.extend_from_slice(waypoints);
         self.target = 1;
         self.mode = if waypoints.is_empty() {
@@ -215,30 +258,17 @@ impl Robot {
                 *e += k * (g - w - *e);
             }
         }
-        let reference = if self.params.guidance.law == crate::guidance::Law::Course {
-            // the ground velocity it will have at the commanded speed (the last step's) with
-            // the estimated current across the heading and the sway measured through the
-            // water, so that a change of speed or current is steered for before it shows
-            let c = self.current_estimate;
-            let along = c[0] * cos + c[1] * sin;
-            let v = self.last_v_ref_mps;
-            let predicted = [
-                v * cos + (c[0] - along * cos) - s.v_y * sin,
-                v * sin + (c[1] - along * sin) + s.v_y * cos,
-            ];
-            self.guidance.reference_direction(trig, predicted)
-        } else {
-            trig
-        };
+        // the trash's frame moves at the current plus the wind's leeway
+        let v_frame = [v_c[0] + self.drift_wind[0], v_c[1] + self.drift_wind[1]];
         let mut arrived = None;
         let mut g = GuidanceOutput::default();
         if self.mode == Mode::Tracking {
-            g = self.guide(pose, reference, surge_og);
+            g = self.guide(pose, trig, v_frame, surge_og, s.v_y);
             if g.arrived {
                 arrived = Some(self.target);
                 if self.target + 1 < self.path.len() {
                     self.target += 1;
-                    g = self.guide(pose, reference, surge_og);
+                    g = self.guide(pose, trig, v_frame, surge_og, s.v_y);
                 } else {
                     self.mode = Mode::Finished;
                     g = GuidanceOutput {
@@ -249,9 +279,14 @@ impl Robot {
             }
         }
         self.last_v_ref_mps = g.v_ref_mps;
+        let surge = if self.mode == Mode::Tracking && self.target < self.drifting {
+            surge_og - (cos * v_frame[0] + sin * v_frame[1])
+        } else {
+            surge_og
+        };
         let (u_l, u_r) = self
             .speed
-            .step(g.v_ref_mps, g.omega_ref_rad_s, surge_og, s.omega, dt);
+            .step(g.v_ref_mps, g.omega_ref_rad_s, surge, s.omega, dt);
         let vessel = &self.params.vessel;
         let th = &vessel.thruster;
         let mut forces =
@@ -272,6 +307,11 @@ impl Robot {
             self.state.x += v_c_mid[0] * dt;
             self.state.y += v_c_mid[1] * dt;
         }
+        if !still || self.drift_wind != [0.0; 2] {
+            // and the floating trash with its leeway
+            self.drift[0] += (v_c_mid[0] + self.drift_wind[0]) * dt;
+            self.drift[1] += (v_c_mid[1] + self.drift_wind[1]) * dt;
+        }
         let record = StepRecord {
             t_s: self.t_s,
             state: s,
@@ -287,23 +327,61 @@ impl Robot {
         record
     }
 
+    /// The guidance towards the target: in the trash's frame when the target drifts (the pose,
+    /// the surge speed `surge_og` and the estimated current taken relative to the frame, which
+    /// moves at `v_frame`; the speed loop then holds the speed through the frame, so that the
+    /// turns between lanes are the same both ways), else over ground.
     #[inline]
-    fn guide(&self, pose: (f64, f64, f64), reference: (f64, f64), v_x: f64) -> GuidanceOutput {
-        let mut g = self.guidance.step_with_trig(
-            pose,
-            reference,
-            v_x,
-            self.path[self.target - 1],
-            self.path[self.target],
-        );
+    fn guide(
+        &self,
+        pose: (f64, f64, f64),
+        heading_trig: (f64, f64),
+        v_frame: [f64; 2],
+        surge_og: f64,
+        sway_mps: f64,
+    ) -> GuidanceOutput {
+        let k = self.target;
+        let (mut a, b) = (self.path[k - 1], self.path[k]);
+        let (mut pose, mut c, mut v_x) = (pose, self.current_estimate, surge_og);
+        let (sin, cos) = heading_trig;
+        if k < self.drifting {
+            let d = self.drift;
+            pose = (pose.0 - d[0], pose.1 - d[1], pose.2);
+            c = [c[0] - v_frame[0], c[1] - v_frame[1]];
+            v_x -= cos * v_frame[0] + sin * v_frame[1];
+        } else if k - 1 < self.drifting {
+            // from the last drifting point to the first fixed one (the lanes' end to home)
+            a = [a[0] + self.drift[0], a[1] + self.drift[1]];
+        }
+        let reference = if self.params.guidance.law == crate::guidance::Law::Course {
+            // the velocity it will have at the commanded speed (the last step's) with the
+            // estimated current across the heading and the sway measured through the water,
+            // so that a change of speed or current is steered for before it shows
+            let along = c[0] * cos + c[1] * sin;
+            let v = self.last_v_ref_mps;
+            let predicted = [
+                v * cos + (c[0] - along * cos) - sway_mps * sin,
+                v * sin + (c[1] - along * sin) + sway_mps * cos,
+            ];
+            self.guidance.reference_direction(heading_trig, predicted)
+        } else {
+            heading_trig
+        };
+        let mut g = self.guidance.step_with_trig(pose, reference, v_x, a, b);
+        if k < self.drifting {
+            // the look-ahead point over ground, as the telemetry shows it
+            g.lookahead = [
+                g.lookahead[0] + self.drift[0],
+                g.lookahead[1] + self.drift[1],
+            ];
+        }
         if self.params.guidance.law == crate::guidance::Law::Course
             && g.v_ref_mps > 0.0
-            && self.current_estimate != [0.0; 2]
+            && c != [0.0; 2]
         {
             // the velocity profile slows to v_d·l_min/l_max near a waypoint (0.25 m/s for the
             // fleet): slower than a current, the water would have the boat. Not below
             // CURRENT_SPEED_FLOOR × the estimated current (nor above v_d), the same curvature.
-            let c = self.current_estimate;
             let floor = (CURRENT_SPEED_FLOOR * (c[0] * c[0] + c[1] * c[1]).sqrt())
                 .min(self.params.guidance.v_d_mps);
             if g.v_ref_mps < floor {

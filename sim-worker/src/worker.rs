@@ -202,6 +202,13 @@ impl EventOut<'_> {
     }
 }
 
+/// Robot `i`'s own stream of gusts: its index, and the worker's id.
+fn gust_stream(worker_id: &str, i: usize) -> u64 {
+    worker_id.bytes().fold(i as u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01B3)
+    })
+}
+
 /// Runs the worker until SIGINT, SIGTERM or a Shutdown command.
 pub fn run(cfg: &WorkerConfig) -> Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
@@ -236,11 +243,7 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
         .enumerate()
         .map(|(i, s)| {
             let mut a = SkimmerAgent::new(i as u32, cfg.agent, cfg.robot, *s);
-            // each robot its own gusts: its index, and the worker's id
-            let stream = cfg.worker_id.bytes().fold(i as u64, |h, b| {
-                (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01B3)
-            });
-            a.set_environment(cfg.environment, stream);
+            a.set_environment(cfg.environment, gust_stream(&cfg.worker_id, i));
             a
         })
         .collect();
@@ -332,6 +335,26 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
             if c.kind == CommandKind::Shutdown as u32 {
                 tracing::info!(seq = c.seq, "shutdown command");
                 break 'main;
+            }
+            if c.kind == CommandKind::SetEnvironment as u32 {
+                match c.sea.validate("environment") {
+                    Ok(()) => {
+                        tracing::info!(seq = c.seq, sea = ?c.sea, "sea state changed");
+                        for (i, a) in agents.iter_mut().enumerate() {
+                            a.set_environment(c.sea, gust_stream(&cfg.worker_id, i));
+                        }
+                    }
+                    Err(e) => {
+                        tracing::warn!(seq = c.seq, "sea state refused: {e}");
+                        events.publish(RobotEvent {
+                            kind: EventKind::CommandRejected as u32,
+                            robot_index: c.robot_index,
+                            value: f64::from(c.kind),
+                            ..RobotEvent::default()
+                        });
+                    }
+                }
+                continue;
             }
             match agents.get_mut(c.robot_index as usize) {
                 Some(a) => {

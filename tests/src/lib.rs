@@ -546,3 +546,30 @@ pub fn small_map() -> Value {
         ]
     })
 }
+
+/// A map that is none of the repo's examples: two regions, the first with a hole; with
+/// [`two_region_fleet`], 3 robots whose hoppers need several runs each.
+pub fn two_region_map() -> Value {
+    serde_json::json!({
+        "frame": "local",
+        "mothership": [0.0, 0.0],
+        "regions": [
+            {
+                "polygon": [[10.0, 10.0], [60.0, 10.0], [60.0, 40.0], [10.0, 40.0]],
+                "holes": [[[25.0, 20.0], [40.0, 20.0], [40.0, 30.0], [25.0, 30.0]]],
+                "density_kg_per_m2": 0.05
+            },
+            {
+                "polygon": [[70.0, 0.0], [100.0, 5.0], [95.0, 35.0], [72.0, 30.0]],
+                "density_kg_per_m2": 0.08
+            }
+        ]
+    })
+}
+
+/// Robots r1…r3 of 30 kg hoppers, for [`two_region_map`].
+pub fn two_region_fleet() -> Value {
+    (1..=3)
+        .map(|i| serde_json::json!({"id": format!("r{i}"), "capacity_kg": 30.0}))
+        .collect()
+}

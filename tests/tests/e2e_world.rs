@@ -5,30 +5,12 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use serde_json::{Value, json};
-use skimmer_tests::{Mothership, Options};
+use skimmer_tests::{Mothership, Options, two_region_fleet, two_region_map};
 use std::time::Duration;
 
-/// Two regions, the first with a hole; 3 robots whose hoppers need several runs each.
+/// The two-region map with a hole, 3 robots whose hoppers need several runs each.
 fn mission() -> Value {
-    json!({
-        "map": {
-            "frame": "local",
-            "mothership": [0.0, 0.0],
-            "regions": [
-                {
-                    "polygon": [[10.0, 10.0], [60.0, 10.0], [60.0, 40.0], [10.0, 40.0]],
-                    "holes": [[[25.0, 20.0], [40.0, 20.0], [40.0, 30.0], [25.0, 30.0]]],
-                    "density_kg_per_m2": 0.05
-                },
-                {
-                    "polygon": [[70.0, 0.0], [100.0, 5.0], [95.0, 35.0], [72.0, 30.0]],
-                    "density_kg_per_m2": 0.08
-                }
-            ]
-        },
-        "fleet": (1..=3).map(|i| json!({"id": format!("r{i}"), "capacity_kg": 30.0}))
-            .collect::<Vec<_>>()
-    })
+    json!({"map": two_region_map(), "fleet": two_region_fleet()})
 }
 
 /// Flies [`mission`] at `time_scale` on a fresh mothership — with `crash`, `kill -9`s the

@@ -11,7 +11,8 @@
 //!   connection is closed after the answer);
 //! - 413 `payload_too_large`: the body is over the limit;
 //! - 422 `invalid_body`: JSON of the wrong shape (wrong type, unknown or missing field);
-//! - 422 `invalid_input`: well-formed but out of range (the planner's validation, unknown robots);
+//! - 422 `invalid_input`: well-formed but out of range (the planner's validation, unknown robots,
+//!   a sea state out of its domain);
 //! - 500 `internal` / 503 `unavailable`: the store or the fleet failed — never caused by input;
 //! - 503 `storage_unavailable`: a durable write (a mission, a cancel) while the store cannot
 //!   write (a full disk); nothing changed;
@@ -128,11 +129,16 @@ impl From<StoreError> for ApiError {
 }
 
 /// The fleet's errors: an unknown robot is a 404; a stopped backend, or a command it cannot
-/// carry, is a 503.
+/// carry, is a 503; a sea state out of its domain a 422 naming the field as in the body
+/// (`current.speed_mps`: the body is the sea state).
 impl From<FleetError> for ApiError {
     fn from(e: FleetError) -> Self {
         match e {
             FleetError::UnknownRobot(_) => ApiError::not_found(e.to_string()),
+            FleetError::BadSeaState(e) => {
+                let field = e.field.strip_prefix("environment.").unwrap_or(&e.field);
+                ApiError::invalid(format!("{field}: {}", e.problem))
+            }
             FleetError::Stopped | FleetError::RunTooLong(_) => ApiError::new(
                 StatusCode::SERVICE_UNAVAILABLE,
                 "unavailable",

@@ -4,6 +4,7 @@
 //! the router are built from the same list ([`ROUTES`] names it for tests and docs).
 
 pub mod auth;
+pub mod environment;
 pub mod error;
 pub mod metrics;
 pub mod missions;
@@ -46,6 +47,8 @@ pub const ROUTES: &[(&str, &str)] = &[
     ("post", "/api/v1/robots/{id}/pause"),
     ("post", "/api/v1/robots/{id}/resume"),
     ("post", "/api/v1/robots/{id}/return"),
+    ("get", "/api/v1/environment"),
+    ("put", "/api/v1/environment"),
     ("get", "/api/v1/telemetry"),
 ];
 
@@ -93,12 +96,15 @@ pub fn openapi_router() -> OpenApiRouter<AppState> {
         .routes(routes!(robots::pause))
         .routes(routes!(robots::resume))
         .routes(routes!(robots::go_home))
+        .routes(routes!(environment::get, environment::put))
         .routes(routes!(telemetry::telemetry))
 }
 
-/// The OpenAPI document (no state needed).
+/// The OpenAPI document (no state needed), with the sea state's ranges ([`openapi::SeaRules`]).
 pub fn openapi_document() -> utoipa::openapi::OpenApi {
-    openapi_router().split_for_parts().1
+    let mut doc = openapi_router().split_for_parts().1;
+    utoipa::Modify::modify(&openapi::SeaRules, &mut doc);
+    doc
 }
 
 async fn not_found() -> ApiError {

@@ -34,6 +34,85 @@ impl Modify for BearerScheme {
     }
 }
 
+/// States the sea state's rules (`skimmer_proto::sea::Environment::validate`) in the schemas of
+/// `Environment`, `Current` and `Wind`: each field's range, and in their descriptions the rules
+/// across fields that JSON Schema cannot state (a sum's cap; a period or a time constant that must
+/// be positive when what it shapes is). Applied to the whole document: the routes bring their
+/// schemas after [`ApiDoc`]'s modifiers have run.
+#[derive(Debug)]
+pub struct SeaRules;
+
+impl Modify for SeaRules {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        use utoipa::openapi::{RefOr, Schema};
+        let Some(components) = openapi.components.as_mut() else {
+            return;
+        };
+        fn object<'a>(
+            schemas: &'a mut std::collections::BTreeMap<String, RefOr<Schema>>,
+            name: &str,
+        ) -> Option<&'a mut utoipa::openapi::schema::Object> {
+            match schemas.get_mut(name) {
+                Some(RefOr::T(Schema::Object(o))) => Some(o),
+                _ => None,
+            }
+        }
+        // (schema, field, minimum, maximum)
+        let ranges: [(&str, &str, f64, Option<f64>); 7] = [
+            ("Current", "speed_mps", 0.0, Some(3.0)),
+            ("Current", "tidal_amplitude_mps", 0.0, Some(3.0)),
+            ("Current", "tidal_period_s", 0.0, None),
+            ("Wind", "speed_mps", 0.0, Some(40.0)),
+            ("Wind", "gust_std_mps", 0.0, Some(40.0 / 3.0)),
+            ("Wind", "gust_tau_s", 0.0, None),
+            ("Environment", "leeway", 0.0, Some(0.1)),
+        ];
+        for (schema, field, min, max) in ranges {
+            let Some(o) = object(&mut components.schemas, schema) else {
+                continue;
+            };
+            if let Some(RefOr::T(Schema::Object(f))) = o.properties.get_mut(field) {
+                f.minimum = Some(min.into());
+                f.maximum = max.map(Into::into);
+            }
+        }
+        // the seed is any u64 (utoipa says int64, which stops at 2^63 − 1)
+        if let Some(o) = object(&mut components.schemas, "Wind")
+            && let Some(RefOr::T(Schema::Object(f))) = o.properties.get_mut("seed")
+        {
+            f.format = Some(utoipa::openapi::SchemaFormat::Custom("uint64".into()));
+            f.minimum = Some(0u64.into());
+            f.maximum = Some(u64::MAX.into());
+        }
+        let rules = [
+            (
+                "Current",
+                "Also: `speed_mps + tidal_amplitude_mps` ≤ 3 m/s; `tidal_period_s` > 0 when \
+                 `tidal_amplitude_mps` > 0.",
+            ),
+            (
+                "Wind",
+                "Also: `speed_mps + 3 · gust_std_mps` ≤ 40 m/s; `gust_tau_s` > 0 when \
+                 `gust_std_mps` > 0.",
+            ),
+            (
+                "Environment",
+                "A field left out takes its default (0; `leeway` 0.03); an unknown field is \
+                 refused. Directions in degrees clockwise from north: the current's where it \
+                 flows to, the wind's where it comes from; x east, y north; SI units.",
+            ),
+        ];
+        for (schema, rule) in rules {
+            if let Some(o) = object(&mut components.schemas, schema) {
+                o.description = Some(match o.description.take() {
+                    Some(d) => format!("{d}\n\n{rule}"),
+                    None => rule.to_string(),
+                });
+            }
+        }
+    }
+}
+
 /// The document as this mothership serves it: [`super::openapi_document`] with the ids of its
 /// robots stated where a request names one (a fleet entry, a spec's `id`, `/robots/{id}`, the
 /// telemetry `robots` list), so the document says which ids exist rather than leaving an unknown

@@ -7,7 +7,7 @@
 
 use super::process::Worker;
 use super::shm::WorkerSpec;
-use super::{FleetBackend, FleetEvent, FleetSnapshot, Health, RobotTelemetry};
+use super::{CurrentEstimate, FleetBackend, FleetEvent, FleetSnapshot, Health, RobotTelemetry};
 use crate::ids::RunId;
 use crate::world::World;
 use skimmer_proto::RobotSpec;
@@ -242,6 +242,8 @@ fn update(
         sim_time_s,
         publish_unix_ns,
         receive_unix_ns,
+        current_estimate,
+        drift_m,
     } = r;
     *health = Health::Up;
     *mode = m;
@@ -266,6 +268,12 @@ fn update(
     *sim_time_s = s.sim_time_s;
     *publish_unix_ns = publish_ns;
     *receive_unix_ns = now_ns;
+    // two copies: its speed and direction are worked out when it is served
+    *current_estimate = CurrentEstimate {
+        east_mps: s.current_est_x_mps,
+        north_mps: s.current_est_y_mps,
+    };
+    *drift_m = [s.drift_x_m, s.drift_y_m];
 }
 
 /// Copies `src` into `dst`, reusing `dst`'s id buffers (a derived `clone_from` would allocate
@@ -501,6 +509,63 @@ mod tests {
         let held = second.clone();
         let third = next_snapshot(Some(second), &t, &workers);
         assert_ne!(Arc::as_ptr(&third), Arc::as_ptr(&held));
+    }
+
+    #[test]
+    fn the_current_estimate_is_served_with_its_speed_and_where_it_flows_to() {
+        let t0 = Instant::now();
+        let specs = [spec("w1", 1)];
+        let mut t = Telemetry::new(&specs, t0, Duration::ZERO);
+        let mut w = Worker::new(specs[0].clone(), None, t0, Duration::ZERO);
+        let mut world = World::new(&specs[0].robots, 0.5);
+        let s = RobotState {
+            current_est_x_mps: -0.3,
+            current_est_y_mps: -0.3,
+            ..state(0, RobotMode::Idle as u32, 1.0)
+        };
+        t.ingest(
+            0,
+            &mut w,
+            &header(1),
+            &[s],
+            t0,
+            1,
+            &mut world,
+            &mut Vec::new(),
+        );
+        let json = serde_json::to_value(&t.robots[0]).unwrap();
+        let e = &json["current_estimate"];
+        assert_eq!(
+            (e["east_mps"].as_f64(), e["north_mps"].as_f64()),
+            (Some(-0.3), Some(-0.3))
+        );
+        let speed = e["speed_mps"].as_f64().unwrap();
+        assert!(
+            (speed - 0.3 * std::f64::consts::SQRT_2).abs() < 1e-12,
+            "{e}"
+        );
+        // flowing to the south-west
+        assert!((e["to_deg"].as_f64().unwrap() - 225.0).abs() < 1e-9, "{e}");
+        for ((east, north), to) in [
+            ((0.0, 0.0), 0.0),
+            ((-0.0, -0.0), 0.0),
+            ((0.0, 1.0), 0.0),
+            ((1.0, 0.0), 90.0),
+            ((0.0, -1.0), 180.0),
+            ((-1.0, 0.0), 270.0),
+            ((-1e-300, 1.0), 0.0),
+        ] {
+            let c = CurrentEstimate {
+                east_mps: east,
+                north_mps: north,
+            };
+            let got = c.to_deg();
+            assert!(
+                (got - to).abs() < 1e-9 && got.is_sign_positive(),
+                "{c:?}: {got}"
+            );
+            assert!((0.0..360.0).contains(&got));
+        }
     }
 
     #[test]

@@ -16,6 +16,7 @@ pub mod supervisor;
 
 use serde::Serialize;
 use skimmer_proto::RobotSpec;
+use skimmer_proto::sea::{Environment, SeaError};
 use skimmer_proto::shm::RobotMode;
 
 use crate::ids::RunId;
@@ -93,6 +94,53 @@ pub struct RobotTelemetry {
     pub publish_unix_ns: u64,
     /// wall clock when the mothership received it [ns since the Unix epoch]
     pub receive_unix_ns: u64,
+    /// the current as the robot estimates it from its own motion
+    pub current_estimate: CurrentEstimate,
+    /// how far the frame of its run's trash has drifted [m]: (x, y) less this is where it is
+    /// among its run's waypoints (all but the mothership drift with the trash)
+    pub drift_m: [f64; 2],
+}
+
+/// A robot's estimate of the surface current. Only the components are kept (a state is written
+/// into the telemetry 1.5 M times a second headless); the speed and the direction are worked
+/// out when it is serialised: `{"east_mps", "north_mps", "speed_mps", "to_deg"}`, `to_deg`
+/// where the water flows to, clockwise from north, in [0, 360) (0 in still water).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CurrentEstimate {
+    /// east component [m/s]
+    pub east_mps: f64,
+    /// north component [m/s]
+    pub north_mps: f64,
+}
+
+impl CurrentEstimate {
+    /// Its speed [m/s].
+    pub fn speed_mps(&self) -> f64 {
+        self.east_mps.hypot(self.north_mps)
+    }
+
+    /// Where it flows to, clockwise from north, in [0, 360) [deg] (0 in still water).
+    pub fn to_deg(&self) -> f64 {
+        if self.east_mps == 0.0 && self.north_mps == 0.0 {
+            return 0.0; // (atan2 of signed zeros is 0, -0, 180 or -180)
+        }
+        let d = self.east_mps.atan2(self.north_mps).to_degrees();
+        let d = if d < 0.0 { d + 360.0 } else { d };
+        // a tiny negative angle rounds up to 360; atan2(-0, x) is -0: neither in the JSON
+        if d >= 360.0 { 0.0 } else { d.abs() }
+    }
+}
+
+impl Serialize for CurrentEstimate {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut st = s.serialize_struct("CurrentEstimate", 4)?;
+        st.serialize_field("east_mps", &self.east_mps)?;
+        st.serialize_field("north_mps", &self.north_mps)?;
+        st.serialize_field("speed_mps", &self.speed_mps())?;
+        st.serialize_field("to_deg", &self.to_deg())?;
+        st.end()
+    }
 }
 
 /// Every robot's latest state.
@@ -242,6 +290,11 @@ pub struct RunDispatch {
     pub l_min_m: f64,
     /// maximum look-ahead [m]
     pub l_max_m: f64,
+    /// the frame of the run's trash, which drifts with the sea (every waypoint but the last,
+    /// the mothership, is in it): `None` goes on in the one the robot follows, `Some(d)` starts
+    /// it at a drift of `d` [m] (the mission core's dispatch asks for 0; the world fills in
+    /// what it knows as the command goes out, [`crate::world::World::drift_origin`])
+    pub drift_origin_m: Option<[f64; 2]>,
 }
 
 /// What the mothership asks of a robot.
@@ -301,6 +354,10 @@ pub enum FleetError {
     /// the run does not fit a command
     #[error("{0}")]
     RunTooLong(String),
+    /// a sea state out of its domain (the field is named as in `Environment::validate` with the
+    /// prefix `environment`)
+    #[error("{0}")]
+    BadSeaState(SeaError),
 }
 
 /// The mothership's view of, and hold on, its robots. Cheap to clone.
@@ -317,6 +374,9 @@ pub struct FleetHandle {
     /// the world the robots sweep, fed by the backend from every state it receives
     pub world: Arc<Mutex<World>>,
     commands: mpsc::UnboundedSender<FleetCommand>,
+    /// the sea state the robots sail in now (the live value: [`FleetHandle::set_environment`]
+    /// writes it, the backend sends it to its workers and spawns every worker it (re)starts in it)
+    sea: Arc<watch::Sender<Environment>>,
 }
 
 /// The backend's end of a [`FleetHandle`].
@@ -332,6 +392,9 @@ pub struct FleetBackend {
     pub commands: mpsc::UnboundedReceiver<FleetCommand>,
     /// the world: observe every state, assign every run sent
     pub world: Arc<Mutex<World>>,
+    /// the sea state the robots are to sail in now, always valid: give it to every worker, once
+    /// per change, and (re)start every worker in it
+    pub sea: watch::Receiver<Environment>,
 }
 
 /// A handle, its backend's end, and the mission manager's lossless event stream.
@@ -346,6 +409,7 @@ pub fn channels(
     let (ev_tx, _) = broadcast::channel(4096);
     let (mission_tx, mission_rx) = mpsc::unbounded_channel();
     let (cmd_tx, cmd_rx) = mpsc::unbounded_channel();
+    let (sea_tx, sea_rx) = watch::channel(Environment::default());
     let world = Arc::new(Mutex::new(World::new(&robots, DEFAULT_TRACK_PERIOD_S)));
     (
         FleetHandle {
@@ -361,6 +425,7 @@ pub fn channels(
             events: ev_tx.clone(),
             world: world.clone(),
             commands: cmd_tx,
+            sea: Arc::new(sea_tx),
         },
         FleetBackend {
             snapshot: snap_tx,
@@ -368,6 +433,7 @@ pub fn channels(
             mission_events: mission_tx,
             commands: cmd_rx,
             world,
+            sea: sea_rx,
         },
         mission_rx,
     )
@@ -401,5 +467,26 @@ impl FleetHandle {
     /// backend publishes, which keeps that order).
     pub fn index_of(&self, id: &str) -> Option<usize> {
         self.index.get(id).copied()
+    }
+
+    /// The sea state the robots sail in now (still water until one is set).
+    pub fn environment(&self) -> Environment {
+        *self.sea.borrow()
+    }
+
+    /// Sets the sea state, checked first (out of its domain: [`FleetError::BadSeaState`], and
+    /// nothing changes). The backend brings every worker to it with one `SetEnvironment`
+    /// command (within a housekeeping tick for a worker that is up; one being started, once it
+    /// is up) and starts every worker it (re)starts from now on in it. Setting the one in force
+    /// sends nothing (the robots' gusts do not start again from their seed).
+    pub fn set_environment(&self, env: Environment) -> Result<(), FleetError> {
+        env.validate("environment")
+            .map_err(FleetError::BadSeaState)?;
+        self.sea.send_if_modified(|now| {
+            let changed = *now != env;
+            *now = env;
+            changed
+        });
+        Ok(())
     }
 }

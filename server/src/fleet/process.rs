@@ -5,6 +5,7 @@ use super::shm::{ShmFleetConfig, WorkerSpec};
 use super::supervisor::Liveness;
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
+use skimmer_proto::sea::{DEFAULT_LEEWAY, Environment};
 use skimmer_proto::shm::{Command, CommandKind, ServerPorts};
 use std::process::{Child, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -36,6 +37,9 @@ pub(super) struct Worker {
     pub steps: u64,
     /// a batch with an unknown mode was logged (later ones are only counted)
     pub bad_mode_logged: bool,
+    /// the sea state its process sails in: the one it was started in or last sent (`None`: not
+    /// known, a re-attached worker); the backend sends it the live one when they differ
+    pub sea: Option<Environment>,
 }
 
 impl Worker {
@@ -59,6 +63,7 @@ impl Worker {
             deadline_misses: 0,
             steps: 0,
             bad_mode_logged: false,
+            sea: None,
         }
     }
 
@@ -71,12 +76,13 @@ impl Worker {
     }
 
     /// Kills the worker's process (our child, or the re-attached one by its pid) and starts a
-    /// new one with its robots at `starts`.
+    /// new one with its robots at `starts`, in sea state `sea` (the live one).
     pub fn restart(
         &mut self,
         config: &ShmFleetConfig,
         starts: &[[f64; 3]],
         node: &Node<ipc::Service>,
+        sea: &Environment,
     ) {
         if let Some(mut c) = self.child.take() {
             let _ = c.kill();
@@ -85,8 +91,11 @@ impl Worker {
             kill_adopted(&config.instance, pid);
             let _ = node.try_cleanup_dead_nodes();
         }
-        match spawn(config, &self.spec, starts) {
-            Ok(c) => self.child = Some(c),
+        match spawn(config, &self.spec, starts, sea) {
+            Ok(c) => {
+                self.child = Some(c);
+                self.sea = Some(*sea);
+            }
             Err(e) => tracing::error!(worker = %self.spec.worker_id, "restart failed: {e}"),
         }
         self.live.on_restart(Instant::now());
@@ -95,11 +104,12 @@ impl Worker {
     }
 }
 
-/// Starts `sim-worker run` for `spec`, its robots at `starts`.
+/// Starts `sim-worker run` for `spec`, its robots at `starts`, in sea state `sea`.
 pub(super) fn spawn(
     config: &ShmFleetConfig,
     spec: &WorkerSpec,
     starts: &[[f64; 3]],
+    sea: &Environment,
 ) -> std::io::Result<Child> {
     let mut cmd = std::process::Command::new(&config.worker_bin);
     cmd.arg("run")
@@ -122,11 +132,40 @@ pub(super) fn spawn(
                 .arg(format!("{},{},{}", s[0], s[1], s[2]));
         }
     }
-    cmd.args(&config.worker_args)
+    cmd.args(sea_args(sea))
+        .args(&config.worker_args)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::inherit());
     cmd.spawn()
+}
+
+/// The worker's flags for sea state `env` (`sim-worker run`'s `--current`, `--tide`, `--wind`,
+/// `--gusts`, `--wind-seed`, `--leeway`): only those that differ from the worker's defaults,
+/// so still water starts a worker exactly as before there was a sea. The numbers are written
+/// in Rust's shortest round-trip form, so the worker reads back the very same values; the
+/// seed only when there are gusts (it seeds nothing else) and it is not the worker's 1.
+pub(super) fn sea_args(env: &Environment) -> Vec<String> {
+    /// `sim-worker run --wind-seed` when not given
+    const WORKER_WIND_SEED: u64 = 1;
+    let (c, w) = (&env.current, &env.wind);
+    let mut args = Vec::new();
+    let mut pair = |flag: &str, a: f64, b: f64| {
+        if a != 0.0 || b != 0.0 {
+            args.push(format!("--{flag}={a}@{b}"));
+        }
+    };
+    pair("current", c.speed_mps, c.to_deg);
+    pair("tide", c.tidal_amplitude_mps, c.tidal_period_s);
+    pair("wind", w.speed_mps, w.from_deg);
+    pair("gusts", w.gust_std_mps, w.gust_tau_s);
+    if w.gust_std_mps > 0.0 && w.seed != WORKER_WIND_SEED {
+        args.push(format!("--wind-seed={}", w.seed));
+    }
+    if env.leeway != DEFAULT_LEEWAY {
+        args.push(format!("--leeway={}", env.leeway));
+    }
+    args
 }
 
 /// Names of the worker nodes iceoryx2 reports alive, and cleans up the dead ones.
@@ -218,5 +257,48 @@ pub(super) fn shutdown(workers: &mut [Worker], ports: &[ServerPorts]) {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[test]
+    fn still_water_adds_no_flag_and_any_sea_state_comes_back_whole() {
+        assert!(sea_args(&Environment::default()).is_empty());
+        let mut seeded = Environment::default();
+        seeded.wind.seed = 99; // the seed seeds only gusts
+        assert!(sea_args(&seeded).is_empty());
+        let env = Environment::from_flags(
+            Some((0.3, -60.5)),
+            Some((0.2, 44714.0)),
+            Some((6.0, 200.0)),
+            Some((1.5, 4.0)),
+            7,
+            0.05 / 3.0, // no short decimal: must come back to the last bit
+        )
+        .unwrap();
+        let args = sea_args(&env);
+        assert_eq!(
+            args[..5],
+            [
+                "--current=0.3@-60.5",
+                "--tide=0.2@44714",
+                "--wind=6@200",
+                "--gusts=1.5@4",
+                "--wind-seed=7",
+            ]
+        );
+        assert!(args[5].starts_with("--leeway=0.01666"), "{args:?}");
+        // the worker's flags are the mothership's: they read back as the same sea state
+        let cli =
+            crate::cli::Cli::try_parse_from(std::iter::once("mothership".to_string()).chain(args))
+                .unwrap();
+        assert_eq!(cli.serve.sea.environment().unwrap(), env);
+        let only_wind =
+            Environment::from_flags(None, None, Some((6.0, 0.0)), None, 1, 0.03).unwrap();
+        assert_eq!(sea_args(&only_wind), ["--wind=6@0"]);
     }
 }

@@ -9,7 +9,10 @@
 //! and sooner at time scale 0, as flow-control
 //! acknowledgement), and notices a dead or silent worker within [`LOST_AFTER`] — its process
 //! exited, or its state stream went silent (a re-attached worker, not our child, only by its
-//! silence) — then cleans up its stale resources and restarts it at the robot's last pose.
+//! silence) — then cleans up its stale resources and restarts it at the robot's last pose. The sea
+//! state ([`FleetBackend::sea`](super::FleetBackend)) is on every worker's command line as it is
+//! when the worker is (re)started, and a `SetEnvironment` command brings every worker that is up
+//! to it when it changes (one that was starting, once it is up).
 //!
 //! This file is the setup and the event loop; the loop calls `ingest` (batches and events in),
 //! [`supervisor`] (the verdict on each worker) and `process` (spawn, restart, kill, shutdown).
@@ -20,6 +23,7 @@ use super::supervisor::{self, Verdict};
 use super::{FleetBackend, FleetCommand, FleetEvent};
 use iceoryx2::prelude::*;
 use skimmer_proto::RobotSpec;
+use skimmer_proto::sea::Environment;
 use skimmer_proto::shm::{self, CommandKind, ServerPorts};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -212,13 +216,14 @@ fn open_ports(
     })
 }
 
-/// Opens every worker's ports, and starts the workers that are not running yet (those whose node
-/// is alive are re-attached to).
+/// Opens every worker's ports, and starts the workers that are not running yet in sea state
+/// `sea` (those whose node is alive are re-attached to; they are sent it once they are up).
 fn open_workers(
     config: &ShmFleetConfig,
     node: &Node<ipc::Service>,
     alive_nodes: &[String],
     heartbeat_period: Duration,
+    sea: &Environment,
 ) -> Result<(Vec<ServerPorts>, Vec<Worker>), shm::ShmError> {
     let mut workers = Vec::with_capacity(config.workers.len());
     let mut ports = Vec::with_capacity(config.workers.len());
@@ -229,16 +234,15 @@ fn open_workers(
             tracing::info!(worker = %spec.worker_id, "re-attached to a running worker");
             None
         } else {
-            Some(process::spawn(config, spec, &spec.starts).map_err(|e| {
-                shm::ShmError(format!("cannot start worker {}: {e}", spec.worker_id))
-            })?)
+            Some(
+                process::spawn(config, spec, &spec.starts, sea).map_err(|e| {
+                    shm::ShmError(format!("cannot start worker {}: {e}", spec.worker_id))
+                })?,
+            )
         };
-        workers.push(Worker::new(
-            spec.clone(),
-            child,
-            Instant::now(),
-            heartbeat_period,
-        ));
+        let mut w = Worker::new(spec.clone(), child, Instant::now(), heartbeat_period);
+        w.sea = w.child.is_some().then_some(*sea);
+        workers.push(w);
     }
     Ok((ports, workers))
 }
@@ -283,7 +287,8 @@ fn run(
     let node = shm::node(&cfg, "mothership")?;
     let alive_nodes = alive_after_cleanup(&cfg, &node);
     let (heartbeat_period, tick_period) = periods(config.time_scale);
-    let (ports, workers) = open_workers(&config, &node, &alive_nodes, heartbeat_period)?;
+    let sea = *backend.sea.borrow();
+    let (ports, workers) = open_workers(&config, &node, &alive_nodes, heartbeat_period, &sea)?;
 
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
@@ -445,17 +450,32 @@ impl Fleet<'_> {
         }
     }
 
-    /// Sends the heartbeats that are due, judges every worker, restarts the lost.
+    /// Sends the heartbeats that are due, and the sea state to the workers that are up and do
+    /// not sail in the live one yet; judges every worker, restarts the lost.
     fn supervise(&mut self, ports: &[ServerPorts], now: Instant) {
         // (worker index, whether its robots' loss is news) for each worker to (re)start
         let mut to_restart: Vec<(usize, bool)> = Vec::new();
+        let sea = *self.backend.sea.borrow();
         for (wi, (w, p)) in self.workers.iter_mut().zip(ports).enumerate() {
             if now.duration_since(w.last_heartbeat) >= self.heartbeat_period {
                 send_heartbeat(w, p);
             }
             let exited = w.exit_status();
+            let verdict = supervisor::verdict(&w.live, exited, now);
+            // up: its command port is open, so what is sent now is heard
+            if verdict == Verdict::Up && w.sea != Some(sea) {
+                match send_environment(w, p, &sea) {
+                    Ok(()) => {
+                        tracing::debug!(worker = %w.spec.worker_id, ?sea, "sea state sent");
+                        w.sea = Some(sea);
+                    }
+                    Err(e) => {
+                        tracing::warn!(worker = %w.spec.worker_id, "sea state not sent: {e}");
+                    }
+                }
+            }
             let worker = &w.spec.worker_id;
-            match supervisor::verdict(&w.live, exited, now) {
+            match verdict {
                 Verdict::Starting | Verdict::Up | Verdict::BackOff(_) => {}
                 Verdict::Lost(why) => {
                     tracing::warn!(worker = %worker, reason = %why, "worker lost");
@@ -495,8 +515,9 @@ impl Fleet<'_> {
         for ev in lost_events {
             emit(&self.backend, ev);
         }
+        let sea = *self.backend.sea.borrow();
         for (wi, starts) in restarts {
-            self.workers[wi].restart(self.config, &starts, self.node);
+            self.workers[wi].restart(self.config, &starts, self.node, &sea);
             self.view.dirty = true;
         }
     }
@@ -536,6 +557,8 @@ fn send_command(
             c.l_min_m = run.l_min_m;
             c.l_max_m = run.l_max_m;
             c.first_waypoint = run.first_waypoint;
+            c.drift_set = u32::from(run.drift_origin_m.is_some());
+            c.drift_origin_m = run.drift_origin_m.unwrap_or_default();
             c.set_path(&run.waypoints, &run.density_kg_per_m2)
                 .map_err(|e| e.to_string())?;
             CommandKind::StartRun
@@ -545,6 +568,23 @@ fn send_command(
         FleetCommand::Abort { .. } => CommandKind::Abort,
         FleetCommand::ReturnHome { .. } => CommandKind::ReturnHome,
     } as u32;
+    sample.send().map_err(|e| format!("{e:?}"))?;
+    p.to_worker.notify().map_err(|e| format!("{e:?}"))?;
+    Ok(())
+}
+
+/// Sends sea state `env` to worker `w` (one `SetEnvironment` command: the worker applies it to
+/// every robot it hosts).
+fn send_environment(w: &mut Worker, p: &ServerPorts, env: &Environment) -> Result<(), String> {
+    let mut sample = p.commands.loan().map_err(|e| format!("{e:?}"))?;
+    let c = sample.payload_mut();
+    *c = shm::Command {
+        kind: CommandKind::SetEnvironment as u32,
+        sea: *env,
+        ..shm::Command::default()
+    };
+    w.command_seq += 1;
+    c.seq = w.command_seq;
     sample.send().map_err(|e| format!("{e:?}"))?;
     p.to_worker.notify().map_err(|e| format!("{e:?}"))?;
     Ok(())

@@ -598,6 +598,7 @@ fn the_last_run_finished_makes_the_mission_done_with_its_figures() {
             on_board_kg: 0.5,
             unloaded_kg: 2.0 * (k + 1) as f64 - 0.5,
             swept_area_fraction: 0.5,
+            drift_m: [0.0; 2],
         };
         t.book.set_figures(m, f);
         let fx = t.event(

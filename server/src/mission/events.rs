@@ -54,7 +54,8 @@ impl Book {
                     .robots
                     .iter()
                     .find(|r| &r.robot_id == robot_id)
-                    .map(|r| [r.x, r.y]);
+                    // where it was among its run's waypoints: in the frame of the trash
+                    .map(|r| [r.x - r.drift_m[0], r.y - r.drift_m[1]]);
                 self.on_robot_lost(robot_id, *run_id, *waypoint_index, at, now, fx)
             }
             FleetEvent::CommandRejected { robot_id, command } => {

@@ -262,7 +262,10 @@ impl Missions {
                 }
                 Effect::Wake => self.wake.notify_one(),
                 Effect::Warn(msg) => tracing::warn!("{msg}"),
-                Effect::Command(cmd) => {
+                Effect::Command(mut cmd) => {
+                    if let FleetCommand::StartRun { robot_id, run } = &mut cmd {
+                        run.drift_origin_m = lock(&self.world).drift_origin(robot_id, run.run_id);
+                    }
                     let Err(err) = self.fleet.send(cmd.clone()) else {
                         continue;
                     };

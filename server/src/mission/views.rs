@@ -107,6 +107,12 @@ pub struct MissionSummary {
     /// measured in the world, from what the robots did (`GET /missions/{id}/report` has the
     /// fraction by area too)
     pub covered_fraction: f64,
+    /// how far the mission's trash has drifted with the sea since it was planned, as its
+    /// robots last reported it [m, east and north]: the trash, the raster and every waypoint of
+    /// its runs but the mothership (each run's first and last) are now at the planned point +
+    /// `drift_m`
+    #[schema(value_type = Vec<f64>)]
+    pub drift_m: [f64; 2],
 }
 
 /// A mission in full.
@@ -128,9 +134,12 @@ pub struct MissionDetail {
 pub struct TrashView {
     /// mission id
     pub mission_id: MissionId,
-    /// south-west corner of cell (0, 0) [m]
+    /// south-west corner of cell (0, 0) as planned [m]; the cells are now `drift_m` from there
     #[schema(value_type = Vec<f64>)]
     pub origin: [f64; 2],
+    /// how far the trash has drifted since planning [m] (as the mission's `drift_m`)
+    #[schema(value_type = Vec<f64>)]
+    pub drift_m: [f64; 2],
     /// the summary
     #[serde(flatten)]
     pub summary: TrashSummary,
@@ -163,6 +172,7 @@ impl Book {
             trash_collected_kg: m.figures.collected_kg(),
             planned_trash_kg: m.record.plan.totals.planned_trash_kg,
             covered_fraction: m.figures.covered_fraction(),
+            drift_m: m.figures.drift_m,
         }
     }
 
@@ -257,6 +267,7 @@ impl TrashView {
         TrashView {
             mission_id: id,
             origin: m.field.origin,
+            drift_m: m.drift_m,
             summary: TrashSummary::of(m),
             cells_kg: m
                 .field

@@ -126,6 +126,9 @@ pub struct TrackRow {
     pub energy_j: f64,
     /// its count of unloads begun
     pub unloads: u32,
+    /// how far the frame of its run's trash had drifted [m, east and north]: (x, y) less this
+    /// is where it was in that frame, the one the world's trash and the run's lanes are in
+    pub drift_m: [f64; 2],
 }
 
 /// One stored event.
@@ -392,7 +395,8 @@ impl Store {
             let list: Vec<String> = ids.iter().map(|i| i.to_string()).collect();
             let mut st = c.prepare(&format!(
                 "SELECT robot_id, mission_id, t_unix_ms, x, y, theta, mode, t_sim_s, run_id, \
-                 waypoint, distance_m, energy_j, unloads FROM tracks WHERE mission_id IN ({}) \
+                 waypoint, distance_m, energy_j, unloads, drift_x_m, drift_y_m FROM tracks \
+                 WHERE mission_id IN ({}) \
                  ORDER BY rowid LIMIT ?1",
                 list.join(",")
             ))?;
@@ -411,6 +415,7 @@ impl Store {
                     distance_m: r.get(10)?,
                     energy_j: r.get(11)?,
                     unloads: r.get(12)?,
+                    drift_m: [r.get(13)?, r.get(14)?],
                 })
             })?;
             Ok(rows.collect::<Result<Vec<_>, _>>()?)

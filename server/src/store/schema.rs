@@ -64,6 +64,10 @@ ALTER TABLE tracks ADD COLUMN unloads INTEGER NOT NULL DEFAULT 0;
 DROP INDEX tracks_by_mission;
 CREATE INDEX tracks_by_mission ON tracks(mission_id);
 "#,
+    r#"
+ALTER TABLE tracks ADD COLUMN drift_x_m REAL NOT NULL DEFAULT 0;
+ALTER TABLE tracks ADD COLUMN drift_y_m REAL NOT NULL DEFAULT 0;
+"#,
 ];
 
 /// Opens `path`, sets WAL + `synchronous=FULL`, migrates.

@@ -281,8 +281,8 @@ fn add_tracks<'a>(
 ) -> Result<(), StoreError> {
     let mut st = c.prepare_cached(
         "INSERT INTO tracks (robot_id, mission_id, t_unix_ms, x, y, theta, mode, t_sim_s, \
-         run_id, waypoint, distance_m, energy_j, unloads) \
-         VALUES (?1,?2,?3,?4,?5,?6,?7,?8,?9,?10,?11,?12,?13)",
+         run_id, waypoint, distance_m, energy_j, unloads, drift_x_m, drift_y_m) \
+         VALUES (?1,?2,?3,?4,?5,?6,?7,?8,?9,?10,?11,?12,?13,?14,?15)",
     )?;
     for r in rows {
         st.execute(params![
@@ -298,7 +298,9 @@ fn add_tracks<'a>(
             r.waypoint,
             r.distance_m,
             r.energy_j,
-            r.unloads
+            r.unloads,
+            r.drift_m[0],
+            r.drift_m[1]
         ])?;
     }
     Ok(())
@@ -456,6 +458,7 @@ mod tests {
             distance_m: 0.0,
             energy_j: 0.0,
             unloads: 0,
+            drift_m: [0.0; 2],
         };
         let dropped = b.push(Write::Tracks(vec![track; MAX_BACKLOG_TRACKS + 5]));
         assert_eq!(dropped, 5);

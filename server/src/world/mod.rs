@@ -87,6 +87,10 @@ pub struct MissionWorld {
     tally: Vec<Option<Tally>>,
     /// what each run's intake took [kg]
     pub runs: BTreeMap<RunId, f64>,
+    /// how far the trash has drifted with the sea since the mission was planned, as its robots
+    /// last reported it [m, east and north]: the field (and the lanes) are in the trash's frame,
+    /// a point planned at p is now at p + drift_m
+    pub drift_m: [f64; 2],
 }
 
 impl MissionWorld {
@@ -125,6 +129,8 @@ pub struct Figures {
     pub unloaded_kg: f64,
     /// fraction of the trash cells an intake passed over
     pub swept_area_fraction: f64,
+    /// how far the trash has drifted since planning [m] ([`MissionWorld::drift_m`])
+    pub drift_m: [f64; 2],
 }
 
 impl Tally {
@@ -176,8 +182,11 @@ pub struct HopperFull {
 /// One observation of a robot, from its state stream (or a stored track sample).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Obs {
-    /// position [m]
+    /// position in the frame of its run's trash (over ground less `drift`) [m]: the frame the
+    /// field and the run's waypoints are in, so a drifting patch is swept where it floats
     pub p: [f64; 2],
+    /// how far that frame has drifted [m]
+    pub drift: [f64; 2],
     /// heading [rad]
     pub theta: f64,
     /// mode
@@ -200,7 +209,8 @@ impl Obs {
     /// From a state whose mode has been checked.
     pub fn of(s: &RobotState, mode: RobotMode) -> Obs {
         Obs {
-            p: [s.x, s.y],
+            p: [s.x - s.drift_x_m, s.y - s.drift_y_m],
+            drift: [s.drift_x_m, s.drift_y_m],
             theta: s.theta,
             mode,
             run: s.run_id,
@@ -306,6 +316,9 @@ struct RobotWorld {
     /// distance, time and work of the states taken by [`RobotWorld::quick`] since the last full
     /// step, for the task's tally (added at the next full step: a chord or a mode change later)
     pending: Tally,
+    /// the mission whose trash frame the robot's drift is (it flew that mission's run last, and
+    /// its worker has not restarted since): its next run of that mission goes on in it
+    frame: Option<MissionId>,
 }
 
 impl RobotWorld {
@@ -429,6 +442,7 @@ impl World {
                     next_track_s: 0.0,
                     anchor: None,
                     pending: Tally::default(),
+                    frame: None,
                 })
                 .collect(),
             index: robots
@@ -450,6 +464,7 @@ impl World {
             unloaded_kg: 0.0,
             tally: Vec::new(),
             runs: BTreeMap::new(),
+            drift_m: [0.0; 2],
         });
     }
 
@@ -494,6 +509,7 @@ impl World {
             on_board_kg,
             unloaded_kg: m.unloaded_kg,
             swept_area_fraction: m.field.swept_area_fraction(),
+            drift_m: m.drift_m,
         })
     }
 
@@ -544,6 +560,26 @@ impl World {
             .or_insert_with(|| (mission, waypoints.to_vec(), densities.to_vec()));
     }
 
+    /// The trash frame robot `robot_id` is to fly run `run` in: `None` when it goes on in the
+    /// one it follows (its last run was of the same mission: its own drift is the freshest),
+    /// else how far that mission's trash has drifted as another robot of it last reported (or
+    /// as the mission last knew, or 0 for a mission not yet flown).
+    pub fn drift_origin(&self, robot_id: &str, run: RunId) -> Option<[f64; 2]> {
+        let Some(&(mission, ..)) = self.runs.get(&run) else {
+            return Some([0.0; 2]);
+        };
+        let me = self.index.get(robot_id).map(|&i| &self.robots[i]);
+        if me.is_some_and(|r| r.frame == Some(mission)) {
+            return None;
+        }
+        let flown = self
+            .robots
+            .iter()
+            .filter(|r| r.frame == Some(mission))
+            .find_map(|r| r.last.map(|l| l.drift));
+        Some(flown.unwrap_or_else(|| self.missions.get(&mission).map_or([0.0; 2], |m| m.drift_m)))
+    }
+
     /// Run `run` is over (a robot still on it keeps it until it leaves it).
     pub fn forget_run(&mut self, run: RunId) {
         self.runs.remove(&run);
@@ -576,11 +612,19 @@ impl World {
         {
             r.task = Some(Task::new(*mission, RunId(obs.run), wps, ds));
         }
+        if prev.is_some_and(|p| obs.distance_m < p.distance_m) {
+            // a restarted worker: its drift starts again from nothing
+            r.frame = None;
+        }
         let mut first_of_run = false;
         if let Some(t) = &mut r.task {
             if obs.run == t.run.0 {
                 first_of_run = !t.started;
                 t.started = true;
+                r.frame = Some(t.mission);
+                if let Some(m) = self.missions.get_mut(&t.mission) {
+                    m.drift_m = obs.drift;
+                }
             } else if t.started && prev.is_none_or(|p| p.run != t.run.0) {
                 // it has left the run (finished, dropped, restarted without it)
                 r.task = None;
@@ -728,8 +772,8 @@ impl World {
                 mission_id: t.mission.0,
                 t_unix_ms: unix_ms,
                 t_sim_s: obs.t_s,
-                x: obs.p[0],
-                y: obs.p[1],
+                x: obs.p[0] + obs.drift[0],
+                y: obs.p[1] + obs.drift[1],
                 theta: obs.theta,
                 mode: obs.mode.as_str().to_string(),
                 run_id: obs.run,
@@ -737,6 +781,7 @@ impl World {
                 distance_m: obs.distance_m,
                 energy_j: obs.energy_j,
                 unloads: obs.unloads,
+                drift_m: obs.drift,
             });
             let k = (obs.t_s / self.track_period_s).floor() + 1.0;
             r.next_track_s = k * self.track_period_s;
@@ -791,7 +836,8 @@ impl World {
                 self.register_run(RunId(row.run_id), mission, &wps, &ds);
             }
             let obs = Obs {
-                p: [row.x, row.y],
+                p: [row.x - row.drift_m[0], row.y - row.drift_m[1]],
+                drift: row.drift_m,
                 theta: row.theta,
                 mode,
                 run: row.run_id,

@@ -57,6 +57,9 @@ struct Fly {
     /// unloads begun, and the last mode (an unload begins when the mode becomes `unloading`)
     unloads: u32,
     mode: RobotMode,
+    /// the trash's frame drifts at this [m/s] from sim time 0: the robot's states are over
+    /// ground, at the frame's point + the drift, and say how far it drifted
+    drift_mps: [f64; 2],
 }
 
 impl Fly {
@@ -68,13 +71,18 @@ impl Fly {
             run: 7,
             unloads: 0,
             mode: RobotMode::Idle,
+            drift_mps: [0.0; 2],
         }
     }
 
+    /// The state at `p` in the trash's frame.
     fn state(&self, p: [f64; 2], mode: RobotMode, target: u32) -> RobotState {
+        let d = [self.drift_mps[0] * self.t_s, self.drift_mps[1] * self.t_s];
         RobotState {
-            x: p[0],
-            y: p[1],
+            x: p[0] + d[0],
+            y: p[1] + d[1],
+            drift_x_m: d[0],
+            drift_y_m: d[1],
             mode: mode as u32,
             run_id: self.run,
             waypoint_index: target,
@@ -457,4 +465,78 @@ fn a_gap_from_a_turn_along_the_same_lane_rejoins_the_lane() {
     // (5.5, 3.5): 0.5 m from lane 2, 1.5 m from the straight line between the two states
     let i = 3 * m.field.nx + 5;
     assert_eq!(m.field.mass_kg[i], 0.0, "{:?}", check_conserved(&w));
+}
+
+#[test]
+fn a_drifting_patch_is_swept_where_it_floats_and_replayed_there() {
+    let run = |id: RunId| (id == RunId(7)).then(|| (MS, RUN.to_vec(), DENS.to_vec()));
+    let mut figures = Vec::new();
+    for drift_mps in [[0.0, 0.0], [0.3, 0.4]] {
+        let mut w = world(&[("a", 100.0)]);
+        w.register_run(RunId(7), MS, &RUN, &DENS);
+        let mut a = Fly::new(0);
+        a.drift_mps = drift_mps;
+        a.lanes(&mut w, 0.0, 0.005);
+        let f = check_conserved(&w);
+        // 11 s at 0.5 m/s: the lanes are 5.5 m from where they were planned, and swept there
+        assert!(
+            (f.collected_kg() - 4.0).abs() < 1e-9,
+            "{drift_mps:?}: {f:?}"
+        );
+        let d = [drift_mps[0] * a.t_s, drift_mps[1] * a.t_s];
+        assert!((f.drift_m[0] - d[0]).abs() < 1e-9 && (f.drift_m[1] - d[1]).abs() < 1e-9);
+        // in the trash's frame: rows y < 4 taken, the rest still there
+        let m = w.mission(MS).unwrap();
+        for (i, &kg) in m.field.mass_kg.iter().enumerate() {
+            let want = if i / m.field.nx < 4 { 0.0 } else { 0.1 };
+            assert!((kg - want).abs() < 1e-6, "{drift_mps:?} cell {i}: {kg} kg");
+        }
+        // the tracks are over ground, with the drift to take them back to the trash's frame
+        let tracks = w.take_tracks();
+        let last = tracks.last().unwrap();
+        let d = [drift_mps[0] * last.t_sim_s, drift_mps[1] * last.t_sim_s];
+        assert!((last.drift_m[0] - d[0]).abs() < 1e-9 && (last.drift_m[1] - d[1]).abs() < 1e-9);
+        assert!((last.y - (3.0 + d[1])).abs() < 1e-9, "{last:?}");
+        let mut w2 = world(&[("a", 100.0)]);
+        w2.replay(&tracks, &run, &|_| RunFate::InFlight);
+        // all but the last track period's sweep (as `replaying_the_recorded_tracks_…`)
+        let g = check_conserved(&w2);
+        assert!(
+            g.collected_kg() > 4.0 - 0.8,
+            "replayed {drift_mps:?}: {g:?}"
+        );
+        assert_eq!(g.drift_m, last.drift_m);
+        figures.push((f, g));
+    }
+    let ([f0, g0], [f1, g1]) = ([figures[0].0, figures[0].1], [figures[1].0, figures[1].1]);
+    assert_eq!(f0.swept_area_fraction, f1.swept_area_fraction);
+    assert!(
+        (g0.collected_kg() - g1.collected_kg()).abs() < 1e-9,
+        "{g0:?} {g1:?}"
+    );
+}
+
+#[test]
+fn a_robot_goes_on_in_the_frame_of_its_mission_and_a_new_one_starts_from_the_latest_drift() {
+    let mut w = world(&[("a", 100.0), ("b", 100.0)]);
+    w.register_run(RunId(7), MS, &RUN, &DENS);
+    w.register_run(RunId(8), MS, &RUN, &DENS);
+    // a mission nobody flew yet: from where it was planned
+    assert_eq!(w.drift_origin("a", RunId(7)), Some([0.0; 2]));
+    let mut a = Fly::new(0);
+    a.drift_mps = [0.3, 0.4];
+    a.lanes(&mut w, 5.0, 0.005);
+    // a flew it: it goes on in its own frame; b starts from a's latest drift
+    assert_eq!(w.drift_origin("a", RunId(8)), None);
+    let d = w.drift_origin("b", RunId(8)).unwrap();
+    assert!(
+        (d[0] - 0.3 * a.t_s).abs() < 1e-9 && (d[1] - 0.4 * a.t_s).abs() < 1e-9,
+        "{d:?}"
+    );
+    // a's worker restarts (its odometer and drift start from 0): it is told the frame again
+    a.odo_m = 0.0;
+    a.run = 0;
+    a.drift_mps = [0.0; 2];
+    a.at(&mut w, [-5.0, 1.0], RobotMode::Idle, 0);
+    assert!(w.drift_origin("a", RunId(8)).is_some());
 }

@@ -4,14 +4,15 @@
 
 #![allow(dead_code)]
 
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use skimmer_proto::RobotSpec;
+use skimmer_proto::sea::Environment;
 use skimmer_proto::shm::{RobotMode, RobotState};
 use skimmer_server::fleet::{
-    self, FleetBackend, FleetCommand, FleetEvent, FleetHandle, FleetSnapshot, Health,
-    RobotTelemetry, RunDispatch,
+    self, CurrentEstimate, FleetBackend, FleetCommand, FleetEvent, FleetHandle, FleetSnapshot,
+    Health, RobotTelemetry, RunDispatch,
 };
 use tokio::sync::mpsc;
 
@@ -29,6 +30,9 @@ pub struct Fake {
     pub mission_events: Option<mpsc::UnboundedReceiver<FleetEvent>>,
     pub ctl: mpsc::UnboundedSender<Ctl>,
     pub task: tokio::task::JoinHandle<()>,
+    /// every sea state the fleet was given, in order (what a real backend sends each worker as
+    /// a `SetEnvironment` command)
+    pub sea_commands: Arc<Mutex<Vec<Environment>>>,
 }
 
 impl Drop for Fake {
@@ -85,12 +89,21 @@ pub fn start(n: usize, home: [f64; 2], speed_mps: f64, up: bool) -> Fake {
             mode: RobotMode::Idle,
         })
         .collect();
-    let task = tokio::spawn(run(backend, ctl_rx, bots, speed_mps, up));
+    let sea_commands = Arc::new(Mutex::new(Vec::new()));
+    let task = tokio::spawn(run(
+        backend,
+        ctl_rx,
+        bots,
+        speed_mps,
+        up,
+        sea_commands.clone(),
+    ));
     Fake {
         handle,
         mission_events: Some(mission_events),
         ctl,
         task,
+        sea_commands,
     }
 }
 
@@ -133,8 +146,14 @@ async fn run(
     mut bots: Vec<Bot>,
     speed_mps: f64,
     up: bool,
+    sea_commands: Arc<Mutex<Vec<Environment>>>,
 ) {
     let dt = 0.01;
+    // the robots' estimate of the current is the current itself (a real robot learns it from
+    // its motion); not marked seen: a sea state set before this task first ran is still taken
+    // in, and recorded, below
+    let mut sea = *backend.sea.borrow();
+    let mut sea_open = true;
     let mut tick = tokio::time::interval(Duration::from_millis(10));
     let mut states: u64 = 0;
     if up {
@@ -150,6 +169,16 @@ async fn run(
     loop {
         tokio::select! {
             _ = tick.tick() => {}
+            changed = backend.sea.changed(), if sea_open => {
+                match changed {
+                    Ok(()) => {
+                        sea = *backend.sea.borrow_and_update();
+                        sea_commands.lock().unwrap().push(sea);
+                    }
+                    Err(_) => sea_open = false,
+                }
+                continue;
+            }
             c = backend.commands.recv() => {
                 let Some(c) = c else { return };
                 let Some(b) = bots.iter_mut().find(|b| b.spec.id == c.robot_id()) else { continue };
@@ -282,6 +311,11 @@ async fn run(
             }
         }
         states += bots.len() as u64;
+        let c = sea.current.velocity(0.0);
+        let current_estimate = CurrentEstimate {
+            east_mps: c[0],
+            north_mps: c[1],
+        };
         let world = backend.world.lock().unwrap();
         let robots = bots
             .iter()
@@ -313,6 +347,8 @@ async fn run(
                 sim_time_s: 0.0,
                 publish_unix_ns: 0,
                 receive_unix_ns: 0,
+                current_estimate,
+                drift_m: [0.0; 2],
             })
             .collect();
         drop(world);

@@ -1,0 +1,378 @@
+//! The sea state: a uniform current (optionally tidal), a wind (optionally gusty) and the leeway
+//! of floating trash, in the field's conventions. The mothership sets it (`--current`, `PUT
+//! /api/v1/environment`), the robots sail in it (`skimmer_sim::vessel::environment` has the hull's
+//! side: its windage and the gusts), and the trash drifts in it.
+//!
+//! Conventions (as in oceanography and meteorology, and as the API takes them):
+//! - the **current's direction is where it flows to**, the **wind's is where it comes from**,
+//!   both in degrees clockwise from north; the local frame is x east, y north; SI units.
+
+use iceoryx2::prelude::ZeroCopySend;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+/// A sea state field outside its domain; the message names the field (`environment.wind.speed_mps`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SeaError {
+    /// dotted path of the field
+    pub field: String,
+    /// what is wrong with it
+    pub problem: String,
+}
+
+impl SeaError {
+    fn invalid(prefix: &str, field: &str, problem: impl Into<String>) -> Self {
+        let field = if prefix.is_empty() {
+            field.to_string()
+        } else {
+            format!("{prefix}.{field}")
+        };
+        Self {
+            field,
+            problem: problem.into(),
+        }
+    }
+}
+
+impl std::fmt::Display for SeaError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.field, self.problem)
+    }
+}
+
+impl std::error::Error for SeaError {}
+
+fn finite(prefix: &str, field: &str, v: f64) -> Result<(), SeaError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(SeaError::invalid(
+            prefix,
+            field,
+            format!("must be a finite number, got {v}"),
+        ))
+    }
+}
+
+fn finite_positive_or_zero(prefix: &str, field: &str, v: f64) -> Result<(), SeaError> {
+    finite(prefix, field, v)?;
+    if v >= 0.0 {
+        Ok(())
+    } else {
+        Err(SeaError::invalid(
+            prefix,
+            field,
+            format!("must not be negative, got {v}"),
+        ))
+    }
+}
+
+/// A uniform current, optionally with a tidal oscillation along its axis.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ToSchema, ZeroCopySend,
+)]
+#[repr(C)]
+#[serde(default, deny_unknown_fields)]
+pub struct Current {
+    /// mean speed [m/s]
+    pub speed_mps: f64,
+    /// where it flows to, clockwise from north [deg]
+    pub to_deg: f64,
+    /// tidal amplitude along the same axis [m/s] (0: steady); the speed is
+    /// `speed_mps + tidal_amplitude_mps · sin(2π t / tidal_period_s)` and may reverse
+    pub tidal_amplitude_mps: f64,
+    /// tidal period [s] (the semi-diurnal M2 tide: 44 714 s)
+    pub tidal_period_s: f64,
+}
+
+/// A wind, optionally gusty.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ToSchema, ZeroCopySend,
+)]
+#[repr(C)]
+#[serde(default, deny_unknown_fields)]
+pub struct Wind {
+    /// mean speed [m/s]
+    pub speed_mps: f64,
+    /// where it comes from, clockwise from north [deg]
+    pub from_deg: f64,
+    /// standard deviation of the gusts about the mean speed [m/s] (0: steady)
+    pub gust_std_mps: f64,
+    /// correlation time of the gusts [s] (a first-order Gauss–Markov process)
+    pub gust_tau_s: f64,
+    /// seed of the gusts (each robot draws its own sequence from it and its index)
+    pub seed: u64,
+}
+
+/// The sea state: a current, a wind, and how much of the wind floating trash takes.
+/// `Default` is still water and no wind, in which every result is the paper's to the last digit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema, ZeroCopySend)]
+#[repr(C)]
+#[serde(default, deny_unknown_fields)]
+pub struct Environment {
+    /// the surface current
+    pub current: Current,
+    /// the wind 10 m above the sea
+    pub wind: Wind,
+    /// floating trash drifts with the current plus this fraction of the wind's mean velocity
+    /// (the leeway factor; drift models of floating debris use 1–5 %, e.g. Maximenko et al.
+    /// 2012 and the leeway tables of Allen & Plourde 1999 for small floating objects)
+    pub leeway: f64,
+}
+
+/// Default [`Environment::leeway`]: 3 % of the wind.
+pub const DEFAULT_LEEWAY: f64 = 0.03;
+
+impl Default for Environment {
+    fn default() -> Self {
+        Self {
+            current: Current::default(),
+            wind: Wind::default(),
+            leeway: DEFAULT_LEEWAY,
+        }
+    }
+}
+
+/// (east, north) of a unit vector `deg` clockwise from north.
+#[inline]
+fn compass(deg: f64) -> [f64; 2] {
+    let (s, c) = deg.to_radians().sin_cos();
+    [s, c]
+}
+
+impl Current {
+    /// Its speed at sim time `t_s` along [`Current::direction`] (negative while the tide
+    /// reverses it) [m/s].
+    #[inline]
+    pub fn speed(&self, t_s: f64) -> f64 {
+        let mut v = self.speed_mps;
+        if self.tidal_amplitude_mps != 0.0 && self.tidal_period_s > 0.0 {
+            v += self.tidal_amplitude_mps
+                * (std::f64::consts::TAU * t_s / self.tidal_period_s).sin();
+        }
+        v
+    }
+
+    /// The unit vector it flows along [east, north] (a robot keeps it: one `sin_cos`).
+    pub fn direction(&self) -> [f64; 2] {
+        compass(self.to_deg)
+    }
+
+    /// The current's velocity at sim time `t_s` [m/s, east and north].
+    pub fn velocity(&self, t_s: f64) -> [f64; 2] {
+        let (v, d) = (self.speed(t_s), self.direction());
+        [v * d[0], v * d[1]]
+    }
+
+    /// How far the water moved from sim time `t0_s` to `t1_s` [m, east and north] (exact for
+    /// the tidal sine).
+    pub fn displacement(&self, t0_s: f64, t1_s: f64) -> [f64; 2] {
+        let mut s = self.speed_mps * (t1_s - t0_s);
+        if self.tidal_amplitude_mps != 0.0 && self.tidal_period_s > 0.0 {
+            let w = std::f64::consts::TAU / self.tidal_period_s;
+            s += self.tidal_amplitude_mps / w * ((w * t0_s).cos() - (w * t1_s).cos());
+        }
+        let d = compass(self.to_deg);
+        [s * d[0], s * d[1]]
+    }
+
+    /// Whether there is any current.
+    pub fn is_still(&self) -> bool {
+        self.speed_mps == 0.0 && self.tidal_amplitude_mps == 0.0
+    }
+}
+
+impl Wind {
+    /// The unit vector the air moves along (from `from_deg`, so the other way) [east, north].
+    pub fn direction(&self) -> [f64; 2] {
+        let d = compass(self.from_deg);
+        [-d[0], -d[1]]
+    }
+
+    /// The mean wind's velocity (where the air goes) [m/s, east and north].
+    pub fn mean_velocity(&self) -> [f64; 2] {
+        let d = self.direction();
+        [self.speed_mps * d[0], self.speed_mps * d[1]]
+    }
+
+    /// Whether there is any wind.
+    pub fn is_calm(&self) -> bool {
+        self.speed_mps == 0.0 && self.gust_std_mps == 0.0
+    }
+}
+
+impl Environment {
+    /// How fast floating trash drifts: the current plus the leeway of the mean wind (gusts
+    /// average out over a patch) [m/s, east and north].
+    pub fn drift_velocity(&self, t_s: f64) -> [f64; 2] {
+        let (c, w) = (self.current.velocity(t_s), self.wind.mean_velocity());
+        [c[0] + self.leeway * w[0], c[1] + self.leeway * w[1]]
+    }
+
+    /// How far floating trash drifts from sim time `t0_s` to `t1_s` [m, east and north] (exact
+    /// for the tide).
+    pub fn drift(&self, t0_s: f64, t1_s: f64) -> [f64; 2] {
+        let (c, w) = (
+            self.current.displacement(t0_s, t1_s),
+            self.wind.mean_velocity(),
+        );
+        let dt = t1_s - t0_s;
+        [
+            c[0] + self.leeway * w[0] * dt,
+            c[1] + self.leeway * w[1] * dt,
+        ]
+    }
+
+    /// Whether floating trash stays where it is (no current, and no wind or no leeway).
+    pub fn is_slack(&self) -> bool {
+        self.current.is_still() && (self.wind.speed_mps == 0.0 || self.leeway == 0.0)
+    }
+
+    /// Checks every field; `prefix` names the object in the error (e.g. `environment`).
+    pub fn validate(&self, prefix: &str) -> Result<(), SeaError> {
+        let c = format!("{prefix}.current");
+        finite_positive_or_zero(&c, "speed_mps", self.current.speed_mps)?;
+        finite(&c, "to_deg", self.current.to_deg)?;
+        finite_positive_or_zero(&c, "tidal_amplitude_mps", self.current.tidal_amplitude_mps)?;
+        finite_positive_or_zero(&c, "tidal_period_s", self.current.tidal_period_s)?;
+        needed_by(
+            &c,
+            ("tidal_period_s", self.current.tidal_period_s),
+            ("tidal_amplitude_mps", self.current.tidal_amplitude_mps),
+        )?;
+        let w = format!("{prefix}.wind");
+        finite_positive_or_zero(&w, "speed_mps", self.wind.speed_mps)?;
+        finite(&w, "from_deg", self.wind.from_deg)?;
+        finite_positive_or_zero(&w, "gust_std_mps", self.wind.gust_std_mps)?;
+        finite_positive_or_zero(&w, "gust_tau_s", self.wind.gust_tau_s)?;
+        needed_by(
+            &w,
+            ("gust_tau_s", self.wind.gust_tau_s),
+            ("gust_std_mps", self.wind.gust_std_mps),
+        )?;
+        // beyond these a 6 m skimmer does not work (and the drag model is not meant for them)
+        if self.current.speed_mps + self.current.tidal_amplitude_mps > 3.0 {
+            return Err(SeaError::invalid(
+                &c,
+                "speed_mps",
+                "with the tide must not exceed 3 m/s",
+            ));
+        }
+        finite(prefix, "leeway", self.leeway)?;
+        if !(0.0..=0.1).contains(&self.leeway) {
+            return Err(SeaError::invalid(prefix, "leeway", "must be within 0–0.1"));
+        }
+        if self.wind.speed_mps + 3.0 * self.wind.gust_std_mps > 40.0 {
+            return Err(SeaError::invalid(
+                &w,
+                "speed_mps",
+                "with 3 gust deviations must not exceed 40 m/s",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// `field` (a period or a time constant) must be positive when `by` (what it shapes) is.
+fn needed_by(prefix: &str, (field, v): (&str, f64), (by, b): (&str, f64)) -> Result<(), SeaError> {
+    if b > 0.0 && v <= 0.0 {
+        return Err(SeaError::invalid(
+            prefix,
+            field,
+            format!("must be positive when {by} is"),
+        ));
+    }
+    Ok(())
+}
+
+/// Parses `A@B` (two finite numbers), as the CLIs take a speed and a direction (`0.3@60`).
+pub fn parse_pair(s: &str) -> Result<(f64, f64), String> {
+    let (a, b) = s
+        .split_once('@')
+        .ok_or_else(|| format!("{s:?}: want two numbers as A@B, e.g. 0.3@60"))?;
+    let num = |t: &str| {
+        t.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("{s:?}: {t:?} is not a finite number"))
+    };
+    Ok((num(a)?, num(b)?))
+}
+
+impl Environment {
+    /// The sea state of the CLIs' flags (each pair as [`parse_pair`] reads it), checked:
+    /// `--current SPEED_MPS@TO_DEG`, `--tide AMPLITUDE_MPS@PERIOD_S`, `--wind
+    /// SPEED_MPS@FROM_DEG`, `--gusts STD_MPS@TAU_S`, the gusts' seed and the leeway.
+    pub fn from_flags(
+        current: Option<(f64, f64)>,
+        tide: Option<(f64, f64)>,
+        wind: Option<(f64, f64)>,
+        gusts: Option<(f64, f64)>,
+        seed: u64,
+        leeway: f64,
+    ) -> Result<Environment, SeaError> {
+        let (speed_mps, to_deg) = current.unwrap_or_default();
+        let (tidal_amplitude_mps, tidal_period_s) = tide.unwrap_or_default();
+        let (wind_mps, from_deg) = wind.unwrap_or_default();
+        let (gust_std_mps, gust_tau_s) = gusts.unwrap_or_default();
+        let env = Environment {
+            current: Current {
+                speed_mps,
+                to_deg,
+                tidal_amplitude_mps,
+                tidal_period_s,
+            },
+            wind: Wind {
+                speed_mps: wind_mps,
+                from_deg,
+                gust_std_mps,
+                gust_tau_s,
+                seed,
+            },
+            leeway,
+        };
+        env.validate("environment")?;
+        Ok(env)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trash_drifts_with_the_current_and_the_leeway_of_the_wind() {
+        let e = Environment::from_flags(Some((0.3, 90.0)), None, Some((10.0, 0.0)), None, 1, 0.03)
+            .unwrap();
+        // 0.3 m/s east, and 3 % of a north wind (blowing south): 0.3 m/s south
+        let v = e.drift_velocity(0.0);
+        assert!(
+            (v[0] - 0.3).abs() < 1e-12 && (v[1] + 0.3).abs() < 1e-12,
+            "{v:?}"
+        );
+        let d = e.drift(10.0, 110.0);
+        assert!(
+            (d[0] - 30.0).abs() < 1e-9 && (d[1] + 30.0).abs() < 1e-9,
+            "{d:?}"
+        );
+        assert!(!e.is_slack() && Environment::default().is_slack());
+    }
+
+    #[test]
+    fn bad_flags_are_refused_with_the_field_named() {
+        assert!(parse_pair("0.3").unwrap_err().contains("A@B"));
+        assert!(
+            parse_pair("x@1")
+                .unwrap_err()
+                .contains("not a finite number")
+        );
+        let e = Environment::from_flags(None, None, None, None, 1, 0.5).unwrap_err();
+        assert_eq!(e.field, "environment.leeway");
+        let e = Environment::from_flags(Some((-1.0, 0.0)), None, None, None, 1, 0.03).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "environment.current.speed_mps: must not be negative, got -1"
+        );
+    }
+}

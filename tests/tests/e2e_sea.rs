@@ -1,0 +1,117 @@
+//! The fleet at sea end to end: the two-region mission under a 0.3 m/s current to 60° and a
+//! 6 m/s wind from 200° (the trash drifts 0.45 m/s: the current and 3 % of the wind), flown by
+//! real `sim-worker` processes headless and at time scale 20. The lanes are flown in the frame
+//! that drifts with the trash, so the drifting patch is swept as if it were still: covered by
+//! mass (measured in the world, from what the robots did) ≥ 99 %, every run finished, no robot
+//! lost, every robot back at the mothership.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use serde_json::{Value, json};
+use skimmer_tests::{Mothership, Options, two_region_fleet, two_region_map};
+use std::time::Duration;
+
+const SEA: [&str; 4] = ["--current", "0.3@60", "--wind", "6@200"];
+
+fn f(v: &Value, k: &str) -> f64 {
+    v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"))
+}
+
+/// Flies the mission at `time_scale` in [`SEA`]; returns the finished mission, its report and
+/// the robots as they ended.
+async fn fly(time_scale: f64) -> (Value, Value, Value) {
+    let m = Mothership::start(Options {
+        time_scale,
+        extra: SEA.iter().map(|s| s.to_string()).collect(),
+        ..Options::default()
+    })
+    .unwrap();
+    m.wait_robots_up(Duration::from_secs(30)).await.unwrap();
+    let sea = m.get("/api/v1/environment").await.unwrap();
+    assert_eq!(f(&sea["current"], "speed_mps"), 0.3, "{sea}");
+    assert_eq!(f(&sea["current"], "to_deg"), 60.0, "{sea}");
+    assert_eq!(f(&sea["wind"], "speed_mps"), 6.0, "{sea}");
+    assert_eq!(f(&sea["wind"], "from_deg"), 200.0, "{sea}");
+    let body = json!({"map": two_region_map(), "fleet": two_region_fleet()});
+    let (s, created) = m.post("/api/v1/missions", &body).await.unwrap();
+    assert_eq!(s, 201, "{created}");
+    let id = created["id"].as_u64().unwrap();
+    let done = m
+        .wait_mission(id, "done", Duration::from_secs(400))
+        .await
+        .unwrap();
+    let report = m
+        .get(&format!("/api/v1/missions/{id}/report"))
+        .await
+        .unwrap();
+    // the robots' last states: back at the mothership, idle
+    let deadline = std::time::Instant::now() + Duration::from_secs(30);
+    let robots = loop {
+        let r = m.get("/api/v1/robots").await.unwrap();
+        let home = r.as_array().unwrap().iter().all(|b| {
+            let s = &b["state"];
+            s["mode"] == "idle" && f(s, "x").hypot(f(s, "y")) < 3.0
+        });
+        if home || std::time::Instant::now() > deadline {
+            break r;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    };
+    (done, report, robots)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_mission_in_a_current_and_wind_covers_the_drifting_trash_and_brings_every_robot_home() {
+    let mut covered = Vec::new();
+    for time_scale in [0.0, 20.0] {
+        let (m, r, robots) = fly(time_scale).await;
+        let label = format!("time scale {time_scale}");
+        let c = f(&m, "covered_fraction");
+        let drift = m["drift_m"].as_array().unwrap();
+        let (dx, dy) = (drift[0].as_f64().unwrap(), drift[1].as_f64().unwrap());
+        eprintln!(
+            "FIGURE sea {label}: covered {c:.4} by mass, {:.4} by area; collected {:.3} of \
+             {:.3} kg; trash drifted ({dx:.0}, {dy:.0}) m; distance {:.0} m, {:.0} s sim, {:.0} kJ; \
+             {} runs",
+            f(&r, "covered_area_fraction"),
+            f(&m, "trash_collected_kg"),
+            f(&r, "initial_kg"),
+            f(&r["total"], "distance_m"),
+            f(&r["total"], "sim_time_s"),
+            f(&r["total"], "energy_j") / 1e3,
+            m["run_count"],
+        );
+        assert!(c >= 0.99, "{label}: covered {c}: {r}");
+        assert!(f(&r, "conservation_error_kg").abs() < 1e-6, "{label}: {r}");
+        assert!(
+            f(&r, "on_board_kg").abs() < 1e-9,
+            "{label}: all unloaded: {r}"
+        );
+        // the trash did drift: north-east, at 0.45 m/s for most of the mission
+        assert!(dx > 50.0 && dy > 50.0, "{label}: drift ({dx}, {dy})");
+        // no run lost (a lost robot's run is requeued as a remainder), every run flown
+        let runs = m["runs"].as_array().unwrap();
+        assert!(
+            runs.iter().all(|x| x["status"] == "finished"),
+            "{label}: {runs:?}"
+        );
+        for b in robots.as_array().unwrap() {
+            let s = &b["state"];
+            assert_eq!(b["health"], "up", "{label}: {b}");
+            assert_eq!(s["mode"], "idle", "{label}: {b}");
+            let home = f(s, "x").hypot(f(s, "y"));
+            assert!(home < 3.0, "{label}: {} left {home} m from home", b["id"]);
+            // each robot's estimate of the current, from its own motion
+            let est = &s["current_estimate"];
+            assert!((f(est, "speed_mps") - 0.3).abs() < 0.05, "{label}: {b}");
+            assert!((f(est, "to_deg") - 60.0).abs() < 10.0, "{label}: {b}");
+        }
+        covered.push(c);
+    }
+    assert!(
+        (covered[0] - covered[1]).abs() <= 0.005,
+        "headless {} vs 20× {}",
+        covered[0],
+        covered[1]
+    );
+}
