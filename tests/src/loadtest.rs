@@ -91,6 +91,12 @@ pub struct LoadConfig {
     /// server closes it (0: none)
     #[arg(long, default_value_t = 0)]
     pub slow_clients: usize,
+    /// the simulated sea: a surface current, SPEED_MPS@TO_DEG (passed to the mothership)
+    #[arg(long, value_name = "SPEED_MPS@TO_DEG")]
+    pub current: Option<String>,
+    /// the simulated sea: the wind, SPEED_MPS@FROM_DEG (passed to the mothership)
+    #[arg(long, value_name = "SPEED_MPS@FROM_DEG")]
+    pub wind: Option<String>,
 }
 
 impl Default for LoadConfig {
@@ -782,6 +788,8 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
         .into_iter()
         .flatten()
         .map(|a| format!("--worker-arg={a}"))
+        .chain(cfg.current.iter().map(|c| format!("--current={c}")))
+        .chain(cfg.wind.iter().map(|w| format!("--wind={w}")))
         .collect(),
         ..Options::default()
     })?;
