@@ -57,6 +57,9 @@ async fn fly(time_scale: f64) -> (Value, Value, Value) {
         }
         tokio::time::sleep(Duration::from_millis(100)).await;
     };
+    // a finished mission's trash is no one's to follow: its drift stays where its robots left it
+    let later = m.get(&format!("/api/v1/missions/{id}")).await.unwrap();
+    assert_eq!(later["drift_m"], done["drift_m"], "{later}");
     (done, report, robots)
 }
 
