@@ -376,3 +376,153 @@ mod tests {
         );
     }
 }
+
+/// A current that varies in space: east and north components on a regular grid of nodes, added
+/// to the uniform current (and its tide) of [`Environment`]. A JSON file:
+/// `{"origin_m": [x0, y0], "cell_m": 100, "nx": 3, "ny": 2, "east_mps": [...], "north_mps": [...]}`,
+/// node (i, j) at `origin_m + (i, j) · cell_m`, the components row-major from the south-west
+/// (`j * nx + i`), interpolated bilinearly between nodes and held at the edge's value outside.
+/// The vessel model uses it as a current that is uniform over the hull (the relative-velocity
+/// form with the water's velocity at the hull's centre; its shear over 6 m is not felt).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurrentGrid {
+    /// node (0, 0) [m, east and north]
+    pub origin_m: [f64; 2],
+    /// distance between nodes [m]
+    pub cell_m: f64,
+    /// nodes east
+    pub nx: usize,
+    /// nodes north
+    pub ny: usize,
+    /// east component per node [m/s]
+    pub east_mps: Vec<f64>,
+    /// north component per node [m/s]
+    pub north_mps: Vec<f64>,
+}
+
+/// Most nodes a [`CurrentGrid`] may have.
+pub const MAX_GRID_NODES: usize = 1 << 20;
+
+impl CurrentGrid {
+    /// Reads and checks a grid file.
+    pub fn load(path: &std::path::Path) -> Result<CurrentGrid, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let g: CurrentGrid =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        g.validate()
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(g)
+    }
+
+    /// Checks every field; the error names it (`current_grid.cell_m: …`).
+    pub fn validate(&self) -> Result<(), SeaError> {
+        let p = "current_grid";
+        finite(p, "origin_m", self.origin_m[0] + self.origin_m[1])?;
+        finite(p, "cell_m", self.cell_m)?;
+        if self.cell_m <= 0.0 {
+            return Err(SeaError::invalid(p, "cell_m", "must be positive"));
+        }
+        let n = self.nx.saturating_mul(self.ny);
+        if self.nx == 0 || self.ny == 0 || n > MAX_GRID_NODES {
+            return Err(SeaError::invalid(
+                p,
+                "nx",
+                format!("nx × ny must be within 1–{MAX_GRID_NODES}"),
+            ));
+        }
+        for (field, v) in [("east_mps", &self.east_mps), ("north_mps", &self.north_mps)] {
+            if v.len() != n {
+                return Err(SeaError::invalid(
+                    p,
+                    field,
+                    format!("has {} values for {} × {} nodes", v.len(), self.nx, self.ny),
+                ));
+            }
+        }
+        for (i, (e, n)) in self.east_mps.iter().zip(&self.north_mps).enumerate() {
+            if !(e.is_finite() && n.is_finite()) || e.hypot(*n) > 3.0 {
+                return Err(SeaError::invalid(
+                    p,
+                    "east_mps",
+                    format!("node {i}: ({e}, {n}) m/s is not a finite current of at most 3 m/s"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The grid's current at `p` [m/s, east and north]: bilinear between the nodes, the edge's
+    /// value outside.
+    #[inline]
+    pub fn sample(&self, p: [f64; 2]) -> [f64; 2] {
+        let fx = ((p[0] - self.origin_m[0]) / self.cell_m).clamp(0.0, (self.nx - 1) as f64);
+        let fy = ((p[1] - self.origin_m[1]) / self.cell_m).clamp(0.0, (self.ny - 1) as f64);
+        // (the clamp also takes NaN to 0: a NaN position samples node 0)
+        let (i, j) = (
+            (fx as usize).min(self.nx.saturating_sub(2)),
+            (fy as usize).min(self.ny.saturating_sub(2)),
+        );
+        let (tx, ty) = (fx - i as f64, fy - j as f64);
+        let (i1, j1) = ((i + 1).min(self.nx - 1), (j + 1).min(self.ny - 1));
+        let at = |v: &[f64]| {
+            let (a, b) = (v[j * self.nx + i], v[j * self.nx + i1]);
+            let (c, d) = (v[j1 * self.nx + i], v[j1 * self.nx + i1]);
+            let south = a + tx * (b - a);
+            let north = c + tx * (d - c);
+            south + ty * (north - south)
+        };
+        [at(&self.east_mps), at(&self.north_mps)]
+    }
+}
+
+#[cfg(test)]
+mod grid_tests {
+    use super::*;
+
+    fn grid() -> CurrentGrid {
+        // 3 × 2 nodes 100 m apart: east component 0, 0.2, 0.4 west to east; north 0 then 0.1
+        CurrentGrid {
+            origin_m: [0.0, 0.0],
+            cell_m: 100.0,
+            nx: 3,
+            ny: 2,
+            east_mps: vec![0.0, 0.2, 0.4, 0.0, 0.2, 0.4],
+            north_mps: vec![0.0, 0.0, 0.0, 0.1, 0.1, 0.1],
+        }
+    }
+
+    #[test]
+    fn a_grid_is_interpolated_between_its_nodes_and_held_outside() {
+        let g = grid();
+        g.validate().unwrap();
+        let close =
+            |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12;
+        assert!(close(g.sample([0.0, 0.0]), [0.0, 0.0]));
+        assert!(close(g.sample([150.0, 50.0]), [0.3, 0.05]));
+        assert!(close(g.sample([200.0, 100.0]), [0.4, 0.1]));
+        assert!(close(g.sample([-50.0, 500.0]), [0.0, 0.1]));
+        assert!(close(g.sample([900.0, -9.0]), [0.4, 0.0]));
+        let one = CurrentGrid {
+            nx: 1,
+            ny: 1,
+            east_mps: vec![0.3],
+            north_mps: vec![-0.1],
+            ..g
+        };
+        assert!(close(one.sample([1e4, -1e4]), [0.3, -0.1]));
+    }
+
+    #[test]
+    fn a_bad_grid_is_refused_with_the_field_named() {
+        let mut g = grid();
+        g.east_mps.pop();
+        assert_eq!(g.validate().unwrap_err().field, "current_grid.east_mps");
+        let mut g = grid();
+        g.cell_m = 0.0;
+        assert_eq!(g.validate().unwrap_err().field, "current_grid.cell_m");
+        let mut g = grid();
+        g.north_mps[2] = 5.0;
+        assert!(g.validate().unwrap_err().problem.contains("node 2"));
+    }
+}

@@ -425,6 +425,9 @@ pub struct Command {
     pub drift_set: u32,
     /// padding
     pub _pad: u32,
+    /// StartRun: where the trash's drifter was released, in the trash's frame [m] (where the
+    /// current varies in space, the frame drifts with the water there)
+    pub drifter_m: [f64; 2],
     /// SetEnvironment: the sea state
     pub sea: crate::sea::Environment,
 }
@@ -446,6 +449,7 @@ impl Default for Command {
             drift_origin_m: [0.0; 2],
             drift_set: 0,
             _pad: 0,
+            drifter_m: [0.0; 2],
             sea: crate::sea::Environment::default(),
         }
     }

@@ -141,6 +141,11 @@ pub struct SeaArgs {
     /// within 0–0.1
     #[arg(long, value_name = "FRACTION", default_value_t = skimmer_proto::sea::DEFAULT_LEEWAY, allow_negative_numbers = true)]
     pub leeway: f64,
+    /// a current that varies in space, added to --current: a JSON grid file (node values
+    /// interpolated bilinearly; README, "A current that varies in space"); every worker reads
+    /// it; `PUT /environment` does not change it
+    #[arg(long, value_name = "FILE")]
+    pub current_grid: Option<std::path::PathBuf>,
 }
 
 impl SeaArgs {
@@ -313,6 +318,14 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         args.time_scale
     );
     let environment = args.sea.environment().map_err(anyhow::Error::msg)?;
+    let mut worker_args = args.worker_args.clone();
+    if let Some(path) = &args.sea.current_grid {
+        // checked here, once, so a bad file is this one line and not a crash-looping fleet
+        skimmer_proto::sea::CurrentGrid::load(path)
+            .map_err(|e| anyhow::anyhow!("--current-grid: {e}"))?;
+        let abs = std::fs::canonicalize(path).context("--current-grid")?;
+        worker_args.push(format!("--current-grid={}", abs.display()));
+    }
     let (retention, http) = (retention(&args), http_limits(&args));
     let worker_bin = match args.worker_bin {
         Some(p) => p,
@@ -341,7 +354,7 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         instance,
         mothership: [0.0, 0.0],
         demo: args.demo,
-        worker_args: args.worker_args,
+        worker_args,
         retention,
         max_concurrent_plans: args
             .max_concurrent_plans

@@ -108,6 +108,24 @@ fn the_sea_state_flags_are_documented_and_out_of_range_is_one_line_naming_the_fi
         "{err}"
     );
     assert!(String::from_utf8_lossy(&out.stdout).is_empty());
+    // a grid file that does not hold: one line naming the file and the field
+    let dir = std::env::temp_dir().join(format!("skimmer-grid-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("grid.json");
+    std::fs::write(
+        &bad,
+        r#"{"origin_m": [0, 0], "cell_m": 50, "nx": 2, "ny": 2, "east_mps": [0, 0, 0], "north_mps": [0, 0, 0, 0]}"#,
+    )
+    .unwrap();
+    let out = mothership(&["--port", "0", "--current-grid", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("--current-grid:") && err.contains("current_grid.east_mps: has 3 values"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]

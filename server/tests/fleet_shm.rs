@@ -44,6 +44,7 @@ fn run(run_id: u64, y: f64) -> RunDispatch {
         l_min_m: 1.5,
         l_max_m: 8.0,
         drift_origin_m: Some([0.0; 2]),
+        drifter_m: [0.0; 2],
     }
 }
 

@@ -182,6 +182,8 @@ pub struct SkimmerAgent {
     /// a current or a wind: with nothing to do it keeps station instead of stopping its
     /// thrusters, or the sea would carry it off (in still water it stays put anyway)
     at_sea: bool,
+    /// it sails in a current that varies in space
+    has_grid: bool,
 }
 
 impl SkimmerAgent {
@@ -189,8 +191,18 @@ impl SkimmerAgent {
     /// robots' (its index in the fleet, say).
     pub fn set_environment(&mut self, env: crate::vessel::Environment, stream: u64) {
         self.robot.set_environment(env, stream);
-        self.at_sea = !(env.current.is_still() && env.wind.is_calm());
+        self.at_sea = !(env.current.is_still() && env.wind.is_calm()) || self.has_grid;
         self.replan = true;
+    }
+
+    /// Adds a current that varies in space (checked) to the sea the robot sails in.
+    pub fn set_current_grid(
+        &mut self,
+        grid: Option<std::sync::Arc<skimmer_proto::sea::CurrentGrid>>,
+    ) {
+        self.has_grid = grid.is_some();
+        self.at_sea |= self.has_grid;
+        self.robot.set_current_grid(grid);
     }
 
     /// An idle robot at rest at `start` = (x, y, θ). `robot` and `params` must have passed their
@@ -226,6 +238,7 @@ impl SkimmerAgent {
             steps: 0,
             station: [start[0], start[1]],
             at_sea: false,
+            has_grid: false,
         }
     }
 
@@ -394,6 +407,7 @@ impl SkimmerAgent {
         if c.drift_set != 0 {
             self.robot.set_drift(c.drift_origin_m);
         }
+        self.robot.set_drifter(c.drifter_m);
         self.run = Some(Run {
             id: c.run_id,
             target: c.first_waypoint as usize,
@@ -729,7 +743,10 @@ fn check_start_run(c: &Command) -> Result<(), Rejection> {
     if c.run_id == 0 {
         return Err("run_id 0 is reserved for no run");
     }
-    if c.drift_set != 0 && !(c.drift_origin_m[0].is_finite() && c.drift_origin_m[1].is_finite()) {
+    if !(c.drifter_m[0].is_finite() && c.drifter_m[1].is_finite())
+        || (c.drift_set != 0
+            && !(c.drift_origin_m[0].is_finite() && c.drift_origin_m[1].is_finite()))
+    {
         return Err("non-finite drift origin");
     }
     if c.waypoints[..n]
@@ -1102,6 +1119,78 @@ mod tests {
         assert!(
             (c[0] - cv[0]).hypot(c[1] - cv[1]) < 0.05,
             "{c:?} against {cv:?}"
+        );
+    }
+
+    #[test]
+    fn in_a_current_that_varies_in_space_the_lanes_drift_with_the_water_at_the_drifter() {
+        use skimmer_proto::sea::CurrentGrid;
+        // 0.3 m/s east in the south, 0.1 m/s in the north (nodes 100 m apart), 0.2 m/s north
+        // everywhere; no uniform current, no wind
+        let grid = CurrentGrid {
+            origin_m: [-100.0, -100.0],
+            cell_m: 100.0,
+            nx: 3,
+            ny: 3,
+            east_mps: vec![0.3, 0.3, 0.3, 0.2, 0.2, 0.2, 0.1, 0.1, 0.1],
+            north_mps: vec![0.2; 9],
+        };
+        grid.validate().unwrap();
+        let mut a = SkimmerAgent::new(
+            0,
+            AgentParams::default(),
+            RobotParams::fleet(),
+            [0.0, 0.0, 0.0],
+        );
+        a.set_current_grid(Some(std::sync::Arc::new(grid.clone())));
+        let mut c = zigzag();
+        c.drift_set = 1;
+        c.drifter_m = [25.0, 12.0];
+        let mut ev = Vec::new();
+        a.command(&c, &mut |e| ev.push(e)).unwrap();
+        let (mut worst, mut n) = (0.0f64, 0);
+        let (mut drifter, mut last) = ([25.0, 12.0], RobotState::default());
+        for _ in 0..(300.0 / DT) as usize {
+            a.update_link(Some(0.0), &mut |e| ev.push(e));
+            let s = a.step(&mut |e| ev.push(e));
+            // a drifter of our own, carried by the grid's water (Euler is plenty at 5 ms)
+            let v = grid.sample(drifter);
+            drifter = [drifter[0] + v[0] * DT, drifter[1] + v[1] * DT];
+            let p = [s.x - s.drift_x_m, s.y - s.drift_y_m];
+            if s.mode == RobotMode::Sweeping as u32 && (15.0..35.0).contains(&p[0]) {
+                worst = worst.max(off_lanes(p));
+                n += 1;
+            }
+            last = s;
+            if s.mode == RobotMode::Idle as u32 {
+                break;
+            }
+        }
+        assert!(
+            kinds(&ev).contains(&EventKind::RunFinished),
+            "{:?}",
+            kinds(&ev)
+        );
+        assert!(n > 1000, "{n} states mid-lane");
+        assert!(worst < 0.2, "{worst} m off the drifting lanes");
+        // the frame went where the water took the drifter
+        let frame = [25.0 + last.drift_x_m, 12.0 + last.drift_y_m];
+        let gap = (frame[0] - drifter[0]).hypot(frame[1] - drifter[1]);
+        assert!(
+            gap < 0.05,
+            "frame's drifter at {frame:?}, the water's at {drifter:?}"
+        );
+        assert!(last.drift_y_m > 10.0, "{last:?}");
+        // back at the mothership, over ground, and its estimate is the water there
+        let [x, y] = a.position();
+        assert!(x.hypot(y) < 1.5, "back at the mothership: ({x}, {y})");
+        let (want, est) = (
+            grid.sample([x, y]),
+            [last.current_est_x_mps, last.current_est_y_mps],
+        );
+        assert!(
+            (want[0] - est[0]).hypot(want[1] - est[1]) < 0.05,
+            "{est:?} against {want:?}"
         );
     }
 }

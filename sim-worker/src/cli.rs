@@ -29,7 +29,7 @@ pub enum Command {
     /// Measure full control steps per second on one core.
     Bench(BenchArgs),
     /// Run robots as a worker process of the mothership (iceoryx2 shared memory).
-    Run(RunArgs),
+    Run(Box<RunArgs>),
 }
 
 /// `run` arguments.
@@ -112,6 +112,10 @@ pub struct SeaArgs {
     /// floating trash drifts with the current plus this fraction of the wind
     #[arg(long, value_name = "FRACTION", default_value_t = skimmer_proto::sea::DEFAULT_LEEWAY)]
     pub leeway: f64,
+    /// a current that varies in space, added to `--current`: a JSON grid file (README, "A
+    /// current that varies in space")
+    #[arg(long, value_name = "FILE")]
+    pub current_grid: Option<std::path::PathBuf>,
 }
 
 impl SeaArgs {
@@ -235,6 +239,14 @@ pub fn run(cli: Cli) -> Result<()> {
                 state_every: a.state_every.unwrap_or(cfg.state_every),
                 rt_priority: a.rt_priority,
                 environment: a.sea.environment()?,
+                current_grid: a
+                    .sea
+                    .current_grid
+                    .as_deref()
+                    .map(skimmer_proto::sea::CurrentGrid::load)
+                    .transpose()
+                    .map_err(|e| anyhow::anyhow!("--current-grid: {e}"))?
+                    .map(std::sync::Arc::new),
                 robot,
                 ..cfg
             };

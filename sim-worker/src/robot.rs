@@ -128,6 +128,11 @@ pub struct Robot {
     /// the leeway's part of the trash's drift: leeway × the mean wind (kept per sea state)
     /// [m/s]
     drift_wind: [f64; 2],
+    /// a current that varies in space, added to the uniform one
+    grid: Option<std::sync::Arc<skimmer_proto::sea::CurrentGrid>>,
+    /// where the trash's drifter was released, in the trash's frame [m]: with a grid, the frame
+    /// drifts with the water at the drifter (now at `drifter + drift` over ground)
+    drifter: [f64; 2],
     /// path points `0..drifting` are in the trash's frame (at `point + drift` over ground), the
     /// rest over ground ([`Robot::set_drifting_path`])
     drifting: usize,
@@ -152,6 +157,8 @@ impl Robot {
             last_v_ref_mps: 0.0,
             drift: [0.0; 2],
             drift_wind: [0.0; 2],
+            grid: None,
+            drifter: [0.0; 2],
             drifting: 0,
         }
     }
@@ -170,6 +177,21 @@ impl Robot {
     /// Sets how far the trash's frame has drifted [m] (it drifts on with the sea from here).
     pub fn set_drift(&mut self, drift_m: [f64; 2]) {
         self.drift = drift_m;
+    }
+
+    /// Adds a current that varies in space to the uniform one (`None`: none; checked by
+    /// [`skimmer_proto::sea::CurrentGrid::validate`]).
+    pub fn set_current_grid(
+        &mut self,
+        grid: Option<std::sync::Arc<skimmer_proto::sea::CurrentGrid>>,
+    ) {
+        self.grid = grid;
+    }
+
+    /// Sets where the trash's drifter was released, in the trash's frame [m] (the point whose
+    /// water the frame drifts with, when the current varies in space).
+    pub fn set_drifter(&mut self, drifter_m: [f64; 2]) {
+        self.drifter = drifter_m;
     }
 
     /// How far the trash's frame has drifted [m, east and north].
@@ -232,14 +254,29 @@ impl Robot {
         // one sin_cos for the guidance and the integrator's first stage
         let trig = s.theta.sin_cos();
         let (sin, cos) = trig;
-        // the water's velocity now, and over the step (for the kinematics; the same unless tidal)
-        let still = self.env.current.is_still();
-        let (v_c, v_c_mid) = if still {
-            ([0.0; 2], [0.0; 2])
+        // the water's velocity now, and over the step (for the kinematics; the same unless tidal);
+        // and, where the current varies in space, that at the trash's drifter
+        let still = self.env.current.is_still() && self.grid.is_none();
+        let (v_c, v_c_mid, mut frame_water, mut frame_water_mid) = if still {
+            ([0.0; 2], [0.0; 2], [0.0; 2], [0.0; 2])
         } else {
             let (c, d) = (&self.env.current, self.current_to);
             let (now, mid) = (c.speed(self.t_s), c.speed(self.t_s + 0.5 * dt));
-            ([now * d[0], now * d[1]], [mid * d[0], mid * d[1]])
+            let (mut v, mut m) = ([now * d[0], now * d[1]], [mid * d[0], mid * d[1]]);
+            let (mut fv, mut fm) = (v, m);
+            if let Some(g) = &self.grid {
+                let here = g.sample([s.x, s.y]);
+                let p = [
+                    self.drifter[0] + self.drift[0],
+                    self.drifter[1] + self.drift[1],
+                ];
+                let there = g.sample(p);
+                for k in 0..2 {
+                    (v[k], m[k]) = (v[k] + here[k], m[k] + here[k]);
+                    (fv[k], fm[k]) = (fv[k] + there[k], fm[k] + there[k]);
+                }
+            }
+            (v, m, fv, fm)
         };
         // through the water (a speed log) and over ground (GNSS; what the speed loop and the
         // guidance use)
@@ -259,7 +296,11 @@ impl Robot {
             }
         }
         // the trash's frame moves at the current plus the wind's leeway
-        let v_frame = [v_c[0] + self.drift_wind[0], v_c[1] + self.drift_wind[1]];
+        for k in 0..2 {
+            frame_water[k] += self.drift_wind[k];
+            frame_water_mid[k] += self.drift_wind[k];
+        }
+        let v_frame = frame_water;
         let mut arrived = None;
         let mut g = GuidanceOutput::default();
         if self.mode == Mode::Tracking {
@@ -309,8 +350,8 @@ impl Robot {
         }
         if !still || self.drift_wind != [0.0; 2] {
             // and the floating trash with its leeway
-            self.drift[0] += (v_c_mid[0] + self.drift_wind[0]) * dt;
-            self.drift[1] += (v_c_mid[1] + self.drift_wind[1]) * dt;
+            self.drift[0] += frame_water_mid[0] * dt;
+            self.drift[1] += frame_water_mid[1] * dt;
         }
         let record = StepRecord {
             t_s: self.t_s,

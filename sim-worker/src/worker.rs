@@ -39,6 +39,8 @@ pub struct WorkerConfig {
     pub robot: RobotParams,
     /// the sea state the robots sail in
     pub environment: crate::vessel::Environment,
+    /// a current that varies in space, added to the environment's uniform one
+    pub current_grid: Option<std::sync::Arc<skimmer_proto::sea::CurrentGrid>>,
     /// wall-clock silence the link must also have before it counts as lost [s]: at high time
     /// scales 1.5 s of simulated silence is only tens of ms of wall time, which a scheduler
     /// hiccup on a loaded machine can produce
@@ -112,6 +114,7 @@ impl WorkerConfig {
             agent,
             robot: RobotParams::fleet(),
             environment: Default::default(),
+            current_grid: None,
             link_min_wall_s: LINK_MIN_WALL_S,
             state_every: if time_scale == 0.0 {
                 STATE_EVERY_HEADLESS
@@ -244,6 +247,7 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
         .map(|(i, s)| {
             let mut a = SkimmerAgent::new(i as u32, cfg.agent, cfg.robot, *s);
             a.set_environment(cfg.environment, gust_stream(&cfg.worker_id, i));
+            a.set_current_grid(cfg.current_grid.clone());
             a
         })
         .collect();

@@ -140,6 +140,29 @@ fn bad_input_gets_a_one_line_error_naming_the_field() {
 }
 
 #[test]
+fn a_bad_current_grid_is_one_line_naming_the_file_and_the_field() {
+    let f = scenario(
+        "grid.json",
+        r#"{"origin_m": [0, 0], "cell_m": -5, "nx": 1, "ny": 1, "east_mps": [0], "north_mps": [0]}"#,
+    );
+    let (ok, _, err) = sim(&[
+        "run",
+        "--robot-id",
+        "r1",
+        "--instance",
+        "grid-cli-test",
+        "--current-grid",
+        &f,
+    ]);
+    assert!(!ok);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("--current-grid:") && err.contains("current_grid.cell_m: must be positive"),
+        "{err}"
+    );
+}
+
+#[test]
 fn bad_vessel_toml_names_the_field() {
     let f = scenario("vessel.toml", "m11_kg = -1.0\n");
     let (ok, _, err) = sim(&["experiment", "step-response", "--vessel", &f]);

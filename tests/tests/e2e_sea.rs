@@ -26,12 +26,11 @@ async fn fly(time_scale: f64) -> (Value, Value, Value) {
         ..Options::default()
     })
     .unwrap();
+    fly_on(m).await
+}
+
+async fn fly_on(m: Mothership) -> (Value, Value, Value) {
     m.wait_robots_up(Duration::from_secs(30)).await.unwrap();
-    let sea = m.get("/api/v1/environment").await.unwrap();
-    assert_eq!(f(&sea["current"], "speed_mps"), 0.3, "{sea}");
-    assert_eq!(f(&sea["current"], "to_deg"), 60.0, "{sea}");
-    assert_eq!(f(&sea["wind"], "speed_mps"), 6.0, "{sea}");
-    assert_eq!(f(&sea["wind"], "from_deg"), 200.0, "{sea}");
     let body = json!({"map": two_region_map(), "fleet": two_region_fleet()});
     let (s, created) = m.post("/api/v1/missions", &body).await.unwrap();
     assert_eq!(s, 201, "{created}");
@@ -67,6 +66,19 @@ async fn fly(time_scale: f64) -> (Value, Value, Value) {
 async fn a_mission_in_a_current_and_wind_covers_the_drifting_trash_and_brings_every_robot_home() {
     let mut covered = Vec::new();
     for time_scale in [0.0, 20.0] {
+        if time_scale == 0.0 {
+            // the sea state as the flags set it
+            let m = Mothership::start(Options {
+                extra: SEA.iter().map(|s| s.to_string()).collect(),
+                ..Options::default()
+            })
+            .unwrap();
+            let sea = m.get("/api/v1/environment").await.unwrap();
+            assert_eq!(f(&sea["current"], "speed_mps"), 0.3, "{sea}");
+            assert_eq!(f(&sea["current"], "to_deg"), 60.0, "{sea}");
+            assert_eq!(f(&sea["wind"], "speed_mps"), 6.0, "{sea}");
+            assert_eq!(f(&sea["wind"], "from_deg"), 200.0, "{sea}");
+        }
         let (m, r, robots) = fly(time_scale).await;
         let label = format!("time scale {time_scale}");
         let c = f(&m, "covered_fraction");
@@ -117,4 +129,48 @@ async fn a_mission_in_a_current_and_wind_covers_the_drifting_trash_and_brings_ev
         covered[0],
         covered[1]
     );
+}
+
+/// A current that varies in space (`--current-grid`): 0.1 m/s east along the south of the map,
+/// 0.3 m/s along the north (the two-region map spans y 0–40), 0.1 m/s north everywhere.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_mission_in_a_current_that_varies_in_space_covers_its_trash() {
+    let dir = std::env::temp_dir().join(skimmer_tests::unique("grid"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("grid.json");
+    let grid = json!({
+        "origin_m": [-50.0, -50.0], "cell_m": 100.0, "nx": 3, "ny": 2,
+        "east_mps": [0.1, 0.1, 0.1, 0.3, 0.3, 0.3],
+        "north_mps": [0.1, 0.1, 0.1, 0.1, 0.1, 0.1]
+    });
+    std::fs::write(&file, grid.to_string()).unwrap();
+    let m = Mothership::start(Options {
+        extra: vec![format!("--current-grid={}", file.display())],
+        ..Options::default()
+    })
+    .unwrap();
+    let (done, r, robots) = fly_on(m).await;
+    std::fs::remove_dir_all(&dir).unwrap();
+    let c = f(&done, "covered_fraction");
+    let drift = done["drift_m"].as_array().unwrap();
+    eprintln!(
+        "FIGURE grid: covered {c:.4} by mass; collected {:.3} of {:.3} kg; trash drifted ({:.0}, \
+         {:.0}) m; {:.0} s sim",
+        f(&done, "trash_collected_kg"),
+        f(&r, "initial_kg"),
+        drift[0].as_f64().unwrap(),
+        drift[1].as_f64().unwrap(),
+        f(&r["total"], "sim_time_s"),
+    );
+    assert!(c >= 0.99, "covered {c}: {r}");
+    assert!(f(&r, "conservation_error_kg").abs() < 1e-6, "{r}");
+    assert!(drift[1].as_f64().unwrap() > 20.0, "{done}");
+    for b in robots.as_array().unwrap() {
+        let s = &b["state"];
+        assert_eq!(s["mode"], "idle", "{b}");
+        // home at (0, 0): 0.1 + (50/100)·0.2 = 0.2 m/s east there, 0.1 north
+        let est = &s["current_estimate"];
+        assert!((f(est, "east_mps") - 0.2).abs() < 0.03, "{b}");
+        assert!((f(est, "north_mps") - 0.1).abs() < 0.03, "{b}");
+    }
 }

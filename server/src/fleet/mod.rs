@@ -295,6 +295,9 @@ pub struct RunDispatch {
     /// it at a drift of `d` [m] (the mission core's dispatch asks for 0; the world fills in
     /// what it knows as the command goes out, [`crate::world::World::drift_origin`])
     pub drift_origin_m: Option<[f64; 2]>,
+    /// where the trash's drifter was released, in the trash's frame (the middle of the mission's
+    /// trash): where the current varies in space, the frame drifts with the water there
+    pub drifter_m: [f64; 2],
 }
 
 /// What the mothership asks of a robot.

@@ -559,6 +559,7 @@ fn send_command(
             c.first_waypoint = run.first_waypoint;
             c.drift_set = u32::from(run.drift_origin_m.is_some());
             c.drift_origin_m = run.drift_origin_m.unwrap_or_default();
+            c.drifter_m = run.drifter_m;
             c.set_path(&run.waypoints, &run.density_kg_per_m2)
                 .map_err(|e| e.to_string())?;
             CommandKind::StartRun

@@ -133,6 +133,7 @@ impl Book {
             l_min_m: params.l_min_m,
             l_max_m: params.l_max_m,
             drift_origin_m: Some([0.0; 2]),
+            drifter_m: [0.0; 2],
         };
         fx.push(Effect::Command(FleetCommand::StartRun {
             robot_id: robot.to_string(),

@@ -264,7 +264,9 @@ impl Missions {
                 Effect::Warn(msg) => tracing::warn!("{msg}"),
                 Effect::Command(mut cmd) => {
                     if let FleetCommand::StartRun { robot_id, run } = &mut cmd {
-                        run.drift_origin_m = lock(&self.world).drift_origin(robot_id, run.run_id);
+                        let w = lock(&self.world);
+                        run.drift_origin_m = w.drift_origin(robot_id, run.run_id);
+                        run.drifter_m = w.drifter(run.run_id);
                     }
                     let Err(err) = self.fleet.send(cmd.clone()) else {
                         continue;

@@ -580,6 +580,21 @@ impl World {
         Some(flown.unwrap_or_else(|| self.missions.get(&mission).map_or([0.0; 2], |m| m.drift_m)))
     }
 
+    /// Where run `run`'s trash drifter is released, in its frame: the middle of its mission's
+    /// field (the origin for a run the world does not know).
+    pub fn drifter(&self, run: RunId) -> [f64; 2] {
+        self.runs
+            .get(&run)
+            .and_then(|r| self.missions.get(&r.0))
+            .map_or([0.0; 2], |m| {
+                let f = &m.field;
+                [
+                    f.origin[0] + 0.5 * f.cell_m * f.nx as f64,
+                    f.origin[1] + 0.5 * f.cell_m * f.ny as f64,
+                ]
+            })
+    }
+
     /// Run `run` is over (a robot still on it keeps it until it leaves it).
     pub fn forget_run(&mut self, run: RunId) {
         self.runs.remove(&run);
