@@ -392,7 +392,7 @@ impl CommandKind {
 /// A command to one robot of a worker.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("skimmer::Command.v3")]
+#[type_name("skimmer::Command.v4")]
 pub struct Command {
     /// command sequence number, from 1, per worker
     pub seq: u64,

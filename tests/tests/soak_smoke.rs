@@ -1,4 +1,4 @@
-//! A short soak (90 s of wall time at time scale 10, so 15 min of the fleet's time): missions
+//! A short soak (3 min of wall time at time scale 10, so 30 min of the fleet's time): missions
 //! submitted without pause and WebSocket clients coming and going, the server's memory and
 //! descriptors sampled every 10 s and held to their bands. The hour-long soak is the `soak`
 //! command (RELIABILITY.md).
@@ -19,7 +19,7 @@ async fn a_short_soak_keeps_memory_and_descriptors_flat() {
         "--time-scale",
         "10",
         "--duration-min",
-        "1.5",
+        "3",
         "--sample-s",
         "10",
         "--map-side-m",
@@ -30,7 +30,7 @@ async fn a_short_soak_keeps_memory_and_descriptors_flat() {
     let report = soak::run(&cfg, |s| eprintln!("{s:?}")).await.unwrap();
     eprintln!("{}", report.text());
     assert!(report.failures.is_empty(), "{}", report.text());
-    assert!(report.samples.len() >= 8, "{}", report.text());
+    assert!(report.samples.len() >= 17, "{}", report.text());
     assert!(report.missions_done >= 1, "{}", report.text());
     assert!(
         report.samples.last().unwrap().ws_connections >= 10,
