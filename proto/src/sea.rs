@@ -164,18 +164,6 @@ impl Current {
         [v * d[0], v * d[1]]
     }
 
-    /// How far the water moved from sim time `t0_s` to `t1_s` [m, east and north] (exact for
-    /// the tidal sine).
-    pub fn displacement(&self, t0_s: f64, t1_s: f64) -> [f64; 2] {
-        let mut s = self.speed_mps * (t1_s - t0_s);
-        if self.tidal_amplitude_mps != 0.0 && self.tidal_period_s > 0.0 {
-            let w = std::f64::consts::TAU / self.tidal_period_s;
-            s += self.tidal_amplitude_mps / w * ((w * t0_s).cos() - (w * t1_s).cos());
-        }
-        let d = compass(self.to_deg);
-        [s * d[0], s * d[1]]
-    }
-
     /// Whether there is any current.
     pub fn is_still(&self) -> bool {
         self.speed_mps == 0.0 && self.tidal_amplitude_mps == 0.0
@@ -207,25 +195,6 @@ impl Environment {
     pub fn drift_velocity(&self, t_s: f64) -> [f64; 2] {
         let (c, w) = (self.current.velocity(t_s), self.wind.mean_velocity());
         [c[0] + self.leeway * w[0], c[1] + self.leeway * w[1]]
-    }
-
-    /// How far floating trash drifts from sim time `t0_s` to `t1_s` [m, east and north] (exact
-    /// for the tide).
-    pub fn drift(&self, t0_s: f64, t1_s: f64) -> [f64; 2] {
-        let (c, w) = (
-            self.current.displacement(t0_s, t1_s),
-            self.wind.mean_velocity(),
-        );
-        let dt = t1_s - t0_s;
-        [
-            c[0] + self.leeway * w[0] * dt,
-            c[1] + self.leeway * w[1] * dt,
-        ]
-    }
-
-    /// Whether floating trash stays where it is (no current, and no wind or no leeway).
-    pub fn is_slack(&self) -> bool {
-        self.current.is_still() && (self.wind.speed_mps == 0.0 || self.leeway == 0.0)
     }
 
     /// Checks every field; `prefix` names the object in the error (e.g. `environment`).
@@ -300,6 +269,88 @@ pub fn parse_pair(s: &str) -> Result<(f64, f64), String> {
     Ok((num(a)?, num(b)?))
 }
 
+/// The sea state's command-line flags, the same on `mothership` (the sea the fleet starts in,
+/// passed on to every worker) and `sim-worker run`. The field's conventions: the current's
+/// direction is where it flows TO, the wind's where it comes FROM, both in degrees clockwise from
+/// north; x east, y north; SI units. Without flags: still water and no wind.
+#[cfg(feature = "clap")]
+#[derive(Debug, Clone, clap::Args)]
+#[command(
+    next_help_heading = "Sea state (none: still water, no wind; x east, y north, degrees \
+                         clockwise from north, SI units)"
+)]
+pub struct SeaArgs {
+    /// a uniform surface current: speed [m/s] @ where it flows TO [deg], e.g. `0.3@60` (0.3 m/s
+    /// towards east-north-east); speed ≥ 0, and with the tide's amplitude at most 3 m/s
+    #[arg(long, value_name = "SPEED_MPS@TO_DEG", value_parser = parse_pair, allow_hyphen_values = true)]
+    pub current: Option<(f64, f64)>,
+    /// a tide along the current's axis: amplitude [m/s] @ period [s], e.g. `0.2@44714` (the M2
+    /// tide); the speed is SPEED + AMPLITUDE·sin(2π t / PERIOD), and may reverse; amplitude
+    /// ≥ 0, period > 0 with an amplitude
+    #[arg(long, value_name = "AMPLITUDE_MPS@PERIOD_S", value_parser = parse_pair, allow_hyphen_values = true)]
+    pub tide: Option<(f64, f64)>,
+    /// the wind 10 m above the sea: speed [m/s] @ where it comes FROM [deg], e.g. `6@200` (from
+    /// south-south-west, blowing north-north-east); speed ≥ 0, and with 3 gust deviations at
+    /// most 40 m/s
+    #[arg(long, value_name = "SPEED_MPS@FROM_DEG", value_parser = parse_pair, allow_hyphen_values = true)]
+    pub wind: Option<(f64, f64)>,
+    /// gusts about the wind's speed: standard deviation [m/s] @ correlation time [s], e.g.
+    /// `1.5@4` (a first-order Gauss–Markov process); deviation ≥ 0, time > 0 with a deviation
+    #[arg(long, value_name = "STD_MPS@TAU_S", value_parser = parse_pair, allow_hyphen_values = true)]
+    pub gusts: Option<(f64, f64)>,
+    /// seed of the gusts (each robot draws its own sequence from it)
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub wind_seed: u64,
+    /// floating trash drifts with the current plus this fraction of the mean wind (its leeway),
+    /// within 0–0.1
+    #[arg(long, value_name = "FRACTION", default_value_t = DEFAULT_LEEWAY, allow_negative_numbers = true)]
+    pub leeway: f64,
+    /// a current that varies in space, added to --current: a JSON grid file (node values
+    /// interpolated bilinearly; README, "A current that varies in space"); `PUT
+    /// /api/v1/environment` does not change it
+    #[arg(long, value_name = "FILE")]
+    pub current_grid: Option<std::path::PathBuf>,
+}
+
+#[cfg(feature = "clap")]
+impl SeaArgs {
+    /// The sea state these flags describe, checked; an error is one line naming the flag and the
+    /// field, e.g. `--current: environment.current.speed_mps: with the tide must not exceed 3 m/s`.
+    pub fn environment(&self) -> Result<Environment, String> {
+        Environment::from_flags(
+            self.current,
+            self.tide,
+            self.wind,
+            self.gusts,
+            self.wind_seed,
+            self.leeway,
+        )
+        .map_err(|e| {
+            let flag = match e.field.strip_prefix("environment.").unwrap_or(&e.field) {
+                // the caps on the sums name the speed
+                "current.speed_mps" if self.tide.is_some() => "--current/--tide",
+                "wind.speed_mps" if self.gusts.is_some() => "--wind/--gusts",
+                f if f.starts_with("current.tidal_") => "--tide",
+                f if f.starts_with("current.") => "--current",
+                f if f.starts_with("wind.gust_") => "--gusts",
+                f if f.starts_with("wind.") => "--wind",
+                _ => "--leeway",
+            };
+            format!("{flag}: {e}")
+        })
+    }
+
+    /// The grid file of `--current-grid`, read and checked; an error is one line naming the
+    /// flag, the file and the field.
+    pub fn current_grid(&self) -> Result<Option<CurrentGrid>, String> {
+        self.current_grid
+            .as_deref()
+            .map(CurrentGrid::load)
+            .transpose()
+            .map_err(|e| format!("--current-grid: {e}"))
+    }
+}
+
 impl Environment {
     /// The sea state of the CLIs' flags (each pair as [`parse_pair`] reads it), checked:
     /// `--current SPEED_MPS@TO_DEG`, `--tide AMPLITUDE_MPS@PERIOD_S`, `--wind
@@ -351,12 +402,6 @@ mod tests {
             (v[0] - 0.3).abs() < 1e-12 && (v[1] + 0.3).abs() < 1e-12,
             "{v:?}"
         );
-        let d = e.drift(10.0, 110.0);
-        assert!(
-            (d[0] - 30.0).abs() < 1e-9 && (d[1] + 30.0).abs() < 1e-9,
-            "{d:?}"
-        );
-        assert!(!e.is_slack() && Environment::default().is_slack());
     }
 
     #[test]

@@ -6,7 +6,6 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
-use skimmer_proto::sea::{Environment, parse_pair};
 use skimmer_proto::{Fleet, PlanRequest, PlannerParams};
 
 use crate::plan;
@@ -103,77 +102,7 @@ pub struct ServeArgs {
     pub max_ws_clients: usize,
     /// the simulated sea state
     #[command(flatten)]
-    pub sea: SeaArgs,
-}
-
-/// The simulated sea state the robots start in (`PUT /api/v1/environment` changes it while the
-/// mothership runs; every worker gets the same flags). The field's conventions: the current's
-/// direction is where it flows TO, the wind's where it comes FROM, both in degrees clockwise from
-/// north; x east, y north; SI units. Without flags: still water and no wind.
-#[derive(Debug, Clone, Args)]
-#[command(
-    next_help_heading = "Sea state at start (none: still water, no wind; PUT /api/v1/environment \
-                         changes it; x east, y north, degrees clockwise from north, SI units)"
-)]
-pub struct SeaArgs {
-    /// a uniform surface current: speed [m/s] @ where it flows TO [deg], e.g. `0.3@60` (0.3 m/s
-    /// towards east-north-east); speed ≥ 0, and with the tide's amplitude at most 3 m/s
-    #[arg(long, value_name = "SPEED_MPS@TO_DEG", value_parser = parse_pair, allow_hyphen_values = true)]
-    pub current: Option<(f64, f64)>,
-    /// a tide along the current's axis: amplitude [m/s] @ period [s], e.g. `0.2@44714` (the M2
-    /// tide); the speed is SPEED + AMPLITUDE·sin(2π t / PERIOD), and may reverse; amplitude
-    /// ≥ 0, period > 0 with an amplitude
-    #[arg(long, value_name = "AMPLITUDE_MPS@PERIOD_S", value_parser = parse_pair, allow_hyphen_values = true)]
-    pub tide: Option<(f64, f64)>,
-    /// the wind 10 m above the sea: speed [m/s] @ where it comes FROM [deg], e.g. `6@200` (from
-    /// south-south-west, blowing north-north-east); speed ≥ 0, and with 3 gust deviations at
-    /// most 40 m/s
-    #[arg(long, value_name = "SPEED_MPS@FROM_DEG", value_parser = parse_pair, allow_hyphen_values = true)]
-    pub wind: Option<(f64, f64)>,
-    /// gusts about the wind's speed: standard deviation [m/s] @ correlation time [s], e.g.
-    /// `1.5@4` (a first-order Gauss–Markov process); deviation ≥ 0, time > 0 with a deviation
-    #[arg(long, value_name = "STD_MPS@TAU_S", value_parser = parse_pair, allow_hyphen_values = true)]
-    pub gusts: Option<(f64, f64)>,
-    /// seed of the gusts (each robot draws its own sequence from it)
-    #[arg(long, value_name = "N", default_value_t = 1)]
-    pub wind_seed: u64,
-    /// floating trash drifts with the current plus this fraction of the mean wind (its leeway),
-    /// within 0–0.1
-    #[arg(long, value_name = "FRACTION", default_value_t = skimmer_proto::sea::DEFAULT_LEEWAY, allow_negative_numbers = true)]
-    pub leeway: f64,
-    /// a current that varies in space, added to --current: a JSON grid file (node values
-    /// interpolated bilinearly; README, "A current that varies in space"); every worker reads
-    /// it; `PUT /environment` does not change it
-    #[arg(long, value_name = "FILE")]
-    pub current_grid: Option<std::path::PathBuf>,
-}
-
-impl SeaArgs {
-    /// The sea state these flags describe, checked; an error is one line naming the flag and the
-    /// field, e.g. `--current: environment.current.speed_mps: with the tide must not exceed 3 m/s`.
-    pub fn environment(&self) -> Result<Environment, String> {
-        Environment::from_flags(
-            self.current,
-            self.tide,
-            self.wind,
-            self.gusts,
-            self.wind_seed,
-            self.leeway,
-        )
-        .map_err(|e| {
-            let flag = match e.field.strip_prefix("environment.").unwrap_or(&e.field) {
-                // the caps on the sums name the speed
-                "current.speed_mps" if self.tide.is_some() => "--current/--tide",
-                "wind.speed_mps" if self.gusts.is_some() => "--wind/--gusts",
-                f if f.starts_with("current.tidal_") => "--tide",
-                f if f.starts_with("current.") => "--current",
-                f if f.starts_with("wind.gust_") => "--gusts",
-                f if f.starts_with("wind.") => "--wind",
-                _ => "--leeway",
-            };
-            format!("{flag}: {e}")
-        })
-    }
+    pub sea: skimmer_proto::sea::SeaArgs,
 }
 
 fn positive_f64(s: &str) -> Result<f64, String> {
@@ -321,8 +250,7 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
     let mut worker_args = args.worker_args.clone();
     if let Some(path) = &args.sea.current_grid {
         // checked here, once, so a bad file is this one line and not a crash-looping fleet
-        skimmer_proto::sea::CurrentGrid::load(path)
-            .map_err(|e| anyhow::anyhow!("--current-grid: {e}"))?;
+        args.sea.current_grid().map_err(anyhow::Error::msg)?;
         let abs = std::fs::canonicalize(path).context("--current-grid")?;
         worker_args.push(format!("--current-grid={}", abs.display()));
     }
@@ -483,6 +411,7 @@ pub fn run_plan(args: &PlanArgs) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use skimmer_proto::sea::Environment;
 
     fn sea(args: &[&str]) -> Result<Environment, String> {
         let cli = Cli::try_parse_from(std::iter::once("mothership").chain(args.iter().copied()))

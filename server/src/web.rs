@@ -44,6 +44,11 @@ const FILES: &[(&str, &str, &str)] = &[
         include_str!("../../web/missions.js"),
     ),
     (
+        "sea.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../../web/sea.js"),
+    ),
+    (
         "drafting.js",
         "text/javascript; charset=utf-8",
         include_str!("../../web/drafting.js"),

@@ -536,23 +536,11 @@ async fn openapi_states_the_rules_the_server_enforces() {
     t.stop().await;
 }
 
-/// `PUT path` with `body` and, if given, the bearer token.
+/// `PUT /environment` with `body` and, if given, the bearer token.
 async fn put(t: &TestApp, token: Option<&str>, body: &Value) -> (u16, Value) {
-    let mut rq = t
-        .http
-        .put(t.url("/environment"))
-        .header("content-type", "application/json")
-        .body(body.to_string());
-    if let Some(tok) = token {
-        rq = rq.header("authorization", format!("Bearer {tok}"));
-    }
-    let r = rq.send().await.unwrap();
-    let s = r.status().as_u16();
-    let text = r.text().await.unwrap();
-    (
-        s,
-        serde_json::from_str(&text).unwrap_or(Value::String(text)),
-    )
+    let body = body.to_string().into_bytes();
+    t.request(reqwest::Method::PUT, "/environment", token, body)
+        .await
 }
 
 /// The sea states the fake fleet was given, once it has taken in at least `n` (at most 5 s).

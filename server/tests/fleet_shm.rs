@@ -226,24 +226,36 @@ async fn runs_finish_and_a_killed_worker_is_detected_and_restarted() {
     backend.stop();
 }
 
-/// A worker of another build, played by the test over real iceoryx2 ports (its node is alive
-/// before the backend starts, so the backend re-attaches to it instead of spawning one): a batch
-/// with a mode this build does not know is dropped whole and counted, and never marks the robot
-/// up or idle; a valid batch is taken.
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_batch_with_an_unknown_mode_is_rejected_counted_and_changes_no_robot() {
-    use skimmer_proto::shm::{RobotMode, RobotState, WorkerPorts};
-    let instance = format!("fb{}", std::process::id());
-    let _fx = Fixture {
+/// A worker played by the test over real iceoryx2 ports (its node is alive before the backend
+/// starts, so the backend re-attaches to it instead of spawning one), with one robot; the
+/// backend runs on instance `fx`, in sea state `sea` from the start.
+struct Played {
+    worker: skimmer_proto::shm::WorkerPorts,
+    /// the played worker's node: alive as long as the test plays it
+    _node: iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>,
+    handle: fleet::FleetHandle,
+    backend: shm::ShmFleet,
+    /// the mission manager's event stream: the backend runs while it is open
+    _events: tokio::sync::mpsc::UnboundedReceiver<FleetEvent>,
+    /// dropped last: removes the instance's files
+    _fx: Fixture,
+}
+
+fn played_worker(tag: &str, sea: Option<skimmer_proto::sea::Environment>) -> Played {
+    let instance = format!("{tag}{}", std::process::id());
+    let fx = Fixture {
         instance: instance.clone(),
     };
     let cfg = skimmer_proto::shm::config(&instance).unwrap();
     let worker_node = skimmer_proto::shm::node(&cfg, "worker/w1").unwrap();
-    let worker = WorkerPorts::open(&worker_node, "w1", 1).unwrap();
+    let worker = skimmer_proto::shm::WorkerPorts::open(&worker_node, "w1", 1).unwrap();
     let specs = robots(1);
-    let (handle, backend, _events) = fleet::channels(specs.clone());
+    let (handle, backend, events) = fleet::channels(specs.clone());
+    if let Some(sea) = sea {
+        handle.set_environment(sea).unwrap();
+    }
     let config = ShmFleetConfig {
-        instance: instance.clone(),
+        instance,
         worker_bin: worker_bin(),
         workers: vec![shm::WorkerSpec {
             worker_id: "w1".into(),
@@ -254,18 +266,57 @@ async fn a_batch_with_an_unknown_mode_is_rejected_counted_and_changes_no_robot()
         worker_args: Vec::new(),
     };
     let backend = shm::spawn(config, backend).unwrap();
-    // pid 0: were the backend to restart this worker, it would have no process to kill
+    Played {
+        worker,
+        _node: worker_node,
+        handle,
+        backend,
+        _events: events,
+        _fx: fx,
+    }
+}
+
+/// Publishes one state batch of the played worker: `state` as batch `seq`, with pid 0 (were the
+/// backend to restart this worker, it would have no process to kill).
+fn send_state(
+    worker: &skimmer_proto::shm::WorkerPorts,
+    seq: u64,
+    state: skimmer_proto::shm::RobotState,
+) {
+    let mut s = worker.state.loan_slice_uninit(1).unwrap();
+    s.user_header_mut().seq = seq;
+    s.user_header_mut().pid = 0;
+    let s = s.write_from_fn(|_| state);
+    s.send().unwrap();
+    worker.to_server.notify().unwrap();
+}
+
+/// A worker of another build, played by the test over real iceoryx2 ports (its node is alive
+/// before the backend starts, so the backend re-attaches to it instead of spawning one): a batch
+/// with a mode this build does not know is dropped whole and counted, and never marks the robot
+/// up or idle; a valid batch is taken.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_batch_with_an_unknown_mode_is_rejected_counted_and_changes_no_robot() {
+    use skimmer_proto::shm::{RobotMode, RobotState};
+    // (every field bound: the node, the event stream and the fixture live to the test's end)
+    let Played {
+        worker,
+        _node,
+        handle,
+        backend,
+        _events,
+        _fx,
+    } = played_worker("fb", None);
     let send = |seq: u64, mode: u32, x: f64| {
-        let mut s = worker.state.loan_slice_uninit(1).unwrap();
-        s.user_header_mut().seq = seq;
-        s.user_header_mut().pid = 0;
-        let s = s.write_from_fn(|_| RobotState {
-            mode,
-            x,
-            ..RobotState::default()
-        });
-        s.send().unwrap();
-        worker.to_server.notify().unwrap();
+        send_state(
+            &worker,
+            seq,
+            RobotState {
+                mode,
+                x,
+                ..RobotState::default()
+            },
+        )
     };
     let mut snap = handle.snapshot.clone();
     let mut wait_for = async |what: &str, pred: &dyn Fn(&fleet::FleetSnapshot) -> bool| {
@@ -439,30 +490,17 @@ async fn a_restarted_worker_starts_in_the_sea_state_as_it_is_now() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_re_attached_worker_is_sent_the_sea_state_once_it_is_up_and_each_change_once() {
     use skimmer_proto::sea::Environment;
-    use skimmer_proto::shm::{CommandKind, RobotMode, RobotState, WorkerPorts};
-    let instance = format!("fe{}", std::process::id());
-    let _fx = Fixture {
-        instance: instance.clone(),
-    };
-    let cfg = skimmer_proto::shm::config(&instance).unwrap();
-    let worker_node = skimmer_proto::shm::node(&cfg, "worker/w1").unwrap();
-    let worker = WorkerPorts::open(&worker_node, "w1", 1).unwrap();
-    let specs = robots(1);
-    let (handle, backend, _events) = fleet::channels(specs.clone());
+    use skimmer_proto::shm::{CommandKind, RobotMode, RobotState};
     let first = Environment::from_flags(Some((0.3, 60.0)), None, None, None, 1, 0.03).unwrap();
-    handle.set_environment(first).unwrap();
-    let config = ShmFleetConfig {
-        instance: instance.clone(),
-        worker_bin: worker_bin(),
-        workers: vec![shm::WorkerSpec {
-            worker_id: "w1".into(),
-            robots: specs,
-            starts: vec![[0.0, 0.0, 0.0]],
-        }],
-        time_scale: 1.0,
-        worker_args: Vec::new(),
-    };
-    let backend = shm::spawn(config, backend).unwrap();
+    // (every field bound: the node, the event stream and the fixture live to the test's end)
+    let Played {
+        worker,
+        _node,
+        handle,
+        backend,
+        _events,
+        _fx,
+    } = played_worker("fe", Some(first));
     let mut seq = 0;
     // plays the worker for `for_`, a state every 20 ms (it stays up); returns the sea states
     // it was sent
@@ -471,15 +509,11 @@ async fn a_re_attached_worker_is_sent_the_sea_state_once_it_is_up_and_each_chang
         let mut got = Vec::new();
         while Instant::now() < until {
             seq += 1;
-            let mut s = worker.state.loan_slice_uninit(1).unwrap();
-            s.user_header_mut().seq = seq;
-            s.user_header_mut().pid = 0; // nothing to kill, were it restarted
-            let s = s.write_from_fn(|_| RobotState {
+            let idle = RobotState {
                 mode: RobotMode::Idle as u32,
                 ..RobotState::default()
-            });
-            s.send().unwrap();
-            worker.to_server.notify().unwrap();
+            };
+            send_state(&worker, seq, idle);
             while let Some(c) = worker.commands.receive().unwrap() {
                 if c.kind == CommandKind::SetEnvironment as u32 {
                     got.push(c.sea);

@@ -47,14 +47,8 @@ async fn a_full_store_refuses_durable_writes_and_writes_its_backlog_when_space_r
             t_sim_s: i as f64,
             x: 1.0e4,
             y: i as f64,
-            theta: 0.0,
             mode: "transiting".into(),
-            run_id: 0,
-            waypoint: 0,
-            distance_m: 0.0,
-            energy_j: 0.0,
-            unloads: 0,
-            drift_m: [0.0; 2],
+            ..Default::default()
         })
         .collect();
     store.add_tracks(rows);

@@ -179,11 +179,6 @@ pub struct SkimmerAgent {
     steps: u64,
     /// where it keeps station with nothing to do (idle or unloading): where it stopped
     station: [f64; 2],
-    /// a current or a wind: with nothing to do it keeps station instead of stopping its
-    /// thrusters, or the sea would carry it off (in still water it stays put anyway)
-    at_sea: bool,
-    /// it sails in a current that varies in space
-    has_grid: bool,
 }
 
 impl SkimmerAgent {
@@ -191,8 +186,6 @@ impl SkimmerAgent {
     /// robots' (its index in the fleet, say).
     pub fn set_environment(&mut self, env: crate::vessel::Environment, stream: u64) {
         self.robot.set_environment(env, stream);
-        self.at_sea = !(env.current.is_still() && env.wind.is_calm()) || self.has_grid;
-        self.replan = true;
     }
 
     /// Adds a current that varies in space (checked) to the sea the robot sails in.
@@ -200,8 +193,6 @@ impl SkimmerAgent {
         &mut self,
         grid: Option<std::sync::Arc<skimmer_proto::sea::CurrentGrid>>,
     ) {
-        self.has_grid = grid.is_some();
-        self.at_sea |= self.has_grid;
         self.robot.set_current_grid(grid);
     }
 
@@ -237,8 +228,6 @@ impl SkimmerAgent {
             scratch: Vec::with_capacity(MAX_RUN_WAYPOINTS + 3),
             steps: 0,
             station: [start[0], start[1]],
-            at_sea: false,
-            has_grid: false,
         }
     }
 
@@ -481,12 +470,13 @@ impl SkimmerAgent {
         }
     }
 
-    /// With nothing to do: stop, or at sea keep station where it stopped.
+    /// With nothing to do: stop, or at sea keep station where it stopped (a current or a wind
+    /// would carry it off; in still water it stays put anyway).
     fn rest_plan(&self) -> Plan {
-        if self.at_sea {
-            Plan::Hold(self.station)
-        } else {
+        if self.robot.in_still_water() {
             Plan::Stop
+        } else {
+            Plan::Hold(self.station)
         }
     }
 
@@ -506,8 +496,7 @@ impl SkimmerAgent {
     fn enter(&mut self, plan: Plan) {
         if self.plan == Plan::FollowRun && self.lead_points == 0 {
             // in the trash's frame, as the run's waypoints
-            let ([x, y], d) = (self.position(), self.robot.drift());
-            self.resume_point = Some([x - d[0], y - d[1]]);
+            self.resume_point = Some(self.robot.in_frame(self.position()));
         }
         self.plan = plan;
         self.scratch.clear();
@@ -522,11 +511,10 @@ impl SkimmerAgent {
                 };
                 // the run's waypoints but the last (the mothership) are in the trash's frame,
                 // and so is everything put before them here
-                let d = self.robot.drift();
                 let first = self.resume_point.unwrap_or(run.waypoints[run.target]);
-                self.push_side_point([first[0] + d[0], first[1] + d[1]], run.guidance.l_min_m);
-                for p in &mut self.scratch {
-                    *p = [p[0] - d[0], p[1] - d[1]];
+                self.push_side_point(self.robot.over_ground(first), run.guidance.l_min_m);
+                for i in 0..self.scratch.len() {
+                    self.scratch[i] = self.robot.in_frame(self.scratch[i]);
                 }
                 if let Some(r) = self.resume_point {
                     self.scratch.push(r);
@@ -536,7 +524,7 @@ impl SkimmerAgent {
                     let (mut a, b) = (run.waypoints[run.target - 1], run.waypoints[run.target]);
                     if run.target == 1 {
                         // from the mothership, which does not drift
-                        a = [a[0] - d[0], a[1] - d[1]];
+                        a = self.robot.in_frame(a);
                     }
                     let q = nearest_on_segment(r, a, b);
                     if (q[0] - r[0]).hypot(q[1] - r[1]) > REJOIN_M {
@@ -747,7 +735,7 @@ fn check_start_run(c: &Command) -> Result<(), Rejection> {
         || (c.drift_set != 0
             && !(c.drift_origin_m[0].is_finite() && c.drift_origin_m[1].is_finite()))
     {
-        return Err("non-finite drift origin");
+        return Err("non-finite drift origin or drifter");
     }
     if c.waypoints[..n]
         .iter()

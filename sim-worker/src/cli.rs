@@ -81,58 +81,12 @@ pub struct RunArgs {
           value_parser = clap::value_parser!(u8).range(0..=99))]
     pub rt_priority: u8,
     #[command(flatten)]
-    pub sea: SeaArgs,
+    pub sea: skimmer_proto::sea::SeaArgs,
     /// what the pursuit steers: `course` (the course over ground: holds the lane in a current)
     /// or `paper` (the heading, as the paper)
     #[arg(long, value_name = "LAW", default_value = "course")]
     pub guidance: crate::guidance::Law,
 }
-
-/// The simulated sea state, as flags.
-#[derive(Debug, Clone, Args)]
-pub struct SeaArgs {
-    /// a uniform surface current: speed [m/s] @ where it flows to [deg clockwise from north],
-    /// e.g. `0.3@60`
-    #[arg(long, value_name = "SPEED_MPS@TO_DEG", value_parser = parse_speed_at)]
-    pub current: Option<(f64, f64)>,
-    /// tidal amplitude along the current's axis [m/s] and period [s], e.g. `0.2@44714`
-    #[arg(long, value_name = "AMPLITUDE_MPS@PERIOD_S", value_parser = parse_speed_at)]
-    pub tide: Option<(f64, f64)>,
-    /// the wind 10 m above the sea: speed [m/s] @ where it comes from [deg clockwise from
-    /// north], e.g. `6@200`
-    #[arg(long, value_name = "SPEED_MPS@FROM_DEG", value_parser = parse_speed_at)]
-    pub wind: Option<(f64, f64)>,
-    /// gusts: standard deviation about the wind's speed [m/s] @ correlation time [s], e.g.
-    /// `1.5@4`
-    #[arg(long, value_name = "STD_MPS@TAU_S", value_parser = parse_speed_at)]
-    pub gusts: Option<(f64, f64)>,
-    /// seed of the gusts
-    #[arg(long, value_name = "N", default_value_t = 1)]
-    pub wind_seed: u64,
-    /// floating trash drifts with the current plus this fraction of the wind
-    #[arg(long, value_name = "FRACTION", default_value_t = skimmer_proto::sea::DEFAULT_LEEWAY)]
-    pub leeway: f64,
-    /// a current that varies in space, added to `--current`: a JSON grid file (README, "A
-    /// current that varies in space")
-    #[arg(long, value_name = "FILE")]
-    pub current_grid: Option<std::path::PathBuf>,
-}
-
-impl SeaArgs {
-    /// The sea state these flags describe, checked.
-    pub fn environment(&self) -> Result<crate::vessel::Environment> {
-        Ok(crate::vessel::Environment::from_flags(
-            self.current,
-            self.tide,
-            self.wind,
-            self.gusts,
-            self.wind_seed,
-            self.leeway,
-        )?)
-    }
-}
-
-pub use skimmer_proto::sea::parse_pair as parse_speed_at;
 
 /// The experiments.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -238,14 +192,11 @@ pub fn run(cli: Cli) -> Result<()> {
                 link_min_wall_s: a.link_min_wall_s,
                 state_every: a.state_every.unwrap_or(cfg.state_every),
                 rt_priority: a.rt_priority,
-                environment: a.sea.environment()?,
+                environment: a.sea.environment().map_err(anyhow::Error::msg)?,
                 current_grid: a
                     .sea
-                    .current_grid
-                    .as_deref()
-                    .map(skimmer_proto::sea::CurrentGrid::load)
-                    .transpose()
-                    .map_err(|e| anyhow::anyhow!("--current-grid: {e}"))?
+                    .current_grid()
+                    .map_err(anyhow::Error::msg)?
                     .map(std::sync::Arc::new),
                 robot,
                 ..cfg

@@ -194,6 +194,23 @@ impl Robot {
         self.drifter = drifter_m;
     }
 
+    /// Point `p` over ground, in the trash's frame [m].
+    #[inline]
+    pub fn in_frame(&self, p: [f64; 2]) -> [f64; 2] {
+        [p[0] - self.drift[0], p[1] - self.drift[1]]
+    }
+
+    /// Point `p` of the trash's frame, over ground [m].
+    #[inline]
+    pub fn over_ground(&self, p: [f64; 2]) -> [f64; 2] {
+        [p[0] + self.drift[0], p[1] + self.drift[1]]
+    }
+
+    /// Whether the sea is still: no current (uniform or from a grid) and no wind.
+    pub fn in_still_water(&self) -> bool {
+        self.env.current.is_still() && self.env.wind.is_calm() && self.grid.is_none()
+    }
+
     /// How far the trash's frame has drifted [m, east and north].
     pub fn drift(&self) -> [f64; 2] {
         self.drift
@@ -216,8 +233,7 @@ impl Robot {
     pub fn set_drifting_path(&mut self, waypoints: &[[f64; 2]], drifting: usize) {
         self.path.clear();
         self.drifting = if drifting > 0 {
-            self.path
-                .push([self.state.x - self.drift[0], self.state.y - self.drift[1]]);
+            self.path.push(self.in_frame([self.state.x, self.state.y]));
             drifting.min(waypoints.len()) + 1
         } else {
             self.path.push([self.state.x, self.state.y]);
@@ -392,7 +408,7 @@ impl Robot {
             v_x -= cos * v_frame[0] + sin * v_frame[1];
         } else if k - 1 < self.drifting {
             // from the last drifting point to the first fixed one (the lanes' end to home)
-            a = [a[0] + self.drift[0], a[1] + self.drift[1]];
+            a = self.over_ground(a);
         }
         let reference = if self.params.guidance.law == crate::guidance::Law::Course {
             // the velocity it will have at the commanded speed (the last step's) with the
@@ -411,10 +427,7 @@ impl Robot {
         let mut g = self.guidance.step_with_trig(pose, reference, v_x, a, b);
         if k < self.drifting {
             // the look-ahead point over ground, as the telemetry shows it
-            g.lookahead = [
-                g.lookahead[0] + self.drift[0],
-                g.lookahead[1] + self.drift[1],
-            ];
+            g.lookahead = self.over_ground(g.lookahead);
         }
         if self.params.guidance.law == crate::guidance::Law::Course
             && g.v_ref_mps > 0.0

@@ -355,6 +355,18 @@ impl Mothership {
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
     }
+
+    /// Waits for mission `id` to be done; returns it and its report (`GET /missions/{id}/report`).
+    pub async fn finish(&self, id: u64, timeout: Duration) -> Result<(Value, Value)> {
+        let done = self.wait_mission(id, "done", timeout).await?;
+        let report = self.get(&format!("/api/v1/missions/{id}/report")).await?;
+        Ok((done, report))
+    }
+}
+
+/// The number `v[k]`, or a panic naming it (for the tests' reports).
+pub fn num(v: &Value, k: &str) -> f64 {
+    v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"))
 }
 
 impl Drop for Mothership {

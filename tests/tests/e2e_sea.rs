@@ -8,14 +8,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use serde_json::{Value, json};
-use skimmer_tests::{Mothership, Options, two_region_fleet, two_region_map};
+use skimmer_tests::{Mothership, Options, num as f, two_region_fleet, two_region_map};
 use std::time::Duration;
 
 const SEA: [&str; 4] = ["--current", "0.3@60", "--wind", "6@200"];
-
-fn f(v: &Value, k: &str) -> f64 {
-    v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"))
-}
 
 /// Flies the mission at `time_scale` in [`SEA`]; returns the finished mission, its report and
 /// the robots as they ended.
@@ -26,6 +22,12 @@ async fn fly(time_scale: f64) -> (Value, Value, Value) {
         ..Options::default()
     })
     .unwrap();
+    // the sea state as the flags set it
+    let sea = m.get("/api/v1/environment").await.unwrap();
+    assert_eq!(f(&sea["current"], "speed_mps"), 0.3, "{sea}");
+    assert_eq!(f(&sea["current"], "to_deg"), 60.0, "{sea}");
+    assert_eq!(f(&sea["wind"], "speed_mps"), 6.0, "{sea}");
+    assert_eq!(f(&sea["wind"], "from_deg"), 200.0, "{sea}");
     fly_on(m).await
 }
 
@@ -35,14 +37,7 @@ async fn fly_on(m: Mothership) -> (Value, Value, Value) {
     let (s, created) = m.post("/api/v1/missions", &body).await.unwrap();
     assert_eq!(s, 201, "{created}");
     let id = created["id"].as_u64().unwrap();
-    let done = m
-        .wait_mission(id, "done", Duration::from_secs(400))
-        .await
-        .unwrap();
-    let report = m
-        .get(&format!("/api/v1/missions/{id}/report"))
-        .await
-        .unwrap();
+    let (done, report) = m.finish(id, Duration::from_secs(400)).await.unwrap();
     // the robots' last states: back at the mothership, idle
     let deadline = std::time::Instant::now() + Duration::from_secs(30);
     let robots = loop {
@@ -66,19 +61,6 @@ async fn fly_on(m: Mothership) -> (Value, Value, Value) {
 async fn a_mission_in_a_current_and_wind_covers_the_drifting_trash_and_brings_every_robot_home() {
     let mut covered = Vec::new();
     for time_scale in [0.0, 20.0] {
-        if time_scale == 0.0 {
-            // the sea state as the flags set it
-            let m = Mothership::start(Options {
-                extra: SEA.iter().map(|s| s.to_string()).collect(),
-                ..Options::default()
-            })
-            .unwrap();
-            let sea = m.get("/api/v1/environment").await.unwrap();
-            assert_eq!(f(&sea["current"], "speed_mps"), 0.3, "{sea}");
-            assert_eq!(f(&sea["current"], "to_deg"), 60.0, "{sea}");
-            assert_eq!(f(&sea["wind"], "speed_mps"), 6.0, "{sea}");
-            assert_eq!(f(&sea["wind"], "from_deg"), 200.0, "{sea}");
-        }
         let (m, r, robots) = fly(time_scale).await;
         let label = format!("time scale {time_scale}");
         let c = f(&m, "covered_fraction");

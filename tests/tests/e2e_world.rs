@@ -5,7 +5,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use serde_json::{Value, json};
-use skimmer_tests::{Mothership, Options, two_region_fleet, two_region_map};
+use skimmer_tests::{Mothership, Options, num as f, two_region_fleet, two_region_map};
 use std::time::Duration;
 
 /// The two-region map with a hole, 3 robots whose hoppers need several runs each.
@@ -53,14 +53,7 @@ async fn fly(time_scale: f64, crash: Option<f64>) -> (Value, Value, Value, usize
         );
         assert!(f(&after, "conservation_error_kg").abs() < 1e-6, "{after}");
     }
-    let done = m
-        .wait_mission(id, "done", Duration::from_secs(240))
-        .await
-        .unwrap();
-    let report = m
-        .get(&format!("/api/v1/missions/{id}/report"))
-        .await
-        .unwrap();
+    let (done, report) = m.finish(id, Duration::from_secs(240)).await.unwrap();
     let geo = m
         .get(&format!("/api/v1/missions/{id}/report.geojson"))
         .await
@@ -71,10 +64,6 @@ async fn fly(time_scale: f64, crash: Option<f64>) -> (Value, Value, Value, usize
         .unwrap();
     let n = tracks["tracks"].as_array().unwrap().len();
     (done, report, geo, n)
-}
-
-fn f(v: &Value, k: &str) -> f64 {
-    v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"))
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

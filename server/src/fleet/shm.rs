@@ -544,48 +544,54 @@ fn send_command(
     spec: &RobotSpec,
     cmd: &FleetCommand,
 ) -> Result<(), String> {
-    let mut sample = p.commands.loan().map_err(|e| format!("{e:?}"))?;
-    let c = sample.payload_mut();
-    w.command_seq += 1;
-    c.seq = w.command_seq;
-    c.robot_index = robot_index;
-    c.v_d_mps = spec.v_d;
-    c.kind = match cmd {
-        FleetCommand::StartRun { run, .. } => {
-            c.run_id = run.run_id.0;
-            c.v_d_mps = run.v_d_mps;
-            c.l_min_m = run.l_min_m;
-            c.l_max_m = run.l_max_m;
-            c.first_waypoint = run.first_waypoint;
-            c.drift_set = u32::from(run.drift_origin_m.is_some());
-            c.drift_origin_m = run.drift_origin_m.unwrap_or_default();
-            c.drifter_m = run.drifter_m;
-            c.set_path(&run.waypoints, &run.density_kg_per_m2)
-                .map_err(|e| e.to_string())?;
-            CommandKind::StartRun
-        }
-        FleetCommand::Pause { .. } => CommandKind::Pause,
-        FleetCommand::Resume { .. } => CommandKind::Resume,
-        FleetCommand::Abort { .. } => CommandKind::Abort,
-        FleetCommand::ReturnHome { .. } => CommandKind::ReturnHome,
-    } as u32;
-    sample.send().map_err(|e| format!("{e:?}"))?;
-    p.to_worker.notify().map_err(|e| format!("{e:?}"))?;
-    Ok(())
+    send(w, p, |c| {
+        c.robot_index = robot_index;
+        c.v_d_mps = spec.v_d;
+        c.kind = match cmd {
+            FleetCommand::StartRun { run, .. } => {
+                c.run_id = run.run_id.0;
+                c.v_d_mps = run.v_d_mps;
+                c.l_min_m = run.l_min_m;
+                c.l_max_m = run.l_max_m;
+                c.first_waypoint = run.first_waypoint;
+                c.drift_set = u32::from(run.drift_origin_m.is_some());
+                c.drift_origin_m = run.drift_origin_m.unwrap_or_default();
+                c.drifter_m = run.drifter_m;
+                c.set_path(&run.waypoints, &run.density_kg_per_m2)
+                    .map_err(|e| e.to_string())?;
+                CommandKind::StartRun
+            }
+            FleetCommand::Pause { .. } => CommandKind::Pause,
+            FleetCommand::Resume { .. } => CommandKind::Resume,
+            FleetCommand::Abort { .. } => CommandKind::Abort,
+            FleetCommand::ReturnHome { .. } => CommandKind::ReturnHome,
+        } as u32;
+        Ok(())
+    })
 }
 
 /// Sends sea state `env` to worker `w` (one `SetEnvironment` command: the worker applies it to
 /// every robot it hosts).
 fn send_environment(w: &mut Worker, p: &ServerPorts, env: &Environment) -> Result<(), String> {
+    send(w, p, |c| {
+        c.kind = CommandKind::SetEnvironment as u32;
+        c.sea = *env;
+        Ok(())
+    })
+}
+
+/// Loans a command sample, numbers it, lets `fill` write it (the fields its kind reads: a
+/// loaned sample may hold an earlier command's), sends it and wakes the worker.
+fn send(
+    w: &mut Worker,
+    p: &ServerPorts,
+    fill: impl FnOnce(&mut shm::Command) -> Result<(), String>,
+) -> Result<(), String> {
     let mut sample = p.commands.loan().map_err(|e| format!("{e:?}"))?;
     let c = sample.payload_mut();
-    *c = shm::Command {
-        kind: CommandKind::SetEnvironment as u32,
-        sea: *env,
-        ..shm::Command::default()
-    };
     w.command_seq += 1;
     c.seq = w.command_seq;
+    fill(c)?;
     sample.send().map_err(|e| format!("{e:?}"))?;
     p.to_worker.notify().map_err(|e| format!("{e:?}"))?;
     Ok(())

@@ -96,9 +96,9 @@ impl StoreError {
     }
 }
 
-/// One track sample of a robot: taken by the world every 1 s of the robot's sim time and at
-/// each change of mode (see `world`).
-#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
+/// One track sample of a robot: taken by the world every 2 s of the robot's sim time and at
+/// each change of mode or target (see `world`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct TrackRow {
     /// robot id
     pub robot_id: String,

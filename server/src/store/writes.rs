@@ -447,18 +447,8 @@ mod tests {
         let track = TrackRow {
             robot_id: "r1".into(),
             mission_id: 1,
-            t_unix_ms: 0,
-            x: 0.0,
-            y: 0.0,
-            theta: 0.0,
             mode: "idle".into(),
-            t_sim_s: 0.0,
-            run_id: 0,
-            waypoint: 0,
-            distance_m: 0.0,
-            energy_j: 0.0,
-            unloads: 0,
-            drift_m: [0.0; 2],
+            ..TrackRow::default()
         };
         let dropped = b.push(Write::Tracks(vec![track; MAX_BACKLOG_TRACKS + 5]));
         assert_eq!(dropped, 5);

@@ -206,6 +206,12 @@ pub struct Obs {
 }
 
 impl Obs {
+    /// Whether the robot's worker restarted since `prev`: its counters start again from 0, and
+    /// the odometer never falls otherwise (the thrust work does, while braking).
+    fn restarted_since(&self, prev: &Obs) -> bool {
+        self.distance_m < prev.distance_m
+    }
+
     /// From a state whose mode has been checked.
     pub fn of(s: &RobotState, mode: RobotMode) -> Obs {
         Obs {
@@ -343,7 +349,7 @@ impl RobotWorld {
             && obs.target == p.target
             && obs.mode == p.mode
             && obs.unloads == p.unloads
-            && obs.distance_m >= p.distance_m
+            && !obs.restarted_since(p)
             && (0.0..=MIN_GAP_S).contains(&dt)
             && obs.t_s < self.next_track_s
             && dist2(p.p, obs.p) <= MIN_BRIDGE_M * MIN_BRIDGE_M;
@@ -627,7 +633,7 @@ impl World {
         {
             r.task = Some(Task::new(*mission, RunId(obs.run), wps, ds));
         }
-        if prev.is_some_and(|p| obs.distance_m < p.distance_m) {
+        if prev.is_some_and(|p| obs.restarted_since(&p)) {
             // a restarted worker: its drift starts again from nothing
             r.frame = None;
         }
@@ -654,10 +660,8 @@ impl World {
             if let Some(prev) = prev
                 && (prev.run == t.run.0 || obs.run == t.run.0)
             {
-                // the counters start again from 0 in a restarted worker (the odometer never
-                // falls otherwise; the thrust work does, while braking)
-                let restarted = obs.distance_m < prev.distance_m;
-                let (d0, e0) = if restarted {
+                // the counters start again from 0 in a restarted worker
+                let (d0, e0) = if obs.restarted_since(&prev) {
                     (0.0, 0.0)
                 } else {
                     (prev.distance_m, prev.energy_j)
@@ -724,7 +728,7 @@ impl World {
                     }
                 } else if obs.run != prev.run
                     && obs.unloads > prev.unloads
-                    && obs.distance_m >= prev.distance_m
+                    && !obs.restarted_since(&prev)
                 {
                     // the run ended in a gap of the stream, and the robot unloaded: it flew
                     // the run to its end (no one could send it home meanwhile: the gap is the
@@ -771,7 +775,7 @@ impl World {
         }
         // an unload begun since the last state (its counter restarts with a restarted worker)
         let unloaded = prev.is_some_and(|p| {
-            obs.unloads > p.unloads || (obs.distance_m < p.distance_m && obs.unloads > 0)
+            obs.unloads > p.unloads || (obs.restarted_since(&p) && obs.unloads > 0)
         });
         if unloaded {
             r.unload(&mut self.missions);

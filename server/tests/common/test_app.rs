@@ -55,31 +55,30 @@ impl TestApp {
     }
 
     pub async fn get(&self, p: &str) -> (u16, Value) {
-        let r = self.http.get(self.url(p)).send().await.unwrap();
-        let s = r.status().as_u16();
-        let text = r.text().await.unwrap();
-        (
-            s,
-            serde_json::from_str(&text).unwrap_or(Value::String(text)),
-        )
+        answer(self.http.get(self.url(p)).send().await.unwrap()).await
     }
 
     pub async fn post_raw(&self, p: &str, token: Option<&str>, body: Vec<u8>) -> (u16, Value) {
+        self.request(reqwest::Method::POST, p, token, body).await
+    }
+
+    /// `method p` with a JSON `body` and, if given, the bearer token.
+    pub async fn request(
+        &self,
+        method: reqwest::Method,
+        p: &str,
+        token: Option<&str>,
+        body: Vec<u8>,
+    ) -> (u16, Value) {
         let mut rq = self
             .http
-            .post(self.url(p))
+            .request(method, self.url(p))
             .header("content-type", "application/json")
             .body(body);
         if let Some(t) = token {
             rq = rq.header("authorization", format!("Bearer {t}"));
         }
-        let r = rq.send().await.unwrap();
-        let s = r.status().as_u16();
-        let text = r.text().await.unwrap();
-        (
-            s,
-            serde_json::from_str(&text).unwrap_or(Value::String(text)),
-        )
+        answer(rq.send().await.unwrap()).await
     }
 
     pub async fn post(&self, p: &str, body: &Value) -> (u16, Value) {
@@ -90,6 +89,16 @@ impl TestApp {
     pub fn ws(&self, q: &str) -> String {
         format!("{}/telemetry{q}", self.base.replace("http://", "ws://"))
     }
+}
+
+/// A response's status and its body as JSON (or as a JSON string when it is not JSON).
+async fn answer(r: reqwest::Response) -> (u16, Value) {
+    let s = r.status().as_u16();
+    let text = r.text().await.unwrap();
+    (
+        s,
+        serde_json::from_str(&text).unwrap_or(Value::String(text)),
+    )
 }
 
 pub fn tmp_db(name: &str) -> std::path::PathBuf {

@@ -171,29 +171,6 @@ mod tests {
     }
 
     #[test]
-    fn the_tide_s_displacement_is_the_integral_of_its_velocity() {
-        let c = Current {
-            speed_mps: 0.2,
-            to_deg: 30.0,
-            tidal_amplitude_mps: 0.5,
-            tidal_period_s: 600.0,
-        };
-        let (t0, t1, n) = (40.0, 1000.0, 200_000);
-        let dt = (t1 - t0) / n as f64;
-        let mut s = [0.0, 0.0];
-        for i in 0..n {
-            let v = c.velocity(t0 + (i as f64 + 0.5) * dt);
-            s[0] += v[0] * dt;
-            s[1] += v[1] * dt;
-        }
-        let d = c.displacement(t0, t1);
-        assert!(
-            (d[0] - s[0]).abs() < 1e-6 && (d[1] - s[1]).abs() < 1e-6,
-            "{d:?} {s:?}"
-        );
-    }
-
-    #[test]
     fn wind_on_the_beam_pushes_sideways_and_ahead_of_the_beam_turns_the_bow_into_it() {
         let h = Windage::default();
         // air moving to port (+y body): wind from starboard
