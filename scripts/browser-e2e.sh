@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Issue 5's browser test: a real mothership with 3 real robots, the dashboard in Debian's headless
 # Chromium driven by playwright-core (web/test/e2e.mjs), then the panels' other interactions
-# (web/test/panels.mjs) and the WebSocket banner (web/test/banner.mjs) against the same mothership.
+# (web/test/panels.mjs), the sea state (web/test/sea.mjs), the WebSocket banner (web/test/banner.mjs)
+# and the chart under a GeoJSON mission (web/test/chart.mjs: the mothership serves the MBTiles file
+# of scripts/make-test-tiles.py) against the same mothership.
 # Screenshots go to artifacts/browser/.
 # Installs Chromium (apt) and playwright-core (npm, no browser download) when missing.
 set -euo pipefail
@@ -24,8 +26,11 @@ token="browser-e2e-token"
 out=artifacts/browser
 rm -rf "$out"; mkdir -p "$out"
 
+# the dashboard's binary-frame reader against the mothership's pinned frame (no server needed)
+node web/test/frame.mjs
+python3 scripts/make-test-tiles.py "$work/test.mbtiles"
 "$bin" --port 0 --robots 3 --time-scale 20 --db "$work/m.db" --instance "$instance" \
-  --token "$token" >"$work/stdout" 2>"$out/mothership.log" &
+  --token "$token" --tiles "$work/test.mbtiles" >"$work/stdout" 2>"$out/mothership.log" &
 pid=$!
 cleanup() {
   kill "$pid" 2>/dev/null || true
@@ -47,3 +52,4 @@ timeout 300 node web/test/e2e.mjs "$url" "$token" "$out" 240
 timeout 120 node web/test/panels.mjs "$url" "$token" "$out"
 timeout 120 node web/test/sea.mjs "$url" "$token" "$out"
 timeout 60 node web/test/banner.mjs "$url" "$out/ws-banner.png" 4
+timeout 120 node web/test/chart.mjs "$url" "$token" "$out"

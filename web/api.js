@@ -89,10 +89,11 @@ async function write(method, path, body, { auth = true } = {}) {
 }
 
 // Telemetry WebSocket with automatic reconnect (exponential backoff 0.5 s … 10 s, jittered).
-// handlers: { onState(frame), onEvent(event), onStatus({state, attempt, retryInMs}) }
-export function connectTelemetry(handlers, { hz = 20 } = {}) {
+// handlers: { onState(frame, chars, t0), onBinaryState(ArrayBuffer, t0), onEvent(event),
+// onStatus({state, attempt, retryInMs}) } (t0: performance.now() when the message came). `query`: more of the query, e.g. 'format=binary&fields=x,y'.
+export function connectTelemetry(handlers, { hz = 20, query = '' } = {}) {
   const proto = location.protocol === 'https:' ? 'wss:' : 'ws:';
-  const url = `${proto}//${location.host}/api/v1/telemetry?hz=${hz}`;
+  const url = `${proto}//${location.host}/api/v1/telemetry?hz=${hz}${query ? `&${query}` : ''}`;
   let ws = null;
   let attempt = 0;
   let timer = 0;
@@ -102,6 +103,7 @@ export function connectTelemetry(handlers, { hz = 20 } = {}) {
     status(attempt === 0 ? 'connecting' : 'reconnecting');
     try {
       ws = new WebSocket(url);
+      ws.binaryType = 'arraybuffer';
     } catch (e) {
       schedule();
       return;
@@ -112,13 +114,18 @@ export function connectTelemetry(handlers, { hz = 20 } = {}) {
       status('open');
     };
     ws.onmessage = (m) => {
+      const t0 = performance.now(); // the handlers' time counts from here: parsing is part of it
+      if (m.data instanceof ArrayBuffer) {
+        handlers.onBinaryState?.(m.data, t0);
+        return;
+      }
       let msg;
       try {
         msg = JSON.parse(m.data);
       } catch {
         return;
       }
-      if (msg.type === 'state') handlers.onState?.(msg);
+      if (msg.type === 'state') handlers.onState?.(msg, m.data.length, t0);
       else if (msg.type === 'event') {
         // tolerate both {"type":"event","event":{kind,…}} and {"type":"event","kind":…}
         const ev = msg.event && typeof msg.event === 'object' ? msg.event : msg;

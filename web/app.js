@@ -11,10 +11,14 @@ import { initDrafting } from './drafting.js';
 import { initReplay } from './replay.js';
 import { initTelemetry } from './telemetry.js';
 import { buildScene, fitAll } from './scene.js';
+import { initBasemap } from './basemap.js';
 import { drifts } from './map.js';
+import { DASHBOARD_FIELDS } from './frame.js';
 
 const canvas = $('map');
+const basemap = initBasemap();
 const view = new MapView(canvas, {
+  basemap: basemap.draw,
   onDraftChange: () => drafting.changed(),
   onCursor: ([x, y]) => ($('cursor-pos').textContent = `x ${x.toFixed(1)} m, y ${y.toFixed(1)} m`),
   onSelectRobot: selectRobot,
@@ -101,6 +105,16 @@ window.skimmerDebug = {
       });
     return out;
   },
+  // the map's pixels as the eye sees them (its two layers composited), in canvas pixels: ImageData
+  mapPixels(x, y, w, h) {
+    const c = document.createElement('canvas');
+    c.width = w;
+    c.height = h;
+    const g = c.getContext('2d');
+    g.drawImage(view.under, -x, -y);
+    g.drawImage(canvas, -x, -y);
+    return g.getImageData(0, 0, w, h);
+  },
   frameStats,
   resetFrameStats,
   ws: () => ({ ...state.ws }),
@@ -115,6 +129,9 @@ window.skimmerDebug = {
   view: () => ({ cx: view.cx, cy: view.cy, scale_px_per_m: view.s }),
   loadMapFile: (obj, name) => drafting.loadMapFile(obj, name),
   selectMission: (id, opts) => missions.select(id, opts),
+  // the chart under the map: {configured, source, origin, zoom, tiles_drawn_last_frame, tiles_loaded, tiles_failed, ...}
+  basemapStats: basemap.stats,
+  basemapProject: basemap.project, // [lon, lat] → [x, y] m in the frame the map is drawn in
   selectRobot,
 };
 
@@ -129,9 +146,11 @@ async function start() {
   } catch (e) {
     console.warn('robots', e);
   }
-  connectTelemetry(telemetry, { hz: 20 });
+  // compact binary state frames of the fields the dashboard shows (README: 1000 robots)
+  connectTelemetry(telemetry, { hz: 20, query: `format=binary&fields=${DASHBOARD_FIELDS.join(',')}` });
   missions.refresh();
   sea.refresh();
+  basemap.refresh();
   drafting.changed();
   startLoop();
 }

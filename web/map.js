@@ -1,40 +1,12 @@
-// The map: a camera in metres (x east, y north), pan/zoom, and the Canvas 2D drawing of a scene.
+// The map: a camera in metres (x east, y north), pan/zoom, and the Canvas 2D drawing of a scene
+// (the robots in fleet.js).
+import { drawFleet } from './fleet.js';
 
-export const HULL_L = 6, HULL_W = 2;
-const TRAIL_CAP = 600; // points per robot (≥ 30 s at 20 Hz; only pushed when the robot moved)
-const TRAIL_MIN_STEP = 0.15; // m
-
-export class Trail {
-  constructor() {
-    this.xy = new Float32Array(TRAIL_CAP * 2);
-    this.head = 0;
-    this.len = 0;
-  }
-  push(x, y) {
-    if (this.len) {
-      const j = ((this.head - 1 + TRAIL_CAP) % TRAIL_CAP) * 2;
-      const dx = x - this.xy[j], dy = y - this.xy[j + 1];
-      if (dx * dx + dy * dy < TRAIL_MIN_STEP * TRAIL_MIN_STEP) return;
-      if (dx * dx + dy * dy > 400) this.len = 0; // a jump (replay seek, reset): no line across it
-    }
-    this.xy[this.head * 2] = x;
-    this.xy[this.head * 2 + 1] = y;
-    this.head = (this.head + 1) % TRAIL_CAP;
-    if (this.len < TRAIL_CAP) this.len++;
-  }
-  clear() {
-    this.len = 0;
-  }
-}
 
 function niceStep(raw) {
   const p = 10 ** Math.floor(Math.log10(raw));
   const m = raw / p;
   return (m < 1.5 ? 1 : m < 3.5 ? 2 : m < 7.5 ? 5 : 10) * p;
-}
-
-export function robotColor(i) {
-  return `hsl(${(i * 137.508) % 360} 75% 62%)`;
 }
 
 // Whether waypoint i of a run of n drifts with its mission's trash: all but the first and the last,
@@ -62,11 +34,19 @@ export function bboxOf({ regions = [], plan = null, ms = null, points = [], drif
   return x0 <= x1 ? [x0, y0, x1, y1] : null;
 }
 
+// A run's lane indices as a Set, made once per run object.
+const laneSets = new WeakMap();
+function laneSet(run) {
+  let l = laneSets.get(run);
+  if (!l) laneSets.set(run, (l = new Set(run.lanes || [])));
+  return l;
+}
+
 export class MapView {
   constructor(canvas, hooks = {}) {
     this.canvas = canvas;
     this.ctx = canvas.getContext('2d');
-    this.hooks = hooks; // onClickWorld(x,y,ev), onDraftChange(), onCursor(x,y), onSelectRobot(id)
+    this.hooks = hooks; // onClickWorld(x,y,ev), onDraftChange(), onCursor(x,y), onSelectRobot(id), basemap(ctx, view)
     this.cx = 0;
     this.cy = 0;
     this.s = 4; // px per metre (CSS px)
@@ -80,6 +60,19 @@ export class MapView {
     this.trashCanvas = null;
     this.trashKey = null;
     this.screenPos = new Map(); // robot_id -> [sx, sy] of the last frame (CSS px, canvas-relative)
+    // Two layers: what changes only with the view or the plan (background, chart, grid, trash,
+    // regions, plans, mothership, scale bar) on a canvas under this one, redrawn when its key
+    // changes (and at 4 Hz, for tiles that arrive); the robots and the draft on this one, every frame.
+    this.under = document.createElement('canvas');
+    this.under.className = 'map-under';
+    this.under.setAttribute('aria-hidden', 'true');
+    canvas.before(this.under);
+    this.uctx = this.under.getContext('2d');
+    this.underKey = '';
+    this.underAt = 0;
+    this.objIds = new WeakMap(); // a number for each object the under layer's key names
+    this.nextObjId = 1;
+    this.sprites = new Map(); // fleet.js's pre-drawn small hulls: colour -> atlas canvas
     this._wire();
   }
 
@@ -106,8 +99,9 @@ export class MapView {
       this.W = w;
       this.H = h;
       this.dpr = dpr;
-      this.canvas.width = Math.max(1, Math.round(w * dpr));
-      this.canvas.height = Math.max(1, Math.round(h * dpr));
+      this.canvas.width = this.under.width = Math.max(1, Math.round(w * dpr));
+      this.canvas.height = this.under.height = Math.max(1, Math.round(h * dpr));
+      this.underKey = '';
     }
   }
 
@@ -250,12 +244,30 @@ export class MapView {
   }
 
   // ---- drawing
-  draw(scene) {
-    this.resize();
-    const ctx = this.ctx, dpr = this.dpr, W = this.W, H = this.H, s = this.s;
+  // What the under layer shows depends on: the view, and the identity and drawn offset of each
+  // plan, region set and trash raster, and the mothership.
+  _underKey(scene) {
+    const px = (v) => Math.round((v || 0) * this.s * 4); // quarter pixels
+    let k = `${this.cx},${this.cy},${this.s},${this.W},${this.H},${this.dpr},${scene.mothership},${scene.maxDensity}`;
+    for (const p of scene.plans || []) k += `|p${this._objId(p.plan)},${px(p.dx)},${px(p.dy)},${p.draft ? 1 : 0}`;
+    for (const r of scene.regionSets || []) k += `|r${this._objId(r.regions)},${r.regions.length},${px(r.dx)},${px(r.dy)}`;
+    if (scene.trashGrid) k += `|t${this._objId(scene.trashGrid)},${px(scene.trashDx)},${px(scene.trashDy)}`;
+    return k;
+  }
+
+  _objId(o) {
+    if (!o) return 0;
+    let id = this.objIds.get(o);
+    if (!id) this.objIds.set(o, (id = this.nextObjId++));
+    return id;
+  }
+
+  _drawUnder(scene) {
+    const ctx = this.uctx, dpr = this.dpr, W = this.W, H = this.H, s = this.s;
     ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
     ctx.fillStyle = '#0f2a3a';
     ctx.fillRect(0, 0, W, H);
+    this.hooks.basemap?.(ctx, this); // the chart under everything (basemap.js), the grid over it
     this._grid(ctx);
 
     // world transform for geometry: screen = (x - cx)*s + W/2, (cy - y)*s + H/2
@@ -320,109 +332,25 @@ export class MapView {
       ctx.textAlign = 'start';
     }
 
-    const robots = scene.robots || [];
-    // trails: each in 6 chunks of rising opacity (one path per chunk)
-    if (scene.showTrails) {
-      ctx.lineWidth = 1.5;
-      ctx.lineJoin = 'round';
-      const CH = 6;
-      for (const r of robots) {
-        const t = r.trail;
-        if (!t || t.len < 2) continue;
-        const n = t.len, start = (t.head - n + TRAIL_CAP) % TRAIL_CAP;
-        ctx.strokeStyle = r.color;
-        for (let c = 0; c < CH; c++) {
-          const a = Math.floor((c * (n - 1)) / CH), b = Math.floor(((c + 1) * (n - 1)) / CH);
-          if (b <= a) continue;
-          ctx.globalAlpha = 0.08 + (0.7 * (c + 1)) / CH;
-          ctx.beginPath();
-          for (let k = a; k <= b; k++) {
-            const i = ((start + k) % TRAIL_CAP) * 2;
-            const X = wx(t.xy[i]), Y = wy(t.xy[i + 1]);
-            k === a ? ctx.moveTo(X, Y) : ctx.lineTo(X, Y);
-          }
-          ctx.stroke();
-        }
-      }
-      ctx.globalAlpha = 1;
-    }
+    this._scaleBar(ctx);
+  }
 
-    // look-ahead circles and points, target waypoints
-    if (scene.showLookahead) {
-      ctx.lineWidth = 1;
-      for (const r of robots) {
-        if (r.lost || !r.lookahead) continue;
-        const sel = r.robot_id === scene.selected;
-        if (!sel && s * r.l_d < 4) continue;
-        ctx.strokeStyle = sel ? 'rgba(255,255,255,0.8)' : 'rgba(255,255,255,0.25)';
-        ctx.beginPath();
-        ctx.arc(wx(r.x), wy(r.y), Math.max(1, r.l_d * s), 0, 2 * Math.PI);
-        ctx.stroke();
-        ctx.fillStyle = r.color;
-        ctx.beginPath();
-        ctx.arc(wx(r.lookahead[0]), wy(r.lookahead[1]), sel ? 3.5 : 2.5, 0, 2 * Math.PI);
-        ctx.fill();
-      }
+  draw(scene) {
+    this.resize();
+    const now = performance.now();
+    const key = this._underKey(scene);
+    if (key !== this.underKey || now - this.underAt > 250) {
+      this.underKey = key;
+      this.underAt = now;
+      this._drawUnder(scene);
     }
-    for (const r of robots) {
-      if (!r.target) continue;
-      const X = wx(r.target[0] + (r.tdx || 0)), Y = wy(r.target[1] + (r.tdy || 0));
-      const sel = r.robot_id === scene.selected;
-      ctx.strokeStyle = r.color;
-      ctx.lineWidth = sel ? 2 : 1.2;
-      ctx.beginPath();
-      ctx.moveTo(X - 5, Y);
-      ctx.lineTo(X, Y - 5);
-      ctx.lineTo(X + 5, Y);
-      ctx.lineTo(X, Y + 5);
-      ctx.closePath();
-      ctx.stroke();
-      if (sel) {
-        ctx.setLineDash([3, 3]);
-        ctx.beginPath();
-        ctx.moveTo(wx(r.x), wy(r.y));
-        ctx.lineTo(X, Y);
-        ctx.stroke();
-        ctx.setLineDash([]);
-      }
-    }
+    const ctx = this.ctx, dpr = this.dpr, W = this.W, H = this.H, s = this.s;
+    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+    ctx.clearRect(0, 0, W, H);
+    const wx = (x) => (x - this.cx) * s + W / 2;
+    const wy = (y) => H / 2 - (y - this.cy) * s;
 
-    // hulls: 6 m × 2 m with a pointed bow; never smaller than ~12 px long so they stay visible
-    const k = Math.max(s, 12 / HULL_L);
-    const L = HULL_L / 2, B = HULL_W / 2, bow = L - 1.2;
-    this.screenPos.clear();
-    ctx.font = '11px system-ui, sans-serif';
-    ctx.textBaseline = 'bottom';
-    for (const r of robots) {
-      const X = wx(r.x), Y = wy(r.y);
-      this.screenPos.set(r.robot_id, [X, Y]);
-      if (X < -50 || Y < -50 || X > W + 50 || Y > H + 50) continue;
-      const c = Math.cos(r.theta) * k, sn = Math.sin(r.theta) * k;
-      // body (u, v) -> screen: X + u c - v sn, Y - (u sn + v c)
-      const P = (u, v) => [X + u * c - v * sn, Y - (u * sn + v * c)];
-      ctx.beginPath();
-      let q = P(-L, -B);
-      ctx.moveTo(q[0], q[1]);
-      q = P(bow, -B);
-      ctx.lineTo(q[0], q[1]);
-      q = P(L, 0);
-      ctx.lineTo(q[0], q[1]);
-      q = P(bow, B);
-      ctx.lineTo(q[0], q[1]);
-      q = P(-L, B);
-      ctx.lineTo(q[0], q[1]);
-      ctx.closePath();
-      ctx.fillStyle = r.lost ? '#777' : r.color;
-      ctx.fill();
-      const sel = r.robot_id === scene.selected;
-      ctx.lineWidth = sel ? 2.5 : 1;
-      ctx.strokeStyle = sel ? '#fff' : r.lost ? '#ef5350' : '#0b1920';
-      ctx.stroke();
-      if (sel || s > 3 || robots.length <= 12) {
-        ctx.fillStyle = r.lost ? '#ef9a9a' : '#dce8ee';
-        ctx.fillText(r.robot_id, X + 8, Y - 6);
-      }
-    }
+    drawFleet(this, ctx, scene, wx, wy);
 
     // draft polygon
     if (this.draft && this.draft.length) {
@@ -438,48 +366,50 @@ export class MapView {
       ctx.fillStyle = '#7fe3ff';
       for (const [x, y] of this.draft) ctx.fillRect(wx(x) - 3, wy(y) - 3, 6, 6);
     }
-
-    this._scaleBar(ctx);
   }
 
   // p: {plan, colorOf, draft, dx, dy}: (dx, dy) is the mission's drift, which moves every waypoint
-  // but each run's first and last (home)
+  // but each run's first and last (home). One dashed path (transits and turns) and one path of lanes
+  // per robot colour.
   _plan(ctx, p, wx, wy) {
     const alpha = p.draft ? 0.95 : 0.6;
     const dx = p.dx || 0, dy = p.dy || 0;
+    const runsByColor = new Map();
     for (const rp of p.plan.robots || []) {
       const color = p.colorOf(rp.robot_id);
-      for (const run of rp.runs || []) {
-        const w = run.waypoints || [];
-        const n = w.length;
-        if (n < 2) continue;
-        const lanes = new Set(run.lanes || []);
-        // thin path (transits and turns)
-        ctx.globalAlpha = alpha * 0.55;
-        ctx.strokeStyle = color;
-        ctx.lineWidth = 1;
-        ctx.setLineDash([4, 4]);
-        ctx.beginPath();
-        for (let i = 0; i + 1 < n; i++) {
-          if (lanes.has(i)) continue;
-          const a = drifts(i, n) ? 1 : 0, b = drifts(i + 1, n) ? 1 : 0;
-          ctx.moveTo(wx(w[i][0] + a * dx), wy(w[i][1] + a * dy));
-          ctx.lineTo(wx(w[i + 1][0] + b * dx), wy(w[i + 1][1] + b * dy));
-        }
-        ctx.stroke();
-        ctx.setLineDash([]);
-        // swept lanes
-        ctx.globalAlpha = alpha;
-        ctx.lineWidth = Math.max(1.5, Math.min(6, 2 * this.s * 0.5));
-        ctx.beginPath();
-        for (const i of lanes) {
-          if (i + 1 >= n) continue;
-          const a = drifts(i, n) ? 1 : 0, b = drifts(i + 1, n) ? 1 : 0;
-          ctx.moveTo(wx(w[i][0] + a * dx), wy(w[i][1] + a * dy));
-          ctx.lineTo(wx(w[i + 1][0] + b * dx), wy(w[i + 1][1] + b * dy));
-        }
-        ctx.stroke();
+      const l = runsByColor.get(color) || [];
+      runsByColor.set(color, l);
+      for (const run of rp.runs || []) if ((run.waypoints || []).length >= 2) l.push(run);
+    }
+    const seg = (w, n, i) => {
+      const a = drifts(i, n) ? 1 : 0, b = drifts(i + 1, n) ? 1 : 0;
+      ctx.moveTo(wx(w[i][0] + a * dx), wy(w[i][1] + a * dy));
+      ctx.lineTo(wx(w[i + 1][0] + b * dx), wy(w[i + 1][1] + b * dy));
+    };
+    for (const [color, runs] of runsByColor) {
+      if (!runs.length) continue;
+      ctx.strokeStyle = color;
+      // thin path (transits and turns)
+      ctx.globalAlpha = alpha * 0.55;
+      ctx.lineWidth = 1;
+      ctx.setLineDash([4, 4]);
+      ctx.beginPath();
+      for (const run of runs) {
+        const w = run.waypoints, n = w.length;
+        const lanes = laneSet(run);
+        for (let i = 0; i + 1 < n; i++) if (!lanes.has(i)) seg(w, n, i);
       }
+      ctx.stroke();
+      ctx.setLineDash([]);
+      // swept lanes
+      ctx.globalAlpha = alpha;
+      ctx.lineWidth = Math.max(1.5, Math.min(6, 2 * this.s * 0.5));
+      ctx.beginPath();
+      for (const run of runs) {
+        const w = run.waypoints, n = w.length;
+        for (const i of run.lanes || []) if (i + 1 < n) seg(w, n, i);
+      }
+      ctx.stroke();
     }
     ctx.globalAlpha = 1;
   }

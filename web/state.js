@@ -3,8 +3,9 @@
 // the frame statistics. Other modules read `state` and change it only through the update functions
 // below (assigning a field of `state` throws). Two changes are announced to subscribers: 'robots'
 // (a robot appeared: order and colours changed) and 'selectedRobot'.
-import { Trail, robotColor } from './map.js';
+import { Trail, robotColor } from './fleet.js';
 import { History } from './charts.js';
+import { fillRobot } from './frame.js';
 
 const FRAME_WINDOW = 600; // frames kept for frameStats()
 const MAPS_KEY = 'skimmer.maps';
@@ -23,6 +24,9 @@ const s = {
   drift: new Map(),
   // GET /environment ({current, wind, leeway}), or null: an older server without one, or not yet
   environment: null,
+  // the basemap (basemap.js): config, GET /basemap when it has tiles (null: none, or not yet);
+  // the zoom and tiles drawn in the last frame; tiles loaded and failed so far
+  basemap: { config: null, zoom: null, drawn: 0, loaded: 0, failed: 0 },
   // The detail has no map: the maps this tab dispatched are kept (sessionStorage) to outline regions.
   missionMaps: new Map(Object.entries(JSON.parse(sessionStorage.getItem(MAPS_KEY) || '{}'))),
   selectedMission: null,
@@ -35,6 +39,8 @@ const s = {
   ws: { state: 'connecting' }, // the last status from connectTelemetry
   wsFrames: 0, // state frames handled (since the last resetFrameStats)
   wsHandlerMs: 0, // time spent handling them
+  wsBytes: 0, // their bytes (a JSON frame's characters)
+  wsBadFrames: 0, // binary state frames that did not decode
   fitted: false, // the view was fitted to the first robots
   frames: { draw: new Float32Array(FRAME_WINDOW), interval: new Float32Array(FRAME_WINDOW), n: 0, last: 0 },
 };
@@ -60,27 +66,61 @@ function emit(topic) {
 // ------------------------------------------------------------------ robots
 
 // A telemetry state frame ({robots: [RobotTelemetry]}), from the WebSocket or GET /robots.
-export function applyStateFrame(frame) {
-  const t0 = performance.now();
+// `bytes`: its size; `t0`: when it came (performance.now()), so that its parsing counts in the
+// handler time.
+export function applyStateFrame(frame, bytes = 0, t0 = performance.now()) {
   s.wsFrames++;
+  s.wsBytes += bytes;
   let added = false;
   for (const d of frame.robots || []) {
-    let r = s.robots.get(d.robot_id);
-    if (!r) {
-      r = { d: null, trail: new Trail(), hist: new History(), color: '#fff' };
-      s.robots.set(d.robot_id, r);
+    const r = s.robots.get(d.robot_id) || addRobot(d.robot_id);
+    if (!r.d) added = true;
+    r.d = d;
+    noteSample(r, d, frame.t);
+  }
+  if (added) robotsAdded();
+  s.wsHandlerMs += performance.now() - t0;
+}
+
+// A binary state frame (frame.js's decodeFrame): each robot's telemetry object is updated in place
+// (the fields the frame does not carry, such as worker_id from GET /robots, stay).
+export function applyBinaryFrame(f, bytes = 0, t0 = performance.now()) {
+  s.wsFrames++;
+  s.wsBytes += bytes;
+  let added = false;
+  for (let k = 0; k < f.n; k++) {
+    const r = s.robots.get(f.ids[k]) || addRobot(f.ids[k]);
+    if (!r.d) {
+      r.d = {};
       added = true;
     }
-    r.d = d;
-    if (!s.replay) r.trail.push(d.x, d.y);
-    r.hist.push(d.sim_time_s ?? frame.t ?? performance.now() / 1000, d);
+    fillRobot(r.d, f, k);
+    noteSample(r, r.d, f.t);
   }
-  if (added) {
-    s.robotOrder = [...s.robots.keys()].sort((a, b) => a.localeCompare(b, undefined, { numeric: true }));
-    s.robotOrder.forEach((k, i) => (s.robots.get(k).color = robotColor(i)));
-    emit('robots');
-  }
+  if (added) robotsAdded();
   s.wsHandlerMs += performance.now() - t0;
+}
+
+// A binary state frame that did not decode (counted in frameStats).
+export function noteBadFrame() {
+  s.wsBadFrames++;
+}
+
+function addRobot(id) {
+  const r = { d: null, trail: new Trail(), hist: new History(), color: '#fff' };
+  s.robots.set(id, r);
+  return r;
+}
+
+function noteSample(r, d, t) {
+  if (!s.replay) r.trail.push(d.x, d.y);
+  r.hist.push(d.sim_time_s ?? t ?? performance.now() / 1000, d);
+}
+
+function robotsAdded() {
+  s.robotOrder = [...s.robots.keys()].sort((a, b) => a.localeCompare(b, undefined, { numeric: true }));
+  s.robotOrder.forEach((k, i) => (s.robots.get(k).color = robotColor(i, s.robotOrder.length)));
+  emit('robots');
 }
 
 // True once, when there are robots and the view was not fitted to them yet.
@@ -199,6 +239,11 @@ export function driftNow(id, now) {
 
 export function setEnvironment(env) {
   s.environment = env && typeof env === 'object' ? env : null;
+}
+
+// A change of the basemap's fields ({config}, {zoom, drawn}, {loaded}, {failed}).
+export function setBasemap(patch) {
+  Object.assign(s.basemap, patch);
 }
 
 export function setSelectedMission(id) {
@@ -321,6 +366,8 @@ export function resetFrameStats() {
   s.frames.last = 0;
   s.wsFrames = 0;
   s.wsHandlerMs = 0;
+  s.wsBytes = 0;
+  s.wsBadFrames = 0;
 }
 
 function pct(arr, n, p) {
@@ -344,6 +391,8 @@ export function frameStats() {
     interval_ms_max: m ? Math.max(...iv) : 0,
     ws_state_frames: s.wsFrames,
     ws_handler_ms_total: s.wsHandlerMs,
+    ws_state_bytes_mean: s.wsFrames ? s.wsBytes / s.wsFrames : 0,
+    ws_bad_frames: s.wsBadFrames,
     robots: s.robots.size,
   };
 }

@@ -1,6 +1,7 @@
 // The telemetry WebSocket's handlers: state frames into the state, the event log, and the
 // connection status in the header and the red banner while the socket is lost.
-import { state, applyStateFrame, setWsStatus, takeFirstFit } from './state.js';
+import { state, applyStateFrame, applyBinaryFrame, noteBadFrame, setWsStatus, takeFirstFit } from './state.js';
+import { decodeFrame } from './frame.js';
 import { $ } from './ui.js';
 
 const EVENT_REFRESH = new Set(['run_started', 'run_finished', 'aborted', 'hopper_full', 'robot_lost', 'run_status', 'run_requeued', 'mission_status']);
@@ -9,8 +10,19 @@ const EVENT_REFRESH = new Set(['run_started', 'run_finished', 'aborted', 'hopper
 // countdown, called at 4 Hz). onFirstRobots(): the first robots arrived; onMissionEvent(): an event
 // that changes missions.
 export function initTelemetry({ onFirstRobots, onMissionEvent }) {
-  function onState(frame) {
-    applyStateFrame(frame);
+  function onState(frame, bytes, t0) {
+    applyStateFrame(frame, bytes, t0);
+    if (takeFirstFit()) onFirstRobots();
+  }
+
+  // a binary state frame (format=binary); one that does not decode is dropped and counted
+  function onBinaryState(buf, t0) {
+    const f = decodeFrame(buf);
+    if (!f) {
+      noteBadFrame();
+      return;
+    }
+    applyBinaryFrame(f, buf.byteLength, t0);
     if (takeFirstFit()) onFirstRobots();
   }
 
@@ -46,5 +58,5 @@ export function initTelemetry({ onFirstRobots, onMissionEvent }) {
       ws.state === 'reconnecting' && left > 0 ? `reconnecting… (attempt ${ws.attempt}, next try in ${left.toFixed(1)} s)` : `reconnecting… (attempt ${ws.attempt})`;
   }
 
-  return { onState, onEvent, onStatus, updateBanner };
+  return { onState, onBinaryState, onEvent, onStatus, updateBanner };
 }

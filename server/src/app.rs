@@ -49,6 +49,8 @@ pub struct AppConfig {
     /// the fleet's to it. It is not stored: `PUT /environment` changes it until the mothership
     /// stops, and the next one starts in its own.
     pub environment: Environment,
+    /// the basemap the dashboard draws under missions in WGS 84 (`--tiles`; default none)
+    pub basemap: Option<Arc<crate::basemap::Basemap>>,
 }
 
 /// The default cap on concurrent plans: the number of cores, at least 1 (a plan is one core busy
@@ -74,6 +76,7 @@ impl AppConfig {
             max_concurrent_plans: default_max_concurrent_plans(),
             http: HttpLimits::default(),
             environment: Environment::default(),
+            basemap: None,
         }
     }
 }
@@ -160,6 +163,7 @@ pub async fn build(
         store_health: store.health().clone(),
         plan_slots: Arc::new(tokio::sync::Semaphore::new(config.max_concurrent_plans)),
         ws_slots: api::telemetry::WsSlots::new(config.http.max_ws_clients),
+        basemap: config.basemap.clone(),
     };
     let body_timeout = api::error::BodyTimeout {
         timeout: config.http.body_read_timeout,

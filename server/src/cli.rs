@@ -100,6 +100,16 @@ pub struct ServeArgs {
     /// WebSocket telemetry clients at most; past it 503 before the upgrade
     #[arg(long, default_value_t = crate::http::DEFAULT_MAX_WS_CLIENTS, value_parser = at_least_one)]
     pub max_ws_clients: usize,
+    /// a chart for the dashboard to draw under missions planned in WGS 84 (GeoJSON maps): an XYZ
+    /// tile URL template with {z}, {x} and {y} (e.g. https://tile.example.org/{z}/{x}/{y}.png),
+    /// which the browser fetches itself, or a local MBTiles file of PNG, JPEG or WebP tiles, which
+    /// the mothership serves at /api/v1/tiles/{z}/{x}/{y}; checked at start (default: none, the
+    /// dashboard draws its grid only)
+    #[arg(long, value_name = "URL_TEMPLATE|FILE")]
+    pub tiles: Option<String>,
+    /// the text shown with the tiles (their licence); replaces an MBTiles file's attribution
+    #[arg(long, requires = "tiles", value_name = "TEXT")]
+    pub tiles_attribution: Option<String>,
     /// the simulated sea state
     #[command(flatten)]
     pub sea: skimmer_proto::sea::SeaArgs,
@@ -255,6 +265,15 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         worker_args.push(format!("--current-grid={}", abs.display()));
     }
     let (retention, http) = (retention(&args), http_limits(&args));
+    // checked here, before the fleet starts, so a bad file or template is this one line
+    let basemap = match &args.tiles {
+        Some(t) => {
+            let b = crate::basemap::Basemap::open(t, args.tiles_attribution.clone())?;
+            tracing::info!("basemap: {}", b.describe());
+            Some(std::sync::Arc::new(b))
+        }
+        None => None,
+    };
     let worker_bin = match args.worker_bin {
         Some(p) => p,
         None => std::env::current_exe()
@@ -289,6 +308,7 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
             .map_or_else(crate::app::default_max_concurrent_plans, usize::from),
         http,
         environment,
+        basemap,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

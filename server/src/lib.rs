@@ -5,6 +5,7 @@
 
 pub mod api;
 pub mod app;
+pub mod basemap;
 pub mod cli;
 pub mod fleet;
 pub mod http;

@@ -44,6 +44,8 @@ pub struct ServerConfig {
     pub http: crate::http::HttpLimits,
     /// the sea state the robots start in (`AppConfig::environment`)
     pub environment: skimmer_proto::sea::Environment,
+    /// the basemap of `--tiles` (`AppConfig::basemap`)
+    pub basemap: Option<std::sync::Arc<crate::basemap::Basemap>>,
 }
 
 /// The mothership's robots: `r1`…`rN` with the default spec.
@@ -107,6 +109,7 @@ pub async fn run(
     app_config.max_concurrent_plans = config.max_concurrent_plans;
     app_config.http = config.http.clone();
     app_config.environment = config.environment;
+    app_config.basemap = config.basemap.clone();
     let (router, app) = app::build(app_config, handle.clone(), mission_events).await?;
     let url = format!("http://{addr}/");
     tracing::info!(%url, robots = config.robots, "mothership up");

@@ -34,6 +34,11 @@ const FILES: &[(&str, &str, &str)] = &[
         include_str!("../../web/telemetry.js"),
     ),
     (
+        "frame.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../../web/frame.js"),
+    ),
+    (
         "robots.js",
         "text/javascript; charset=utf-8",
         include_str!("../../web/robots.js"),
@@ -64,6 +69,11 @@ const FILES: &[(&str, &str, &str)] = &[
         include_str!("../../web/scene.js"),
     ),
     (
+        "basemap.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../../web/basemap.js"),
+    ),
+    (
         "api.js",
         "text/javascript; charset=utf-8",
         include_str!("../../web/api.js"),
@@ -72,6 +82,11 @@ const FILES: &[(&str, &str, &str)] = &[
         "map.js",
         "text/javascript; charset=utf-8",
         include_str!("../../web/map.js"),
+    ),
+    (
+        "fleet.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../../web/fleet.js"),
     ),
     (
         "charts.js",

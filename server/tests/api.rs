@@ -818,6 +818,16 @@ async fn count_frames(url: &str, for_: Duration) -> (usize, Vec<Value>) {
     (frames.len(), frames)
 }
 
+/// The telemetry query `q` is a 400 before the WebSocket upgrade.
+async fn assert_refused_before_upgrade(t: &TestApp, q: &str) {
+    match tokio_tungstenite::connect_async(t.ws(q)).await {
+        Err(tokio_tungstenite::tungstenite::Error::Http(r)) => {
+            assert_eq!(r.status().as_u16(), 400, "{q}");
+        }
+        other => panic!("{q}: {:?}", other.map(|_| ())),
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn websocket_rate_filter_and_bad_queries() {
     let mut fake = fake_fleet::start(3, HOME, 100.0, true);
@@ -832,12 +842,7 @@ async fn websocket_rate_filter_and_bad_queries() {
         "?colour=red",
         "?hz=5&hz=6",
     ] {
-        match tokio_tungstenite::connect_async(t.ws(q)).await {
-            Err(tokio_tungstenite::tungstenite::Error::Http(r)) => {
-                assert_eq!(r.status().as_u16(), 400, "{q}");
-            }
-            other => panic!("{q}: {:?}", other.map(|_| ())),
-        }
+        assert_refused_before_upgrade(&t, q).await;
     }
     // a plain GET (no upgrade) is a 400 JSON error, not a panic
     let (s, e) = t.get("/telemetry").await;
@@ -857,6 +862,75 @@ async fn websocket_rate_filter_and_bad_queries() {
         assert_eq!(ids, ["r2", "r3"]);
     }
     eprintln!("10 Hz: {n10} frames in 2 s; 50 Hz filtered: {n50} in 1 s");
+    t.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn binary_and_field_picked_state_frames_carry_what_json_does() {
+    let mut fake = fake_fleet::start(3, HOME, 1.0, true);
+    let t = TestApp::start(config("binframe"), &mut fake).await;
+    for q in [
+        "?format=cbor",
+        "?fields=x,speed",
+        "?fields=",
+        "?format=binary&format=json",
+    ] {
+        assert_refused_before_upgrade(&t, q).await;
+    }
+    // JSON with fields: the id and those fields only
+    let (_, frames) =
+        count_frames(&t.ws("?fields=x,mode,drift_m"), Duration::from_millis(500)).await;
+    let r = &frames.last().unwrap()["robots"][0];
+    let mut keys: Vec<&str> = r.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+    keys.sort();
+    assert_eq!(keys, ["drift_m", "mode", "robot_id", "x"], "{r}");
+
+    // binary: one binary message per state frame, events stay JSON text; the robots and their
+    // positions are the JSON frame's
+    let (mut ws, _) = tokio_tungstenite::connect_async(t.ws("?format=binary&fields=x,y,mode"))
+        .await
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(5);
+    let bin = loop {
+        assert!(Instant::now() < deadline, "no binary frame in 5 s");
+        match tokio::time::timeout(Duration::from_secs(2), ws.next()).await {
+            Ok(Some(Ok(Message::Binary(b)))) => break b,
+            Ok(Some(Ok(Message::Text(txt)))) => {
+                let f: Value = serde_json::from_str(&txt).unwrap();
+                assert_eq!(f["type"], "event", "{f}");
+            }
+            other => panic!("{other:?}"),
+        }
+    };
+    let (_, json) = count_frames(&t.ws("?fields=x,y"), Duration::from_millis(300)).await;
+    assert_eq!(&bin[0..4], b"SKTS");
+    assert_eq!(u16::from_le_bytes([bin[4], bin[5]]), 1);
+    let cols = u16::from_le_bytes([bin[6], bin[7]]) as usize;
+    let n = u32::from_le_bytes(bin[8..12].try_into().unwrap()) as usize;
+    assert_eq!(n, 3);
+    // health is not asked for: mode (u8), x, y (f64), then the id
+    assert_eq!(&bin[32..32 + cols], [2, 3, 4, 31]);
+    let x0 = 40 + 8; // after the header, the codes (8) and the mode column (3 bytes, padded to 8)
+    let xs: Vec<f64> = (0..n)
+        .map(|k| f64::from_le_bytes(bin[x0 + 8 * k..x0 + 8 * k + 8].try_into().unwrap()))
+        .collect();
+    let mut ids = vec![];
+    let mut o = x0 + 2 * 8 * n; // past x and y (each 24 bytes, a multiple of 8)
+    for _ in 0..n {
+        let len = u16::from_le_bytes([bin[o], bin[o + 1]]) as usize;
+        ids.push(String::from_utf8(bin[o + 2..o + 2 + len].to_vec()).unwrap());
+        o += 2 + len;
+    }
+    assert_eq!(ids, ["r1", "r2", "r3"]);
+    // the fake fleet's robots stand still at their start (speed 1 m/s, no mission)
+    let jx: Vec<f64> = json.last().unwrap()["robots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["x"].as_f64().unwrap())
+        .collect();
+    assert_eq!(xs, jx);
+    eprintln!("binary frame of 3 robots (x, y, mode): {} bytes", bin.len());
     t.stop().await;
 }
 

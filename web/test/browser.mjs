@@ -14,3 +14,13 @@ export async function launch() {
   page.on('pageerror', (e) => pageErrors.push(String(e)));
   return { browser, page, pageErrors };
 }
+
+// Opens the dashboard at `base` on `page`, waits for the live WebSocket and the robots, selects the
+// first robot (so its charts draw too) and lets it settle for 3 s: perf.mjs and trace.mjs start so.
+export async function openDashboard(page, base) {
+  await page.goto(base);
+  await page.waitForSelector('#ws-status[data-state="open"]', { timeout: 20000 });
+  await page.waitForFunction(() => skimmerDebug.robots().length > 0);
+  await page.evaluate(() => skimmerDebug.selectRobot(skimmerDebug.robots()[0].robot_id));
+  await page.waitForTimeout(3000);
+}

@@ -3,15 +3,11 @@
 // for SECONDS and prints skimmerDebug.frameStats() as JSON.
 //
 //   node web/test/perf.mjs BASE_URL [SECONDS=20] [SCREENSHOT.png]
-import { launch } from './browser.mjs';
+import { launch, openDashboard } from './browser.mjs';
 
 const [base, secs = '20', png] = process.argv.slice(2);
 const { browser, page } = await launch();
-await page.goto(base);
-await page.waitForSelector('#ws-status[data-state="open"]', { timeout: 20000 });
-await page.waitForFunction(() => skimmerDebug.robots().length > 0);
-await page.evaluate(() => skimmerDebug.selectRobot(skimmerDebug.robots()[0].robot_id));
-await page.waitForTimeout(3000);
+await openDashboard(page, base);
 await page.evaluate(() => skimmerDebug.resetFrameStats());
 await page.waitForTimeout(1000 * Number(secs));
 const s = await page.evaluate(() => ({ ...skimmerDebug.frameStats(), seconds: 0 }));

@@ -16,6 +16,7 @@
 // Exits 1 on a failure or a page error. Screenshots: sea-*.png in OUT_DIR.
 //
 //   node web/test/sea.mjs BASE_URL TOKEN OUT_DIR
+import { decodeFrame, fillRobot } from '../frame.js';
 import { launch } from './browser.mjs';
 import fs from 'node:fs';
 import path from 'node:path';
@@ -88,8 +89,16 @@ await page.routeWebSocket(/\/api\/v1\/telemetry/, (ws) => {
   const server = ws.connectToServer();
   ws.onMessage((m) => server.send(m));
   server.onMessage((m) => {
-    if (typeof m !== 'string') return ws.send(m);
-    const msg = JSON.parse(m);
+    // the page asks for binary state frames: read them with the page's own reader and hand it
+    // the JSON frame instead (which it takes too), with the stubbed field
+    let msg;
+    if (typeof m !== 'string') {
+      const f = decodeFrame(m.buffer.slice(m.byteOffset, m.byteOffset + m.byteLength));
+      if (!f) return ws.send(m);
+      const robots = [];
+      for (let k = 0; k < f.n; k++) fillRobot((robots[k] = {}), f, k);
+      msg = { type: 'state', t: f.t, seq: f.seq, robots };
+    } else msg = JSON.parse(m);
     if (msg.type === 'state')
       for (const r of msg.robots || []) {
         if (stub.realHad.current_estimate == null) stub.realHad.current_estimate = 'current_estimate' in r;
@@ -102,7 +111,7 @@ await page.routeWebSocket(/\/api\/v1\/telemetry/, (ws) => {
   ws.onClose(() => server.close());
 });
 
-// Counts the map canvas's pixels in a page rectangle that differ clearly from the sea's colour
+// Counts the map's pixels (both layers) in a page rectangle that differ clearly from the sea's colour
 // (#0f2a3a): lanes, outlines, trash; not the faint grid.
 const inkIn = (r) =>
   page.evaluate(([x0, y0, x1, y1]) => {
@@ -112,7 +121,7 @@ const inkIn = (r) =>
     const X0 = Math.max(0, Math.round((x0 - b.left) * k)), Y0 = Math.max(0, Math.round((y0 - b.top) * k));
     const w = Math.min(c.width, Math.round((x1 - b.left) * k)) - X0, h = Math.min(c.height, Math.round((y1 - b.top) * k)) - Y0;
     if (w <= 0 || h <= 0) return -1;
-    const d = c.getContext('2d').getImageData(X0, Y0, w, h).data;
+    const d = skimmerDebug.mapPixels(X0, Y0, w, h).data;
     let n = 0;
     for (let i = 0; i < d.length; i += 4) if (Math.abs(d[i] - 15) + Math.abs(d[i + 1] - 42) + Math.abs(d[i + 2] - 58) > 60) n++;
     return n;

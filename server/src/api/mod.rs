@@ -4,8 +4,10 @@
 //! the router are built from the same list ([`ROUTES`] names it for tests and docs).
 
 pub mod auth;
+pub mod basemap;
 pub mod environment;
 pub mod error;
+pub mod frame;
 pub mod metrics;
 pub mod missions;
 pub mod openapi;
@@ -49,6 +51,8 @@ pub const ROUTES: &[(&str, &str)] = &[
     ("post", "/api/v1/robots/{id}/return"),
     ("get", "/api/v1/environment"),
     ("put", "/api/v1/environment"),
+    ("get", "/api/v1/basemap"),
+    ("get", "/api/v1/tiles/{z}/{x}/{y}"),
     ("get", "/api/v1/telemetry"),
 ];
 
@@ -75,6 +79,8 @@ pub struct AppState {
     pub plan_slots: Arc<tokio::sync::Semaphore>,
     /// one permit per WebSocket telemetry client (`HttpLimits::max_ws_clients` in all)
     pub ws_slots: telemetry::WsSlots,
+    /// the basemap of `--tiles`, if any
+    pub basemap: Option<Arc<crate::basemap::Basemap>>,
 }
 
 /// The routes with their OpenAPI document.
@@ -97,6 +103,8 @@ pub fn openapi_router() -> OpenApiRouter<AppState> {
         .routes(routes!(robots::resume))
         .routes(routes!(robots::go_home))
         .routes(routes!(environment::get, environment::put))
+        .routes(routes!(basemap::config))
+        .routes(routes!(basemap::tile))
         .routes(routes!(telemetry::telemetry))
 }
 

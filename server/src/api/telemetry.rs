@@ -1,15 +1,19 @@
 //! WebSocket `/api/v1/telemetry?hz=20&robots=r1,r2`.
 //!
-//! Frames (JSON text messages):
+//! Frames:
 //! - `{"type": "state", "t": <unix s>, "seq": n, "robots": [<RobotTelemetry>, ...]}` at the
 //!   client's rate (`hz`, 1..=100, default 20): every robot's latest state (or those in
-//!   `robots`);
-//! - `{"type": "event", "t": <unix s>, "source": "robot" | "mission", "event": {"kind": ...}}` as
+//!   `robots`), every field (or those in `fields`, e.g. `fields=x,y,theta,mode`); with
+//!   `format=binary` the state frames are binary messages instead, in the fixed little-endian
+//!   layout of [`super::frame`] (about a tenth of the bytes: what the dashboard asks for);
+//! - `{"type": "event", "t": <unix s>, "source": "robot" | "mission", "event": {"kind": ...}}` (JSON
+//!   text in either format) as
 //!   events happen (robot events: `run_started`, `waypoint_reached`, `run_finished`,
 //!   `robot_lost`, ...; mission events: `mission_status`, `run_status`, `run_requeued`). A filtered
 //!   client gets the events of its robots and every mission event.
 //!
-//! State frames of a rate are serialised once, by one task per rate, into a `watch` channel
+//! State frames of a rate, format and field set are serialised once, by one task for all the
+//! clients that ask for them, into a `watch` channel
 //! (latest wins): a slow client skips frames and never holds back the others or the fleet.
 //! Events are serialised once into a `broadcast`; a client that lags past its buffer skips them.
 //! A client that cannot be sent to for `ws_send_timeout` (10 s by default) is closed.
@@ -32,6 +36,7 @@ use tokio::sync::{OwnedSemaphorePermit, Semaphore, broadcast, watch};
 
 use super::AppState;
 use super::error::{ApiError, ErrorBody};
+use super::frame::{self, FieldSet, Format};
 use super::metrics::Metrics;
 use crate::fleet::{FleetEvent, FleetHandle, RobotTelemetry};
 use crate::mission::Missions;
@@ -51,7 +56,7 @@ struct StateFrame<'a> {
     r#type: &'static str,
     t: f64,
     seq: u64,
-    robots: Vec<&'a RobotTelemetry>,
+    robots: Vec<frame::Selected<'a>>,
 }
 
 #[derive(Serialize)]
@@ -65,11 +70,17 @@ struct EventFrame<'a, E: Serialize> {
 /// An event frame and the robot it concerns (for filtered clients).
 pub type EventMsg = (Option<String>, Utf8Bytes);
 
-/// The per-rate state-frame broadcasters and the event broadcaster.
+/// What a shared state-frame task makes: its rate [Hz], format and fields.
+type FrameKind = (u32, Format, FieldSet);
+
+/// The latest state frame of a kind (`None` before the first).
+type Latest = watch::Receiver<Option<Message>>;
+
+/// The shared state-frame broadcasters (one per kind asked for) and the event broadcaster.
 #[derive(Debug)]
 pub struct Hub {
     fleet: FleetHandle,
-    rates: Mutex<HashMap<u32, watch::Sender<Utf8Bytes>>>,
+    rates: Mutex<HashMap<FrameKind, watch::Sender<Option<Message>>>>,
     events: broadcast::Sender<EventMsg>,
 }
 
@@ -129,18 +140,18 @@ impl Hub {
         hub
     }
 
-    /// State frames at `hz` for every robot: one shared task per rate, stopped when its last
+    /// State frames of `kind` for every robot: one shared task per kind, stopped when its last
     /// client leaves.
-    pub fn frames(self: &Arc<Self>, hz: u32) -> watch::Receiver<Utf8Bytes> {
+    fn frames(self: &Arc<Self>, kind: FrameKind) -> Latest {
         let mut rates = self.rates.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(tx) = rates.get(&hz) {
+        if let Some(tx) = rates.get(&kind) {
             return tx.subscribe();
         }
-        let (tx, rx) = watch::channel(Utf8Bytes::from_static(""));
-        rates.insert(hz, tx.clone());
+        let (tx, rx) = watch::channel(None);
+        rates.insert(kind, tx.clone());
         let hub = Arc::clone(self);
         tokio::spawn(async move {
-            let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / hz as f64));
+            let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / kind.0 as f64));
             tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
             let mut seq = 0;
             loop {
@@ -148,49 +159,65 @@ impl Hub {
                 if tx.receiver_count() == 0 {
                     let mut rates = hub.rates.lock().unwrap_or_else(|e| e.into_inner());
                     if tx.receiver_count() == 0 {
-                        rates.remove(&hz);
+                        rates.remove(&kind);
                         return;
                     }
                 }
                 seq += 1;
-                let frame = state_frame(&hub.fleet, None, seq);
-                tx.send_replace(frame);
+                tx.send_replace(Some(state_frame(&hub.fleet, None, kind, seq)));
             }
         });
         rx
     }
 
-    /// State frames at `hz` for some robots: a task of the client's own.
-    fn filtered_frames(&self, hz: u32, robots: HashSet<String>) -> watch::Receiver<Utf8Bytes> {
-        let (tx, rx) = watch::channel(Utf8Bytes::from_static(""));
+    /// State frames of `kind` for some robots: a task of the client's own.
+    fn filtered_frames(&self, kind: FrameKind, robots: HashSet<String>) -> Latest {
+        let (tx, rx) = watch::channel(None);
         let fleet = self.fleet.clone();
         tokio::spawn(async move {
-            let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / hz as f64));
+            let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / kind.0 as f64));
             tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
             let mut seq = 0;
             while !tx.is_closed() {
                 tick.tick().await;
                 seq += 1;
-                tx.send_replace(state_frame(&fleet, Some(&robots), seq));
+                tx.send_replace(Some(state_frame(&fleet, Some(&robots), kind, seq)));
             }
         });
         rx
     }
 }
 
-fn state_frame(fleet: &FleetHandle, only: Option<&HashSet<String>>, seq: u64) -> Utf8Bytes {
+/// The state frame of `kind` from the fleet's latest snapshot.
+fn state_frame(
+    fleet: &FleetHandle,
+    only: Option<&HashSet<String>>,
+    (_, format, fields): FrameKind,
+    seq: u64,
+) -> Message {
     let snap = fleet.snapshot.borrow().clone();
-    let frame = StateFrame {
-        r#type: "state",
-        t: now_s(),
-        seq,
-        robots: snap
-            .robots
-            .iter()
-            .filter(|r| only.is_none_or(|o| o.contains(&r.robot_id)))
-            .collect(),
-    };
-    Utf8Bytes::from(serde_json::to_string(&frame).unwrap_or_default())
+    let robots: Vec<&RobotTelemetry> = snap
+        .robots
+        .iter()
+        .filter(|r| only.is_none_or(|o| o.contains(&r.robot_id)))
+        .collect();
+    match format {
+        Format::Binary => Message::Binary(frame::binary(&robots, fields, now_s(), seq).into()),
+        Format::Json => {
+            let frame = StateFrame {
+                r#type: "state",
+                t: now_s(),
+                seq,
+                robots: robots
+                    .into_iter()
+                    .map(|r| frame::Selected(r, fields))
+                    .collect(),
+            };
+            Message::Text(Utf8Bytes::from(
+                serde_json::to_string(&frame).unwrap_or_default(),
+            ))
+        }
+    }
 }
 
 /// The WebSocket client slots: a client holds one from before its upgrade to its end.
@@ -237,6 +264,10 @@ pub struct TelemetryQuery {
     pub hz: u32,
     /// robots, all when `None`
     pub robots: Option<HashSet<String>>,
+    /// JSON or binary state frames
+    pub format: Format,
+    /// the robots' fields in the state frames
+    pub fields: FieldSet,
 }
 
 /// Parses the query; every problem is a 400 (before any upgrade).
@@ -244,6 +275,8 @@ pub fn parse_query(q: Option<&str>, fleet: &FleetHandle) -> Result<TelemetryQuer
     let mut out = TelemetryQuery {
         hz: DEFAULT_HZ,
         robots: None,
+        format: Format::Json,
+        fields: FieldSet::ALL,
     };
     let mut seen = HashSet::new();
     for pair in q.unwrap_or("").split('&').filter(|p| !p.is_empty()) {
@@ -274,9 +307,24 @@ pub fn parse_query(q: Option<&str>, fleet: &FleetHandle) -> Result<TelemetryQuer
                 }
                 out.robots = Some(set);
             }
+            "format" => {
+                out.format = match v {
+                    "json" => Format::Json,
+                    "binary" => Format::Binary,
+                    _ => {
+                        return Err(ApiError::bad_request(format!(
+                            "format must be json or binary, not {v:?}"
+                        )));
+                    }
+                };
+            }
+            "fields" => {
+                let v = v.replace("%2C", ",").replace("%2c", ",");
+                out.fields = FieldSet::parse(&v).map_err(ApiError::bad_request)?;
+            }
             other => {
                 return Err(ApiError::bad_request(format!(
-                    "unknown query parameter {other:?} (hz, robots)"
+                    "unknown query parameter {other:?} (hz, robots, format, fields)"
                 )));
             }
         }
@@ -289,9 +337,13 @@ pub fn parse_query(q: Option<&str>, fleet: &FleetHandle) -> Result<TelemetryQuer
     params(
         ("hz" = Option<u32>, Query, minimum = 1, maximum = 100, description = "state frames per second, 1..=100 (default 20)"),
         ("robots" = Option<String>, Query, min_length = 1, pattern = r"^[^,]+(,[^,]+)*$",
-            description = "comma-separated ids of the mothership's robots, at least one (omit it for all)")),
+            description = "comma-separated ids of the mothership's robots, at least one (omit it for all)"),
+        ("format" = Option<String>, Query, pattern = "^(json|binary)$",
+            description = "state frames as JSON text (`json`, the default) or in the binary layout of the README's Telemetry section (`binary`); events are JSON in either"),
+        ("fields" = Option<String>, Query, pattern = "^(robot_id|worker_id|health|mode|x|y|theta|v_x|v_y|omega|v_ref|omega_ref|l_d|lookahead|u_left|u_right|trash_on_board_kg|capacity_kg|distance_m|energy_j|run_id|waypoint_index|waypoint_count|sim_time_s|publish_unix_ns|receive_unix_ns|current_estimate|drift_m)(,(robot_id|worker_id|health|mode|x|y|theta|v_x|v_y|omega|v_ref|omega_ref|l_d|lookahead|u_left|u_right|trash_on_board_kg|capacity_kg|distance_m|energy_j|run_id|waypoint_index|waypoint_count|sim_time_s|publish_unix_ns|receive_unix_ns|current_estimate|drift_m))*$",
+            description = "comma-separated robot fields to send (JSON names; `robot_id` always comes), e.g. `x,y,theta,mode`; omit it for all")),
     responses(
-        (status = 101, description = "WebSocket upgrade; JSON text frames"),
+        (status = 101, description = "WebSocket upgrade; JSON text frames (state frames binary with `format=binary`)"),
         (status = 400, description = "bad query, or not a WebSocket upgrade", body = ErrorBody),
         (status = 503, description = "as many telemetry clients as the server serves (`--max-ws-clients`) are connected", body = ErrorBody)))]
 pub async fn telemetry(
@@ -320,9 +372,10 @@ pub async fn telemetry(
             return busy;
         }
     };
+    let kind = (q.hz, q.format, q.fields);
     let frames = match &q.robots {
-        None => state.hub.frames(q.hz),
-        Some(r) => state.hub.filtered_frames(q.hz, r.clone()),
+        None => state.hub.frames(kind),
+        Some(r) => state.hub.filtered_frames(kind, r.clone()),
     };
     let events = state.hub.events.subscribe();
     let metrics = Arc::clone(&state.metrics);
@@ -336,7 +389,7 @@ pub async fn telemetry(
 
 async fn client(
     socket: WebSocket,
-    mut frames: watch::Receiver<Utf8Bytes>,
+    mut frames: Latest,
     mut events: broadcast::Receiver<EventMsg>,
     robots: Option<HashSet<String>>,
     timeout: Duration,
@@ -348,8 +401,7 @@ async fn client(
         let msg = tokio::select! {
             r = frames.changed() => {
                 if r.is_err() { break; }
-                let f = frames.borrow_and_update().clone();
-                if f.as_str().is_empty() { continue; }
+                let Some(f) = frames.borrow_and_update().clone() else { continue };
                 f
             }
             e = events.recv() => match e {
@@ -357,7 +409,7 @@ async fn client(
                     if let (Some(only), Some(r)) = (&robots, &robot) && !only.contains(r) {
                         continue;
                     }
-                    f
+                    Message::Text(f)
                 }
                 Err(broadcast::error::RecvError::Lagged(n)) => {
                     metrics.ws_events_skipped.fetch_add(n, Ordering::Relaxed);
@@ -370,7 +422,7 @@ async fn client(
                 Some(Ok(_)) => continue,
             },
         };
-        match tokio::time::timeout(timeout, sink.send(Message::Text(msg))).await {
+        match tokio::time::timeout(timeout, sink.send(msg)).await {
             Ok(Ok(())) => {
                 metrics.ws_frames_sent.fetch_add(1, Ordering::Relaxed);
             }
@@ -383,4 +435,24 @@ async fn client(
         }
     }
     metrics.ws_clients.fetch_sub(1, Ordering::Relaxed);
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn the_documented_fields_pattern_is_the_fields_list() {
+        let doc = serde_json::to_value(crate::api::openapi_document()).unwrap();
+        let params = doc["paths"]["/api/v1/telemetry"]["get"]["parameters"]
+            .as_array()
+            .unwrap();
+        let fields = params.iter().find(|p| p["name"] == "fields").unwrap();
+        let names = format!("robot_id|{}", frame::FIELDS.join("|"));
+        assert_eq!(
+            fields["schema"]["pattern"],
+            format!("^({names})(,({names}))*$")
+        );
+    }
 }

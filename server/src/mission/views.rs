@@ -127,6 +127,12 @@ pub struct MissionDetail {
     pub trash: TrashSummary,
     /// the plan
     pub plan: Plan,
+    /// where the mission's local frame (x east, y north, metres) has its origin on the earth,
+    /// `[lon, lat]` [deg] (WGS 84; the local frame is the tangent plane there, as the planner
+    /// projected the map): only for a mission whose map came as GeoJSON, absent for a local one
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Vec<f64>>, min_items = 2, max_items = 2)]
+    pub geo_origin: Option<[f64; 2]>,
 }
 
 /// The remaining trash per cell.
@@ -215,6 +221,7 @@ impl Book {
             runs,
             trash,
             plan: m.record.plan.clone(),
+            geo_origin: m.record.request.map.geo_origin,
         })
     }
 
