@@ -352,6 +352,65 @@ async fn a_batch_with_an_unknown_mode_is_rejected_counted_and_changes_no_robot()
     backend.stop();
 }
 
+/// A worker whose wake-ups never reach the fleet thread (it publishes its states and never
+/// notifies): its states are still taken in, at the tick, and counted as missed wakes once they
+/// are found long after its last wake-up (none here). Without the tick's read it stayed
+/// "silent", and so did every restart of it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_worker_whose_wake_ups_are_lost_is_still_read() {
+    use skimmer_proto::shm::{RobotMode, RobotState};
+    let Played {
+        worker,
+        _node,
+        handle,
+        backend,
+        _events,
+        _fx,
+    } = played_worker("fw", None);
+    let mut snap = handle.snapshot.clone();
+    let t0 = Instant::now();
+    for seq in 1..=40u64 {
+        let mut s = worker.state.loan_slice_uninit(1).unwrap();
+        s.user_header_mut().seq = seq;
+        s.user_header_mut().pid = 0;
+        let s = s.write_from_fn(|_| RobotState {
+            mode: RobotMode::Sweeping as u32,
+            x: seq as f64,
+            ..RobotState::default()
+        });
+        s.send().unwrap(); // and no notify()
+        tokio::time::sleep(Duration::from_millis(25)).await;
+    }
+    let deadline = Instant::now() + Duration::from_secs(5);
+    loop {
+        let s = snap.borrow_and_update().clone();
+        if s.robots[0].x == 40.0 {
+            assert_eq!(s.robots[0].health, Health::Up);
+            assert!(
+                s.states_received >= 20,
+                "{} batches taken",
+                s.states_received
+            );
+            assert!(s.missed_wakes >= 1, "the missed wakes were not counted");
+            eprintln!(
+                "{} of 40 batches taken without a wake-up, {} missed wakes, in {:?}",
+                s.states_received,
+                s.missed_wakes,
+                t0.elapsed()
+            );
+            break;
+        }
+        let left = deadline.saturating_duration_since(Instant::now());
+        assert!(
+            !left.is_zero(),
+            "the last state was never taken in: {:?}",
+            s.robots[0]
+        );
+        let _ = tokio::time::timeout(left, snap.changed()).await;
+    }
+    backend.stop();
+}
+
 /// The pid and arguments of the live `sim-worker` process of iceoryx2 instance `instance` (a
 /// killed one not yet reaped has no command line, so it is not found).
 fn worker_process(instance: &str) -> Option<(u32, Vec<String>)> {

@@ -2,6 +2,7 @@
 //!
 //! Metric names: `skimmer_robots{health}`, `skimmer_robots_up`, `skimmer_states_received_total`,
 //! `skimmer_states_per_second`, `skimmer_state_batches_rejected_total`,
+//! `skimmer_fleet_missed_wakes_total`,
 //! `skimmer_control_steps_total`,
 //! `skimmer_control_deadline_misses_total`, `skimmer_missions{status}`,
 //! `skimmer_ws_clients`, `skimmer_ws_frames_sent_total`, `skimmer_ws_clients_stalled_total`,
@@ -129,7 +130,7 @@ pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
     let load = |a: &AtomicU64| a.load(Ordering::Relaxed).to_string();
     let states_per_s = f64::from_bits(m.states_per_s_bits.load(Ordering::Relaxed));
     #[rustfmt::skip]
-    let series: [(&str, &str, &str, String); 8] = [
+    let series: [(&str, &str, &str, String); 9] = [
         ("skimmer_robots_up", "Robots whose states arrive.", "gauge", up.to_string()),
         ("skimmer_states_received_total", "State batches ingested.", "counter",
             snap.states_received.to_string()),
@@ -138,6 +139,9 @@ pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
         ("skimmer_state_batches_rejected_total",
             "State batches dropped whole: a robot mode this build does not know.", "counter",
             snap.bad_batches.to_string()),
+        ("skimmer_fleet_missed_wakes_total",
+            "Ticks at which a worker's samples were found without its wake-up.", "counter",
+            snap.missed_wakes.to_string()),
         ("skimmer_control_steps_total", "Control steps reported by the workers.", "counter",
             snap.steps.to_string()),
         ("skimmer_control_deadline_misses_total",

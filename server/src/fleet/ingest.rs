@@ -48,6 +48,8 @@ pub(super) struct Telemetry {
     pub states_received: u64,
     /// state batches rejected for an unknown mode
     pub bad_batches: u64,
+    /// ticks at which a worker's samples were found without its wake-up
+    pub missed_wakes: u64,
     /// changed since the last publish
     pub dirty: bool,
     last_publish: Instant,
@@ -80,6 +82,7 @@ impl Telemetry {
             first_slot,
             states_received: 0,
             bad_batches: 0,
+            missed_wakes: 0,
             dirty: true,
             last_publish: now - publish_period,
             spare: None,
@@ -311,6 +314,7 @@ fn next_snapshot(
         snap.robots.extend_from_slice(&robots[reused..]);
         snap.states_received = t.states_received;
         snap.bad_batches = t.bad_batches;
+        snap.missed_wakes = t.missed_wakes;
         snap.deadline_misses = workers.iter().map(|w| w.deadline_misses).sum();
         snap.steps = workers.iter().map(|w| w.steps).sum();
         arc
@@ -321,6 +325,7 @@ fn next_snapshot(
             deadline_misses: workers.iter().map(|w| w.deadline_misses).sum(),
             steps: workers.iter().map(|w| w.steps).sum(),
             bad_batches: t.bad_batches,
+            missed_wakes: t.missed_wakes,
         })
     }
 }

@@ -157,6 +157,9 @@ pub struct FleetSnapshot {
     /// state batches dropped whole since start because a robot's mode was one this build does
     /// not know
     pub bad_batches: u64,
+    /// ticks at which a worker's samples were found without its wake-up (the fleet thread then
+    /// reads every worker at each tick as well)
+    pub missed_wakes: u64,
 }
 
 /// Something that happened to a robot.

@@ -37,6 +37,10 @@ pub(super) struct Worker {
     pub steps: u64,
     /// a batch with an unknown mode was logged (later ones are only counted)
     pub bad_mode_logged: bool,
+    /// when it last woke the fleet thread (its notification)
+    pub last_wake: Instant,
+    /// its samples were found at a tick long after its last wake-up (logged once)
+    pub missed_wake_logged: bool,
     /// the sea state its process sails in: the one it was started in or last sent (`None`: not
     /// known, a re-attached worker); the backend sends it the live one when they differ
     pub sea: Option<Environment>,
@@ -63,6 +67,8 @@ impl Worker {
             deadline_misses: 0,
             steps: 0,
             bad_mode_logged: false,
+            last_wake: now,
+            missed_wake_logged: false,
             sea: None,
         }
     }

@@ -52,6 +52,8 @@ pub fn periods(time_scale: f64) -> (Duration, Duration) {
 }
 /// The snapshot watch is republished at most this often (WebSocket clients read at ≤ 100 Hz).
 pub const SNAPSHOT_PERIOD: Duration = Duration::from_millis(5);
+/// Samples found at a tick this long after their worker's last wake-up count as a missed wake.
+pub const MISSED_WAKE_AFTER: Duration = Duration::from_millis(250);
 /// At time scale 0, acknowledge a worker's batches once it is this many ahead of the last ack.
 pub const ACK_EVERY: u64 = 16;
 
@@ -367,9 +369,32 @@ impl Fleet<'_> {
             }
         }
         self.last_iteration = now;
-        // 1. states and events from the workers that woke us
+        // 1. states and events from the workers that woke us, and at each tick from all: a
+        //    worker whose wake-ups stop reaching us is still read, a tick late. (At time scale
+        //    20 on a loaded machine a worker was declared silent with its states unread, and
+        //    every restart of it stayed silent.) Samples found at a tick that long after the
+        //    worker's last wake-up are a missed wake: counted, and logged once a worker.
         for &wi in woken {
+            self.workers[wi].last_wake = now;
             self.receive(wi, &ports[wi], now, now_ns);
+        }
+        if housekeeping {
+            for wi in (0..ports.len()).filter(|wi| !woken.contains(wi)) {
+                let found = self.receive(wi, &ports[wi], now, now_ns);
+                let w = &mut self.workers[wi];
+                if found > 0 && now.duration_since(w.last_wake) >= MISSED_WAKE_AFTER {
+                    self.view.missed_wakes += 1;
+                    if !w.missed_wake_logged {
+                        w.missed_wake_logged = true;
+                        tracing::warn!(
+                            worker = %w.spec.worker_id,
+                            "samples found at a tick, no wake-up from the worker for {:?}; it \
+                             is read at every tick (skimmer_fleet_missed_wakes_total counts these)",
+                            now.duration_since(w.last_wake)
+                        );
+                    }
+                }
+            }
         }
         // 2. commands from the mothership
         self.forward_commands(ports);
@@ -383,8 +408,10 @@ impl Fleet<'_> {
     }
 
     /// Takes in what worker `wi` sent: state batches (into the world, under its lock, taken
-    /// once for all of them), then events.
-    fn receive(&mut self, wi: usize, p: &ServerPorts, now: Instant, now_ns: u64) {
+    /// once for all of them), then events; returns how many samples (batches and events) it
+    /// found.
+    fn receive(&mut self, wi: usize, p: &ServerPorts, now: Instant, now_ns: u64) -> usize {
+        let mut found = 0;
         let w = &mut self.workers[wi];
         let _ = p.to_server.try_wait(|_| {});
         let mut world = self.backend.world.lock().unwrap_or_else(|e| e.into_inner());
@@ -392,6 +419,7 @@ impl Fleet<'_> {
         loop {
             match p.state.receive() {
                 Ok(Some(sample)) => {
+                    found += 1;
                     let header = sample.user_header();
                     self.view.ingest(
                         wi,
@@ -414,6 +442,7 @@ impl Fleet<'_> {
         loop {
             match p.events.receive() {
                 Ok(Some(ev)) => {
+                    found += 1;
                     let first = self.view.first_slot[wi];
                     for fe in fleet_events(&ev, first, &self.view.robots, &w.spec, &world) {
                         emit(&self.backend, fe);
@@ -433,6 +462,7 @@ impl Fleet<'_> {
         if self.config.time_scale == 0.0 && w.last_seq >= w.acked_seq + ACK_EVERY {
             send_heartbeat(w, p);
         }
+        found
     }
 
     /// Hands the mothership's commands to their robots' workers.

@@ -358,6 +358,7 @@ async fn run(
             deadline_misses: 0,
             steps: states,
             bad_batches: 0,
+            missed_wakes: 0,
         }));
     }
 }
