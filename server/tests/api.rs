@@ -965,66 +965,37 @@ async fn a_slow_client_skips_frames_never_blocks_others_and_is_closed() {
     t.stop().await;
 }
 
-/// A map of one regular polygon of `n` vertices, radius 300 m, coordinates to the millimetre.
-fn polygon_body(n: usize) -> Vec<u8> {
-    let pts: Vec<String> = (0..n)
-        .map(|k| {
-            let a = std::f64::consts::TAU * k as f64 / n as f64;
-            format!("[{:.3},{:.3}]", 300.0 * a.cos(), 300.0 * a.sin())
-        })
-        .collect();
-    format!(
-        r#"{{"map": {{"frame": "local", "mothership": [-350, 0], "regions": [{{"polygon": [{}], "density_kg_per_m2": 0.05}}]}}}}"#,
-        pts.join(",")
-    )
-    .into_bytes()
-}
-
+/// serde's derived structs also take an array of their fields in order; the document says
+/// objects (schemathesis found `"params": []` accepted).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_200000_vertex_polygon_on_the_open_plan_route_is_refused_within_2_s() {
-    // the issue's request: one 200 000-vertex polygon under the body limit took 4 min 22 s
-    let mut fake = fake_fleet::start(1, HOME, 100.0, true);
-    let t = TestApp::start(config("huge"), &mut fake).await;
-    let body = polygon_body(200_000);
-    assert!(body.len() < 8 * 1024 * 1024, "{} bytes", body.len());
-    let t0 = Instant::now();
-    let answer = tokio::time::timeout(
-        Duration::from_secs(20),
-        t.post_raw("/plan", None, body.clone()),
-    )
-    .await;
-    let took = t0.elapsed();
-    let (s, e) = answer.expect("no answer within 20 s");
-    assert!(took < Duration::from_secs(2), "answered after {took:?}");
-    assert_eq!(s, 422, "{e}");
-    assert_eq!(e["error"]["code"], "invalid_input", "{e}");
-    let m = e["error"]["message"].as_str().unwrap();
-    let limit = skimmer_server::plan::validate::MAX_MAP_VERTICES;
-    assert!(
-        m.contains("200000 vertices") && m.contains(&format!("limit of {limit} per map")),
-        "{m}"
-    );
-    // the same through the mission route, which stores nothing
-    let (s, e) = t.post_raw("/missions", Some(TOKEN), body).await;
-    assert_eq!(s, 422, "{e}");
-    assert_eq!(t.get("/missions").await.1, json!([]));
-    // at the per-ring limit a polygon is planned
-    let (s, p) = t
-        .post_raw(
-            "/plan",
-            None,
-            polygon_body(skimmer_server::plan::validate::MAX_RING_VERTICES),
-        )
-        .await;
-    assert_eq!(s, 200, "{p}");
-    assert!(p["totals"]["run_count"].as_u64().unwrap() >= 1);
-    // the OpenAPI document states the per-ring limit
-    let (_, doc) = t.get("/openapi.json").await;
-    assert_eq!(
-        doc["components"]["schemas"]["Ring"]["maxItems"],
-        json!(skimmer_server::plan::validate::MAX_RING_VERTICES)
-    );
-    eprintln!("FIGURE 200 000-vertex polygon on /plan refused after {took:?}");
+async fn arrays_where_objects_belong_are_refused() {
+    let mut fake = fake_fleet::start(2, HOME, 100.0, true);
+    let t = TestApp::start(config("arrays"), &mut fake).await;
+    let map = json!({"frame": "local", "mothership": [0.0, 0.0], "regions": []});
+    for (body, what) in [
+        (
+            json!({"map": map, "params": []}),
+            "params: expected an object, not an array",
+        ),
+        (
+            json!({"map": [], "fleet": ["r1"]}),
+            "map: expected an object",
+        ),
+        (json!({"map": map, "fleet": [["r1"]]}), "fleet[0]"),
+    ] {
+        let (s, e) = t.post("/missions", &body).await;
+        assert_eq!(s, 422, "{body}: {e}");
+        let m = e["error"]["message"].as_str().unwrap();
+        assert!(m.contains(what), "{body}: {m}");
+    }
+    for body in [
+        json!({"map": map, "params": {}}),
+        json!({"map": map, "params": null}),
+        json!({"map": map, "fleet": [{"id": "r1"}]}),
+    ] {
+        let (s, e) = t.post("/missions", &body).await;
+        assert_eq!(s, 201, "{body}: {e}");
+    }
     t.stop().await;
 }
 

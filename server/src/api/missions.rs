@@ -26,7 +26,42 @@ pub enum FleetEntry {
     /// a robot id, e.g. `"r1"`
     Id(String),
     /// a robot spec
-    Spec(RobotSpec),
+    Spec(#[serde(deserialize_with = "object")] RobotSpec),
+}
+
+/// `T` from a JSON object only: serde's derived structs also take an array of their fields in
+/// order, which the OpenAPI document does not allow (schemathesis found `"params": []` accepted).
+fn object<'de, D, T>(d: D) -> Result<T, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: serde::de::DeserializeOwned,
+{
+    use serde::de::Error;
+    let v = serde_json::Value::deserialize(d)?;
+    if !v.is_object() {
+        let kind = match v {
+            serde_json::Value::Array(_) => "an array",
+            serde_json::Value::String(_) => "a string",
+            serde_json::Value::Number(_) => "a number",
+            serde_json::Value::Bool(_) => "a boolean",
+            _ => "null",
+        };
+        return Err(D::Error::custom(format!("expected an object, not {kind}")));
+    }
+    T::deserialize(v).map_err(D::Error::custom)
+}
+
+/// [`object`], or `None` for `null`.
+fn optional_object<'de, D, T>(d: D) -> Result<Option<T>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: serde::de::DeserializeOwned,
+{
+    let v = serde_json::Value::deserialize(d)?;
+    if v.is_null() {
+        return Ok(None);
+    }
+    object(v).map(Some).map_err(serde::de::Error::custom)
 }
 
 /// A mission (or plan) request.
@@ -42,7 +77,7 @@ pub struct MissionRequest {
     #[schema(min_items = 1)]
     pub fleet: Option<Vec<FleetEntry>>,
     /// planner parameters (default: l_min 1.5 m, l_max 8 m)
-    #[serde(default)]
+    #[serde(default, deserialize_with = "optional_object")]
     pub params: Option<PlannerParams>,
 }
 
@@ -81,8 +116,7 @@ pub struct TracksQuery {
 
 /// Resolves a request into what the planner takes, and the ids of the robots that fly it.
 fn resolve(state: &AppState, req: MissionRequest) -> Result<(PlanRequest, Vec<String>), ApiError> {
-    let text = req.map.to_string();
-    let map = plan::load::map_from_str(&text)?.map;
+    let map = plan::load::map_from_value(&req.map)?.map;
     let robots: Vec<RobotSpec> = match req.fleet {
         None => state.fleet.robots.as_ref().clone(),
         Some(list) => {

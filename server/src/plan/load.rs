@@ -47,6 +47,42 @@ pub fn map_from_str(text: &str) -> Result<LoadedMap, PlanError> {
     Ok(LoadedMap { map, labels })
 }
 
+/// A map the API has already parsed as JSON: as [`map_from_str`] of its text, without writing
+/// and reading the text twice more (a 200 000-vertex map: 4 passes over 4 MB down to 1 in the
+/// debug build). A map that does not deserialise goes through [`map_from_str`], so its error
+/// is word for word the same.
+pub fn map_from_value(v: &serde_json::Value) -> Result<LoadedMap, PlanError> {
+    use serde::Deserialize;
+    if !v.is_object() {
+        // (serde's derived structs would also take an array of the fields in order)
+        return Err(PlanError::Parse {
+            what: "map".into(),
+            message: format!(
+                "expected an object (a local map or a GeoJSON FeatureCollection), not {}",
+                short(v)
+            ),
+        });
+    }
+    if v.get("type").is_none()
+        && let Ok(map) = TrashMap::deserialize(v)
+    {
+        let labels = (0..map.regions.len())
+            .map(|i| format!("regions[{i}]"))
+            .collect();
+        return Ok(LoadedMap { map, labels });
+    }
+    map_from_str(&v.to_string())
+}
+
+/// `v` as JSON, cut to 60 characters.
+fn short(v: &serde_json::Value) -> String {
+    let s = v.to_string();
+    match s.char_indices().nth(60) {
+        Some((i, _)) => format!("{}…", &s[..i]),
+        None => s,
+    }
+}
+
 /// Parses a fleet file.
 pub fn fleet_from_str(text: &str) -> Result<Fleet, PlanError> {
     serde_json::from_str(text).map_err(|e| PlanError::Parse {
