@@ -77,6 +77,8 @@ const ready = async () => {
   await page.waitForSelector('#ws-status[data-state="open"]', { timeout: 20000 });
   await page.waitForFunction(() => skimmerDebug.robots().length > 0, null, { timeout: 20000 });
 };
+// the view the checks are made in [x0, y0, x1, y1] m: every spot below and the buoy
+const VIEW = [-300, -200, 300, 350];
 // spots of open water in the local frame: off the regions, their lanes and transits, the robots,
 // the grid's lines (multiples of 10 m), and the edges and labels of the zoom 15-17 tiles
 const WATER_SPOTS = [[-235, 285], [185, -135], [-115, 215]];
@@ -102,6 +104,9 @@ try {
     await page.waitForSelector(row, { timeout: 10000 });
     await page.click(row);
     await page.waitForFunction((id) => skimmerDebug.basemapStats().origin !== null && document.getElementById('mv-title').textContent.startsWith(`Mission ${id}`), missionId, { timeout: 10000 });
+    // then a view of our own, so that no later fit (the first robots', the selection's) moves the
+    // map between a spot's page position and the read of its pixels
+    await page.evaluate((b) => skimmerDebug.fit(b), VIEW);
   };
 
   // ---- no basemap configured: nothing under the mission, no tile asked for, no console error
