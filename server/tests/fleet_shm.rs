@@ -283,12 +283,21 @@ fn send_state(
     seq: u64,
     state: skimmer_proto::shm::RobotState,
 ) {
+    publish_state(worker, seq, state);
+    worker.to_server.notify().unwrap();
+}
+
+/// [`send_state`] without the wake-up: the batch is published, the fleet thread not notified.
+fn publish_state(
+    worker: &skimmer_proto::shm::WorkerPorts,
+    seq: u64,
+    state: skimmer_proto::shm::RobotState,
+) {
     let mut s = worker.state.loan_slice_uninit(1).unwrap();
     s.user_header_mut().seq = seq;
     s.user_header_mut().pid = 0;
     let s = s.write_from_fn(|_| state);
     s.send().unwrap();
-    worker.to_server.notify().unwrap();
 }
 
 /// A worker of another build, played by the test over real iceoryx2 ports (its node is alive
@@ -370,15 +379,12 @@ async fn a_worker_whose_wake_ups_are_lost_is_still_read() {
     let mut snap = handle.snapshot.clone();
     let t0 = Instant::now();
     for seq in 1..=40u64 {
-        let mut s = worker.state.loan_slice_uninit(1).unwrap();
-        s.user_header_mut().seq = seq;
-        s.user_header_mut().pid = 0;
-        let s = s.write_from_fn(|_| RobotState {
+        let state = RobotState {
             mode: RobotMode::Sweeping as u32,
             x: seq as f64,
             ..RobotState::default()
-        });
-        s.send().unwrap(); // and no notify()
+        };
+        publish_state(&worker, seq, state);
         tokio::time::sleep(Duration::from_millis(25)).await;
     }
     let deadline = Instant::now() + Duration::from_secs(5);
