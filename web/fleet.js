@@ -97,7 +97,7 @@ export function drawFleet(view, ctx, scene, wx, wy) {
   const off = (X, Y, m) => X < -m || Y < -m || X > W + m || Y > H + m;
 
   // trails: 6 chunks of rising opacity along each trail, one path per colour and chunk
-  // (1 px lines with mitred joins: Skia's hairlines, several times cheaper to rasterise than 1.5 px)
+  // (1 px lines with mitred joins: Skia's hairlines, cheaper to rasterise than 1.5 px round-joined)
   if (scene.showTrails) {
     ctx.lineWidth = 1;
     ctx.lineJoin = 'miter';

@@ -1,8 +1,8 @@
 //! The telemetry state frame's two encodings, made from one fleet snapshot:
 //! - **JSON** (`format=json`, the default): `{"type": "state", "t", "seq", "robots": [...]}` with
 //!   every field of every robot, or only the `fields` asked for (and `robot_id`);
-//! - **binary** (`format=binary`): a WebSocket binary message of fixed little-endian columns, about
-//!   a tenth of the JSON's bytes (BENCHMARKS.md). Its layout, version 1:
+//! - **binary** (`format=binary`): a WebSocket binary message of fixed little-endian columns, a fifth
+//!   of the JSON's bytes with every field (148 against 749 B a robot, BENCHMARKS.md). Its layout, version 1:
 //!
 //! | offset | type | what |
 //! | --- | --- | --- |

@@ -5,7 +5,7 @@
 //!   client's rate (`hz`, 1..=100, default 20): every robot's latest state (or those in
 //!   `robots`), every field (or those in `fields`, e.g. `fields=x,y,theta,mode`); with
 //!   `format=binary` the state frames are binary messages instead, in the fixed little-endian
-//!   layout of [`super::frame`] (about a tenth of the bytes: what the dashboard asks for);
+//!   layout of [`super::frame`] (a fifth of the bytes with every field: what the dashboard asks for);
 //! - `{"type": "event", "t": <unix s>, "source": "robot" | "mission", "event": {"kind": ...}}` (JSON
 //!   text in either format) as
 //!   events happen (robot events: `run_started`, `waypoint_reached`, `run_finished`,
@@ -270,6 +270,11 @@ pub struct TelemetryQuery {
     pub fields: FieldSet,
 }
 
+/// A comma-separated query value, its commas percent-encoded or not.
+fn comma_list(v: &str) -> String {
+    v.replace("%2C", ",").replace("%2c", ",")
+}
+
 /// Parses the query; every problem is a 400 (before any upgrade).
 pub fn parse_query(q: Option<&str>, fleet: &FleetHandle) -> Result<TelemetryQuery, ApiError> {
     let mut out = TelemetryQuery {
@@ -297,7 +302,7 @@ pub fn parse_query(q: Option<&str>, fleet: &FleetHandle) -> Result<TelemetryQuer
                     })?;
             }
             "robots" => {
-                let v = v.replace("%2C", ",").replace("%2c", ",");
+                let v = comma_list(v);
                 let mut set = HashSet::new();
                 for id in v.split(',') {
                     if fleet.robot(id).is_none() {
@@ -319,7 +324,7 @@ pub fn parse_query(q: Option<&str>, fleet: &FleetHandle) -> Result<TelemetryQuer
                 };
             }
             "fields" => {
-                let v = v.replace("%2C", ",").replace("%2c", ",");
+                let v = comma_list(v);
                 out.fields = FieldSet::parse(&v).map_err(ApiError::bad_request)?;
             }
             other => {

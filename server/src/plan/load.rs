@@ -41,10 +41,7 @@ pub fn map_from_str(text: &str) -> Result<LoadedMap, PlanError> {
         what: "map".into(),
         message: e.to_string(),
     })?;
-    let labels = (0..map.regions.len())
-        .map(|i| format!("regions[{i}]"))
-        .collect();
-    Ok(LoadedMap { map, labels })
+    Ok(local(map))
 }
 
 /// A map the API has already parsed as JSON: as [`map_from_str`] of its text, without writing
@@ -66,12 +63,17 @@ pub fn map_from_value(v: &serde_json::Value) -> Result<LoadedMap, PlanError> {
     if v.get("type").is_none()
         && let Ok(map) = TrashMap::deserialize(v)
     {
-        let labels = (0..map.regions.len())
-            .map(|i| format!("regions[{i}]"))
-            .collect();
-        return Ok(LoadedMap { map, labels });
+        return Ok(local(map));
     }
     map_from_str(&v.to_string())
+}
+
+/// A local map, its regions named by their index.
+fn local(map: TrashMap) -> LoadedMap {
+    let labels = (0..map.regions.len())
+        .map(|i| format!("regions[{i}]"))
+        .collect();
+    LoadedMap { map, labels }
 }
 
 /// `v` as JSON, cut to 60 characters.
