@@ -28,6 +28,7 @@ pub use mission::{
 
 pub mod sea;
 pub mod shm;
+pub mod traffic;
 
 /// The project's one colour palette (sRGB), for series and robots in order: the robot's
 /// experiment plots and the mothership's plan plots both draw with it (and the two crates share

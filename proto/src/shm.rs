@@ -490,7 +490,7 @@ impl Command {
 /// The mothership's heartbeat to a worker: link liveness and flow control.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("skimmer::Heartbeat.v1")]
+#[type_name("skimmer::Heartbeat.v2")]
 pub struct Heartbeat {
     /// heartbeat sequence number, from 1
     pub seq: u64,
@@ -499,6 +499,10 @@ pub struct Heartbeat {
     /// the newest state batch `seq` the mothership has processed from this worker
     /// (a worker at time scale 0 stays within a window of it)
     pub acked_state_seq: u64,
+    /// time scale 0: the sim time the worker's robots may step to [s] (the fleet's slowest
+    /// worker plus a window, so that every worker's robots are at about the same sim time and
+    /// the mothership can compare where they are); 0: no limit
+    pub sim_time_limit_s: f64,
 }
 
 /// Wall clock in ns since the Unix epoch (0 if the clock is before it).

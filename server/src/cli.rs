@@ -68,6 +68,11 @@ pub struct ServeArgs {
     /// `busy` with `Retry-After` (default: the number of cores)
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..=1024))]
     pub max_concurrent_plans: Option<u16>,
+    /// the distance between two robots' hulls below which an approach counts as a near miss [m]
+    /// (`/metrics`, the mission report)
+    #[arg(long, value_name = "M", default_value_t = skimmer_proto::traffic::DEFAULT_SAFETY_DISTANCE_M,
+          value_parser = parse_safety_distance)]
+    pub safety_distance_m: f64,
     /// an extra argument for every worker, e.g. --worker-arg=--link-return-after-s=60 (repeatable;
     /// not the sea state's flags, which the mothership passes itself)
     #[arg(long = "worker-arg", allow_hyphen_values = true)]
@@ -309,6 +314,7 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         http,
         environment,
         basemap,
+        safety_distance_m: args.safety_distance_m,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -426,6 +432,16 @@ pub fn run_plan(args: &PlanArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// `--safety-distance-m`: a finite number in (0, 100] m.
+fn parse_safety_distance(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v <= 100.0 => Ok(v),
+        _ => Err(format!(
+            "{s:?}: give a distance in metres, more than 0 and at most 100"
+        )),
+    }
 }
 
 #[cfg(test)]

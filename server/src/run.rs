@@ -46,6 +46,8 @@ pub struct ServerConfig {
     pub environment: skimmer_proto::sea::Environment,
     /// the basemap of `--tiles` (`AppConfig::basemap`)
     pub basemap: Option<std::sync::Arc<crate::basemap::Basemap>>,
+    /// hulls closer than this are a near miss [m] (`world::traffic`)
+    pub safety_distance_m: f64,
 }
 
 /// The mothership's robots: `r1`…`rN` with the default spec.
@@ -74,11 +76,9 @@ fn fleet_config(config: &ServerConfig, robots: &[RobotSpec]) -> fleet_shm::ShmFl
             .map(|(w, chunk)| fleet_shm::WorkerSpec {
                 worker_id: format!("w{}", w + 1),
                 robots: chunk.to_vec(),
-                starts: vec![[
-                    config.mothership[0] + 4.0 * (w * per) as f64,
-                    config.mothership[1],
-                    std::f64::consts::FRAC_PI_2,
-                ]],
+                starts: (w * per..w * per + chunk.len())
+                    .map(|i| fleet_shm::start_pose(config.mothership, i))
+                    .collect(),
             })
             .collect();
     }
@@ -100,6 +100,12 @@ pub async fn run(
     handle
         .set_environment(config.environment)
         .context("the sea state")?;
+    backend
+        .world
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .separation =
+        crate::world::traffic::Separation::new(robots.len(), config.safety_distance_m);
     let fleet_cfg = fleet_config(&config, &robots);
     let fleet = tokio::task::spawn_blocking(move || fleet_shm::spawn(fleet_cfg, backend))
         .await

@@ -179,6 +179,8 @@ pub struct SkimmerAgent {
     steps: u64,
     /// where it keeps station with nothing to do (idle or unloading): where it stopped
     station: [f64; 2],
+    /// the sim time its clock started at [s] (the robot's own starts at 0)
+    clock_start_s: f64,
 }
 
 impl SkimmerAgent {
@@ -228,7 +230,19 @@ impl SkimmerAgent {
             scratch: Vec::with_capacity(MAX_RUN_WAYPOINTS + 3),
             steps: 0,
             station: [start[0], start[1]],
+            clock_start_s: 0.0,
         }
+    }
+
+    /// Starts its clock at `t_s` [s of sim time] (states and events carry `t_s` + the robot's
+    /// own time): a restarted worker goes on from the fleet's time.
+    pub fn set_clock_start(&mut self, t_s: f64) {
+        self.clock_start_s = t_s;
+    }
+
+    /// Sim time [s].
+    pub fn time_s(&self) -> f64 {
+        self.clock_start_s + self.robot.time_s()
     }
 
     /// The mode shown to the mothership.
@@ -271,7 +285,7 @@ impl SkimmerAgent {
             kind: kind as u32,
             robot_index: self.index,
             run_id: self.run_id,
-            sim_time_s: self.robot.time_s(),
+            sim_time_s: self.time_s(),
             waypoint,
             _pad: 0,
             value,
@@ -679,7 +693,7 @@ impl SkimmerAgent {
             robot_index: self.index,
             mode: self.mode() as u32,
             step: self.steps,
-            sim_time_s: self.robot.time_s(),
+            sim_time_s: self.time_s(),
             x: s.x,
             y: s.y,
             theta: s.theta,

@@ -51,7 +51,7 @@ pub struct RunArgs {
     /// iceoryx2 instance [default: env SKIMMER_IOX_INSTANCE, else `default`]
     #[arg(long, value_name = "NAME")]
     pub instance: Option<String>,
-    /// start pose X,Y,THETA [m, m, rad]; once (several robots are spaced 3 m apart to its left)
+    /// start pose X,Y,THETA [m, m, rad]; once (several robots are spaced 5 m apart to its left)
     /// or once per robot
     #[arg(long, value_name = "X,Y,THETA", value_parser = crate::worker::parse_pose, allow_hyphen_values = true)]
     pub start: Vec<[f64; 3]>,
@@ -80,6 +80,11 @@ pub struct RunArgs {
     #[arg(long, value_name = "N", default_value_t = crate::worker::RT_PRIORITY,
           value_parser = clap::value_parser!(u8).range(0..=99))]
     pub rt_priority: u8,
+    /// the sim time the robots' clocks start at [s]: a worker the mothership restarts goes on
+    /// from the fleet's time, so that its robots' states compare with the others' (time scale 0
+    /// steps every worker in step with the slowest, `skimmer_proto::shm::Heartbeat`)
+    #[arg(long, value_name = "S", default_value_t = 0.0)]
+    pub clock_start_s: f64,
     #[command(flatten)]
     pub sea: skimmer_proto::sea::SeaArgs,
     /// what the pursuit steers: `course` (the course over ground: holds the lane in a current)
@@ -186,12 +191,17 @@ pub fn run(cli: Cli) -> Result<()> {
                 a.link_min_wall_s.is_finite() && a.link_min_wall_s >= 0.0,
                 "--link-min-wall-s: must be a finite number ≥ 0"
             );
+            anyhow::ensure!(
+                a.clock_start_s.is_finite() && a.clock_start_s >= 0.0,
+                "--clock-start-s: must be a finite number ≥ 0"
+            );
             let mut robot = cfg.robot;
             robot.guidance.law = a.guidance;
             let cfg = crate::worker::WorkerConfig {
                 link_min_wall_s: a.link_min_wall_s,
                 state_every: a.state_every.unwrap_or(cfg.state_every),
                 rt_priority: a.rt_priority,
+                clock_start_s: a.clock_start_s,
                 environment: a.sea.environment().map_err(anyhow::Error::msg)?,
                 current_grid: a
                     .sea

@@ -20,7 +20,7 @@ pub const MAX_STEPS_PER_WAKE: u64 = 64;
 /// Longest WaitSet wait: bounds how late a signal, a shutdown or a link timeout is noticed.
 const MAX_WAIT: Duration = Duration::from_millis(50);
 /// Spacing of the start poses when one `--start` is given for several robots [m].
-pub const START_SPACING_M: f64 = 3.0;
+pub const START_SPACING_M: f64 = 5.0;
 
 /// Everything `sim-worker run` needs, checked.
 #[derive(Debug, Clone)]
@@ -50,6 +50,9 @@ pub struct WorkerConfig {
     pub state_every: u32,
     /// SCHED_FIFO priority of the control thread at time scales in (0, 1]; 0: normal scheduling
     pub rt_priority: u8,
+    /// the sim time the robots' clocks start at [s] (a restarted worker goes on from the
+    /// fleet's time)
+    pub clock_start_s: f64,
 }
 
 /// Default of [`WorkerConfig::rt_priority`]: low among real-time priorities (kernel threads and
@@ -122,6 +125,7 @@ impl WorkerConfig {
                 1
             },
             rt_priority: RT_PRIORITY,
+            clock_start_s: 0.0,
         })
     }
 }
@@ -246,6 +250,7 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
         .enumerate()
         .map(|(i, s)| {
             let mut a = SkimmerAgent::new(i as u32, cfg.agent, cfg.robot, *s);
+            a.set_clock_start(cfg.clock_start_s);
             a.set_environment(cfg.environment, gust_stream(&cfg.worker_id, i));
             a.set_current_grid(cfg.current_grid.clone());
             a
@@ -278,11 +283,17 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
     // when the last heartbeat came: wall clock, and the worker's step count then
     let mut last_heartbeat: Option<(Instant, u64)> = None;
     let mut heartbeat_seq: u64 = 0;
+    // time scale 0: the sim time the mothership lets the robots step to (it keeps every worker
+    // near the slowest); none until it says
+    let mut sim_limit_s = f64::INFINITY;
     let due = |k: u64| period.map(|p| t0 + p.mul_f64(k as f64));
+    // whether step `k + 1` would take the robots past the limit (time scale 0)
+    let held = |k: u64, limit: f64| cfg.clock_start_s + (k + 1) as f64 * dt > limit;
 
     'main: loop {
         let now = Instant::now();
-        let at_window = period.is_none() && batch_seq >= acked + FLOW_WINDOW_BATCHES;
+        let at_window = period.is_none()
+            && (batch_seq >= acked + FLOW_WINDOW_BATCHES || held(steps, sim_limit_s));
         let timeout = match due(steps) {
             Some(d) => d.saturating_duration_since(now).min(MAX_WAIT),
             None if at_window => MAX_WAIT,
@@ -312,6 +323,9 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
                 notify(&ports)?;
             } else {
                 acked = acked.max(h.acked_state_seq);
+            }
+            if h.sim_time_limit_s > 0.0 {
+                sim_limit_s = h.sim_time_limit_s;
             }
             heartbeat_seq = h.seq;
         }
@@ -403,7 +417,9 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
                         misses += 1;
                     }
                 }
-                None if batch_seq >= acked + FLOW_WINDOW_BATCHES => break,
+                None if batch_seq >= acked + FLOW_WINDOW_BATCHES || held(steps, sim_limit_s) => {
+                    break;
+                }
                 None => {}
             }
             steps += 1;

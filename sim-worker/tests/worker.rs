@@ -95,6 +95,7 @@ impl Mothership {
             seq: self.hb_seq,
             send_unix_ns: shm::unix_ns(),
             acked_state_seq: self.newest_seq,
+            sim_time_limit_s: 0.0,
         };
         self.ports().heartbeats.send_copy(hb).unwrap();
         self.ports().to_worker.notify().unwrap();

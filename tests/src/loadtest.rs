@@ -254,6 +254,16 @@ pub struct Report {
     /// collected / initial over the missions: the achieved coverage by mass
     #[serde(default)]
     pub covered_fraction: f64,
+    /// the closest two robots' hulls came, from the mothership's start to the end [m]
+    /// (measured from the state streams; `null`: none came within 13.7 m)
+    #[serde(default)]
+    pub min_separation_m: Option<f64>,
+    /// episodes of two hulls closer than the mothership's safety distance (contacts included)
+    #[serde(default)]
+    pub near_misses: u64,
+    /// episodes of two hulls touching
+    #[serde(default)]
+    pub contacts: u64,
     /// the mothership process
     pub server: ProcUse,
     /// the worker processes
@@ -485,6 +495,13 @@ impl Report {
             self.trash_initial_kg,
             self.covered_fraction * 100.0
         );
+        s += &format!(
+            "  separation        closest hulls {}, {} near misses, {} contacts\n",
+            self.min_separation_m
+                .map_or("> 13.7 m".to_string(), |m| format!("{m:.2} m")),
+            self.near_misses,
+            self.contacts
+        );
         s += &format!("  server            {}\n", p(&self.server));
         s += &format!("  workers           {}\n", p(&self.workers));
         s += &format!("  harness           {}\n", p(&self.harness));
@@ -569,6 +586,10 @@ pub(crate) struct Counters {
     pub(crate) batches: f64,
     pub(crate) lost: f64,
     pub(crate) stalled: f64,
+    /// NaN while no two hulls came within the measured range
+    pub(crate) min_separation_m: f64,
+    pub(crate) near_misses: f64,
+    pub(crate) contacts: f64,
 }
 
 pub(crate) async fn counters(m: &Mothership) -> Result<Counters> {
@@ -584,13 +605,18 @@ pub(crate) async fn counters(m: &Mothership) -> Result<Counters> {
         let Some((name, v)) = line.rsplit_once(' ') else {
             continue;
         };
-        let v: f64 = v.parse().unwrap_or(0.0);
+        let (v, raw): (f64, &str) = (v.parse().unwrap_or(0.0), v);
         match name {
             "skimmer_control_steps_total" => c.steps = v,
             "skimmer_control_deadline_misses_total" => c.misses = v,
             "skimmer_states_received_total" => c.batches = v,
             "skimmer_robots{health=\"lost\"}" => c.lost = v,
             "skimmer_ws_clients_stalled_total" => c.stalled = v,
+            "skimmer_fleet_min_separation_m" => {
+                c.min_separation_m = raw.parse().unwrap_or(f64::NAN)
+            }
+            "skimmer_fleet_near_misses_total" => c.near_misses = v,
+            "skimmer_fleet_contacts_total" => c.contacts = v,
             _ => {}
         }
     }
@@ -1015,6 +1041,9 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
         } else {
             1.0
         },
+        min_separation_m: (!c1.min_separation_m.is_nan()).then_some(c1.min_separation_m),
+        near_misses: c1.near_misses as u64,
+        contacts: c1.contacts as u64,
         server,
         workers,
         harness,

@@ -82,7 +82,7 @@ async fn the_same_mission_gives_the_same_figures_headless_at_time_scale_20_and_t
         eprintln!(
             "{label}: covered {covered:.4} by mass, {:.4} by area; collected {collected:.3} of \
              {initial:.3} kg; overlap planned {:.3} achieved {:.3}; distance {:.0} m, {:.0} s sim, \
-             {:.0} kJ; {} runs",
+             {:.0} kJ; {} runs; separation {}",
             f(r, "covered_area_fraction"),
             f(r, "planned_overlap_fraction"),
             f(r, "achieved_overlap_fraction"),
@@ -90,6 +90,7 @@ async fn the_same_mission_gives_the_same_figures_headless_at_time_scale_20_and_t
             f(&r["total"], "sim_time_s"),
             f(&r["total"], "energy_j") / 1e3,
             m["run_count"],
+            r["separation"],
         );
         assert!(covered >= 0.995, "{label}: covered {covered}: {r}");
         assert!(

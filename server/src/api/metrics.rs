@@ -8,7 +8,9 @@
 //! `skimmer_ws_clients`, `skimmer_ws_frames_sent_total`, `skimmer_ws_clients_stalled_total`,
 //! `skimmer_ws_events_skipped_total`, `skimmer_ws_clients_refused_total`,
 //! `skimmer_http_connections`, `skimmer_http_connections_refused_total`,
-//! `skimmer_http_connections_timed_out_total`, `skimmer_http_body_timeouts_total`.
+//! `skimmer_http_connections_timed_out_total`, `skimmer_http_body_timeouts_total`,
+//! `skimmer_fleet_min_separation_m`, `skimmer_fleet_near_misses_total`,
+//! `skimmer_fleet_contacts_total`, `skimmer_fleet_safety_distance_m`.
 
 use std::fmt::Write;
 use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
@@ -188,6 +190,7 @@ pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
         single(&mut s, name, help, "counter", v);
     }
     store_series(&mut s, &state.store_health);
+    separation_series(&mut s, &snap);
     ([(CONTENT_TYPE, "text/plain; version=0.0.4")], s)
 }
 
@@ -205,6 +208,31 @@ fn store_series(s: &mut String, store: &crate::store::StoreHealth) {
     ];
     for (name, help, kind, v) in &series {
         single(s, name, help, kind, &v.to_string());
+    }
+}
+
+/// How close the robots' hulls have come (`world::traffic`).
+fn separation_series(s: &mut String, snap: &crate::fleet::FleetSnapshot) {
+    let f = &snap.separation;
+    // no two hulls within the measured range yet: NaN, as Prometheus has no "none"
+    let min = f
+        .min_separation_m
+        .map_or("NaN".to_string(), |m| m.to_string());
+    #[rustfmt::skip]
+    let series: [(&str, &str, &str, String); 4] = [
+        ("skimmer_fleet_min_separation_m",
+            "Closest two robots' hulls have come since start [m]; NaN: none within 13.7 m.",
+            "gauge", min),
+        ("skimmer_fleet_near_misses_total",
+            "Episodes of two hulls closer than the safety distance (contacts included).",
+            "counter", f.near_misses.to_string()),
+        ("skimmer_fleet_contacts_total", "Episodes of two hulls touching.", "counter",
+            f.contacts.to_string()),
+        ("skimmer_fleet_safety_distance_m", "The safety distance between hulls [m].", "gauge",
+            snap.safety_distance_m.to_string()),
+    ];
+    for (name, help, kind, v) in &series {
+        single(s, name, help, kind, v);
     }
 }
 

@@ -10,8 +10,10 @@ use super::shm::WorkerSpec;
 use super::{CurrentEstimate, FleetBackend, FleetEvent, FleetSnapshot, Health, RobotTelemetry};
 use crate::ids::RunId;
 use crate::world::World;
+use crate::world::traffic::SeparationFigures;
 use skimmer_proto::RobotSpec;
 use skimmer_proto::shm::{BatchHeader, EventKind, RobotEvent, RobotMode, RobotState, UnknownMode};
+use skimmer_proto::traffic::HullPose;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -22,6 +24,34 @@ pub(super) struct Slot {
     pub worker: usize,
     /// its index in that worker's batches
     pub index: u32,
+}
+
+/// The clock on which the robots' states are compared (`world::traffic`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FleetClock {
+    /// the robots' sim time: headless, where the workers step in step with the slowest
+    SimTime,
+    /// at a time scale: the wall clock at publish, from `epoch_unix_ns`, times `scale` — the
+    /// workers' sim clocks started at different moments, their publish stamps did not
+    Wall {
+        /// the time scale
+        scale: f64,
+        /// wall time of the clock's zero [ns since the Unix epoch]
+        epoch_unix_ns: u64,
+    },
+}
+
+impl FleetClock {
+    /// The clock's reading for a state stamped `sim_time_s`, published at `publish_unix_ns`.
+    pub fn at(&self, sim_time_s: f64, publish_unix_ns: u64) -> f64 {
+        match *self {
+            Self::SimTime => sim_time_s,
+            Self::Wall {
+                scale,
+                epoch_unix_ns,
+            } => publish_unix_ns.saturating_sub(epoch_unix_ns) as f64 * 1e-9 * scale,
+        }
+    }
 }
 
 /// What became of one state batch.
@@ -52,6 +82,10 @@ pub(super) struct Telemetry {
     pub missed_wakes: u64,
     /// changed since the last publish
     pub dirty: bool,
+    /// the fleet's clock the separation monitor compares the robots on
+    pub clock: FleetClock,
+    /// the separation monitor's fleet figures and safety distance [m], as last evaluated
+    pub separation: (SeparationFigures, f64),
     last_publish: Instant,
     /// the snapshot published before the last, reused when no reader holds it
     spare: Option<Arc<FleetSnapshot>>,
@@ -84,6 +118,8 @@ impl Telemetry {
             bad_batches: 0,
             missed_wakes: 0,
             dirty: true,
+            clock: FleetClock::SimTime,
+            separation: (SeparationFigures::default(), 0.0),
             last_publish: now - publish_period,
             spare: None,
         }
@@ -149,6 +185,14 @@ impl Telemetry {
                 if let Some(full) = world.observe(slot, s, m, now_ms) {
                     events.push(full.into());
                 }
+                let mission = world.mission_of(slot);
+                let pose = HullPose {
+                    x: s.x,
+                    y: s.y,
+                    theta: s.theta,
+                };
+                let t = self.clock.at(s.sim_time_s, batch.publish_unix_ns);
+                world.separation.observe(slot, t, pose, mission);
                 update(r, s, m, batch.publish_unix_ns, now_ns, world.hopper(slot));
             }
         }
@@ -315,6 +359,7 @@ fn next_snapshot(
         snap.states_received = t.states_received;
         snap.bad_batches = t.bad_batches;
         snap.missed_wakes = t.missed_wakes;
+        (snap.separation, snap.safety_distance_m) = t.separation;
         snap.deadline_misses = workers.iter().map(|w| w.deadline_misses).sum();
         snap.steps = workers.iter().map(|w| w.steps).sum();
         arc
@@ -326,6 +371,8 @@ fn next_snapshot(
             steps: workers.iter().map(|w| w.steps).sum(),
             bad_batches: t.bad_batches,
             missed_wakes: t.missed_wakes,
+            separation: t.separation.0,
+            safety_distance_m: t.separation.1,
         })
     }
 }

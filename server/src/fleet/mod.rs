@@ -160,6 +160,10 @@ pub struct FleetSnapshot {
     /// ticks at which a worker's samples were found without its wake-up (the fleet thread then
     /// reads every worker at each tick as well)
     pub missed_wakes: u64,
+    /// how close the robots' hulls have come since start (`world::traffic`)
+    pub separation: crate::world::traffic::SeparationFigures,
+    /// the safety distance between hulls [m]
+    pub safety_distance_m: f64,
 }
 
 /// Something that happened to a robot.

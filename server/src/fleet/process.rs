@@ -31,6 +31,8 @@ pub(super) struct Worker {
     pub command_seq: u64,
     /// when the last heartbeat went out
     pub last_heartbeat: Instant,
+    /// the sim-time limit of the last heartbeat (time scale 0; 0: none)
+    pub sim_time_limit_s: f64,
     /// deadline misses, from its last batch
     pub deadline_misses: u64,
     /// control steps, from its last batch
@@ -64,6 +66,7 @@ impl Worker {
             heartbeat_seq: 0,
             command_seq: 0,
             last_heartbeat: now.checked_sub(heartbeat_period).unwrap_or(now),
+            sim_time_limit_s: 0.0,
             deadline_misses: 0,
             steps: 0,
             bad_mode_logged: false,
@@ -87,6 +90,7 @@ impl Worker {
         &mut self,
         config: &ShmFleetConfig,
         starts: &[[f64; 3]],
+        clock_s: f64,
         node: &Node<ipc::Service>,
         sea: &Environment,
     ) {
@@ -97,7 +101,7 @@ impl Worker {
             kill_adopted(&config.instance, pid);
             let _ = node.try_cleanup_dead_nodes();
         }
-        match spawn(config, &self.spec, starts, sea) {
+        match spawn(config, &self.spec, starts, clock_s, sea) {
             Ok(c) => {
                 self.child = Some(c);
                 self.sea = Some(*sea);
@@ -107,14 +111,17 @@ impl Worker {
         self.live.on_restart(Instant::now());
         self.last_seq = 0;
         self.acked_seq = 0;
+        self.sim_time_limit_s = 0.0;
     }
 }
 
-/// Starts `sim-worker run` for `spec`, its robots at `starts`, in sea state `sea`.
+/// Starts `sim-worker run` for `spec`, its robots at `starts` with their clocks at `clock_s`
+/// [s of sim time], in sea state `sea`.
 pub(super) fn spawn(
     config: &ShmFleetConfig,
     spec: &WorkerSpec,
     starts: &[[f64; 3]],
+    clock_s: f64,
     sea: &Environment,
 ) -> std::io::Result<Child> {
     let mut cmd = std::process::Command::new(&config.worker_bin);
@@ -125,18 +132,19 @@ pub(super) fn spawn(
         .arg(config.time_scale.to_string());
     if spec.robots.len() == 1 {
         cmd.arg("--robot-id").arg(&spec.worker_id);
-        let s = starts[0];
-        cmd.arg("--start")
-            .arg(format!("{},{},{}", s[0], s[1], s[2]));
     } else {
         cmd.arg("--worker-id")
             .arg(&spec.worker_id)
             .arg("--robots")
             .arg(spec.robots.len().to_string());
-        if let Some(s) = starts.first() {
-            cmd.arg("--start")
-                .arg(format!("{},{},{}", s[0], s[1], s[2]));
-        }
+    }
+    // one for each robot (a restart puts each where it was), or one the worker spaces from
+    for s in starts {
+        cmd.arg("--start")
+            .arg(format!("{},{},{}", s[0], s[1], s[2]));
+    }
+    if clock_s > 0.0 {
+        cmd.arg("--clock-start-s").arg(clock_s.to_string());
     }
     cmd.args(sea_args(sea))
         .args(&config.worker_args)

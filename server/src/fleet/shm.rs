@@ -17,7 +17,7 @@
 //! This file is the setup and the event loop; the loop calls `ingest` (batches and events in),
 //! [`supervisor`] (the verdict on each worker) and `process` (spawn, restart, kill, shutdown).
 
-use super::ingest::{Telemetry, fleet_events};
+use super::ingest::{FleetClock, Telemetry, fleet_events};
 use super::process::{self, Worker};
 use super::supervisor::{self, Verdict};
 use super::{FleetBackend, FleetCommand, FleetEvent};
@@ -56,6 +56,24 @@ pub const SNAPSHOT_PERIOD: Duration = Duration::from_millis(5);
 pub const MISSED_WAKE_AFTER: Duration = Duration::from_millis(250);
 /// At time scale 0, acknowledge a worker's batches once it is this many ahead of the last ack.
 pub const ACK_EVERY: u64 = 16;
+/// At time scale 0, how far past the slowest robot's sim time the workers may step [s]: they
+/// stay about together, so that the separation monitor can compare their robots at one instant
+/// (its rings hold 1.28 s of states) and a fast worker does not run minutes ahead.
+pub const LOCKSTEP_WINDOW_S: f64 = 0.5;
+
+/// Spacing of the robots' start poses [m]: abreast, 3 m between hulls (2 m beams), more than the
+/// safety distance.
+pub const START_SPACING_M: f64 = 5.0;
+
+/// Where robot `i` of the fleet starts: [`START_SPACING_M`] × `i` east of `origin`, heading
+/// north.
+pub fn start_pose(origin: [f64; 2], i: usize) -> [f64; 3] {
+    [
+        origin[0] + START_SPACING_M * i as f64,
+        origin[1],
+        std::f64::consts::FRAC_PI_2,
+    ]
+}
 
 /// One worker process and the robots it hosts.
 #[derive(Debug, Clone)]
@@ -64,7 +82,8 @@ pub struct WorkerSpec {
     pub worker_id: String,
     /// robots, in batch-index order
     pub robots: Vec<RobotSpec>,
-    /// start pose of each robot (x [m], y [m], θ [rad])
+    /// start pose of each robot (x [m], y [m], θ [rad]); one for several robots spaces them
+    /// as the worker does (`sim-worker run --start`)
     pub starts: Vec<[f64; 3]>,
 }
 
@@ -84,7 +103,8 @@ pub struct ShmFleetConfig {
 }
 
 impl ShmFleetConfig {
-    /// One worker per robot, robots lined up 4 m apart east of `origin`, heading north.
+    /// One worker per robot, robots lined up [`START_SPACING_M`] apart east of `origin`,
+    /// heading north.
     pub fn one_robot_per_worker(
         instance: &str,
         worker_bin: PathBuf,
@@ -101,11 +121,7 @@ impl ShmFleetConfig {
                 .map(|(i, r)| WorkerSpec {
                     worker_id: r.id.clone(),
                     robots: vec![r.clone()],
-                    starts: vec![[
-                        origin[0] + 4.0 * i as f64,
-                        origin[1],
-                        std::f64::consts::FRAC_PI_2,
-                    ]],
+                    starts: vec![start_pose(origin, i)],
                 })
                 .collect(),
             time_scale,
@@ -237,7 +253,7 @@ fn open_workers(
             None
         } else {
             Some(
-                process::spawn(config, spec, &spec.starts, sea).map_err(|e| {
+                process::spawn(config, spec, &spec.starts, 0.0, sea).map_err(|e| {
                     shm::ShmError(format!("cannot start worker {}: {e}", spec.worker_id))
                 })?,
             )
@@ -272,6 +288,8 @@ struct Fleet<'a> {
     view: Telemetry,
     heartbeat_period: Duration,
     last_iteration: Instant,
+    /// the latest instant every robot has reached on the fleet's clock (`world::traffic`)
+    common_s: Option<f64>,
 }
 
 fn emit(backend: &FleetBackend, ev: FleetEvent) {
@@ -311,8 +329,15 @@ fn run(
         guards.iter().map(WaitSetAttachmentId::from_guard).collect();
     let _ = ready.send(Ok(()));
 
+    let mut view = Telemetry::new(&config.workers, Instant::now(), SNAPSHOT_PERIOD);
+    if config.time_scale > 0.0 {
+        view.clock = FleetClock::Wall {
+            scale: config.time_scale,
+            epoch_unix_ns: shm::unix_ns(),
+        };
+    }
     let mut fleet = Fleet {
-        view: Telemetry::new(&config.workers, Instant::now(), SNAPSHOT_PERIOD),
+        view,
         config: &config,
         cfg: &cfg,
         node: &node,
@@ -320,6 +345,7 @@ fn run(
         workers,
         heartbeat_period,
         last_iteration: Instant::now(),
+        common_s: None,
     };
     let mut woken: Vec<usize> = Vec::with_capacity(ports.len());
     while !stop.load(Ordering::Relaxed) {
@@ -396,13 +422,28 @@ impl Fleet<'_> {
                 }
             }
         }
-        // 2. commands from the mothership
+        // 2. how close the robots came, at the instants they have all reached; headless, the
+        //    workers that got ahead wait for that instant to move on
+        if !woken.is_empty() || housekeeping {
+            let mut world = self.backend.world.lock().unwrap_or_else(|e| e.into_inner());
+            world.separation.evaluate();
+            self.common_s = world.separation.common_time_s();
+            let figures = (world.separation.fleet(), world.separation.safety_m());
+            if figures != self.view.separation {
+                self.view.separation = figures;
+                self.view.dirty = true;
+            }
+        }
+        if self.config.time_scale == 0.0 {
+            self.release_lockstep(ports);
+        }
+        // 3. commands from the mothership
         self.forward_commands(ports);
-        // 3. heartbeats and liveness
+        // 4. heartbeats and liveness
         if housekeeping || woken.is_empty() {
             self.supervise(ports, now);
         }
-        // 4. the snapshot
+        // 5. the snapshot
         self.view
             .publish_if_due(&self.backend, &self.workers, now, SNAPSHOT_PERIOD);
     }
@@ -460,9 +501,20 @@ impl Fleet<'_> {
             emit(&self.backend, fe);
         }
         if self.config.time_scale == 0.0 && w.last_seq >= w.acked_seq + ACK_EVERY {
-            send_heartbeat(w, p);
+            send_heartbeat(w, p, self.common_s);
         }
         found
+    }
+
+    /// Time scale 0: a heartbeat to each worker whose sim-time limit the slowest robot has
+    /// come within half a window of, moving it on.
+    fn release_lockstep(&mut self, ports: &[ServerPorts]) {
+        let Some(common) = self.common_s else { return };
+        for (w, p) in self.workers.iter_mut().zip(ports) {
+            if w.sim_time_limit_s < common + 0.5 * LOCKSTEP_WINDOW_S {
+                send_heartbeat(w, p, self.common_s);
+            }
+        }
     }
 
     /// Hands the mothership's commands to their robots' workers.
@@ -488,7 +540,7 @@ impl Fleet<'_> {
         let sea = *self.backend.sea.borrow();
         for (wi, (w, p)) in self.workers.iter_mut().zip(ports).enumerate() {
             if now.duration_since(w.last_heartbeat) >= self.heartbeat_period {
-                send_heartbeat(w, p);
+                send_heartbeat(w, p, self.common_s);
             }
             let exited = w.exit_status();
             let verdict = supervisor::verdict(&w.live, exited, now);
@@ -539,31 +591,44 @@ impl Fleet<'_> {
             let count = w.spec.robots.len();
             let news = news.then_some(detected_after_ms);
             let starts = self.view.mark_lost(wi, count, news, &mut lost_events);
-            restarts.push((wi, starts));
+            let base = self.view.first_slot[wi];
+            let robots = &self.view.robots[base..base + count];
+            // the restarted robots' clocks go on from where theirs were
+            let clock_s = robots.iter().map(|r| r.sim_time_s).fold(0.0, f64::max);
+            let mut world = self.backend.world.lock().unwrap_or_else(|e| e.into_inner());
+            for slot in base..base + count {
+                world.separation.forget(slot);
+            }
+            restarts.push((wi, starts, clock_s));
         }
         self.view.publish(&self.backend, &self.workers, now);
         for ev in lost_events {
             emit(&self.backend, ev);
         }
         let sea = *self.backend.sea.borrow();
-        for (wi, starts) in restarts {
-            self.workers[wi].restart(self.config, &starts, self.node, &sea);
+        for (wi, starts, clock_s) in restarts {
+            self.workers[wi].restart(self.config, &starts, clock_s, self.node, &sea);
             self.view.dirty = true;
         }
     }
 }
 
-fn send_heartbeat(w: &mut Worker, p: &ServerPorts) {
+/// A heartbeat to `w`, acknowledging its batches; with the fleet's `common_s`, its robots may
+/// step to [`LOCKSTEP_WINDOW_S`] past it (only time scale 0 workers heed that).
+fn send_heartbeat(w: &mut Worker, p: &ServerPorts, common_s: Option<f64>) {
     w.heartbeat_seq += 1;
+    let limit = common_s.map_or(0.0, |c| c + LOCKSTEP_WINDOW_S);
     let hb = shm::Heartbeat {
         seq: w.heartbeat_seq,
         send_unix_ns: shm::unix_ns(),
         acked_state_seq: w.last_seq,
+        sim_time_limit_s: limit,
     };
     if p.heartbeats.send_copy(hb).is_ok() {
         let _ = p.to_worker.notify();
         w.acked_seq = w.last_seq;
         w.last_heartbeat = Instant::now();
+        w.sim_time_limit_s = limit;
     }
 }
 

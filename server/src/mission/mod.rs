@@ -361,8 +361,12 @@ impl Missions {
         let w = lock(&self.world);
         let (m, f) = (w.mission(id)?, w.figures(id)?);
         let tallies = w.tallies(id);
+        let separation = crate::world::report::SeparationReport {
+            safety_distance_m: w.separation.safety_m(),
+            figures: w.separation.mission(id),
+        };
         Some(MissionReport::build(
-            id, request, planned_kg, m, &f, &tallies,
+            id, request, planned_kg, m, &f, &tallies, separation,
         ))
     }
 

@@ -28,6 +28,7 @@
 
 pub mod field;
 pub mod report;
+pub mod traffic;
 
 use std::collections::{BTreeMap, HashMap};
 
@@ -429,6 +430,8 @@ pub struct World {
     /// the runs not yet over: a robot seen flying one is followed on it, whoever sent it (also a
     /// run dispatched just before a mothership crash, its dispatch never stored)
     runs: HashMap<RunId, RunPath>,
+    /// how close the robots' hulls come (fed by the fleet's ingest with the fleet's clock)
+    pub separation: traffic::Separation,
 }
 
 impl World {
@@ -459,11 +462,26 @@ impl World {
             tracks: Vec::new(),
             track_period_s,
             runs: HashMap::new(),
+            separation: traffic::Separation::new(
+                robots.len(),
+                skimmer_proto::traffic::DEFAULT_SAFETY_DISTANCE_M,
+            ),
         }
+    }
+
+    /// The mission whose run robot `slot` flies (its world follows it on that run).
+    pub fn mission_of(&self, slot: usize) -> Option<MissionId> {
+        self.robots
+            .get(slot)?
+            .task
+            .as_ref()
+            .filter(|t| t.started)
+            .map(|t| t.mission)
     }
 
     /// Puts mission `id`'s trash in the world (again: a no-op).
     pub fn add_mission(&mut self, id: MissionId, field: TrashField) {
+        self.separation.add_mission(id);
         self.missions.entry(id).or_insert_with(|| MissionWorld {
             remaining_kg: field.initial_kg,
             field,

@@ -5,6 +5,7 @@ use serde::Serialize;
 use serde_json::{Value, json};
 use skimmer_proto::{PlanRequest, TrashMap};
 
+use super::traffic::SeparationFigures;
 use super::{Figures, MissionWorld, Tally};
 use crate::ids::MissionId;
 use crate::plan::geojson::Enu;
@@ -59,11 +60,23 @@ pub struct MissionReport {
     pub robots: Vec<RobotReport>,
     /// summed over the robots (`sim_time_s`: the longest robot's, the mission's duration as flown)
     pub total: Tally,
+    /// how close its robots' hulls came to any robot's, measured from the state streams
+    pub separation: SeparationReport,
+}
+
+/// How close a mission's robots came to other robots (`world::traffic`).
+#[derive(Debug, Clone, Copy, Serialize, utoipa::ToSchema)]
+pub struct SeparationReport {
+    /// the distance between hulls below which an approach is a near miss [m]
+    pub safety_distance_m: f64,
+    /// the figures: pairs of which one robot or both flew this mission's runs
+    #[serde(flatten)]
+    pub figures: SeparationFigures,
 }
 
 impl MissionReport {
     /// The report of mission `id` (asked with `request`, planned at `planned_kg`) from its
-    /// world `m`, figures `f` and robots' `tallies`.
+    /// world `m`, figures `f`, robots' `tallies` and `separation`.
     pub fn build(
         id: MissionId,
         request: &PlanRequest,
@@ -71,6 +84,7 @@ impl MissionReport {
         m: &MissionWorld,
         f: &Figures,
         tallies: &std::collections::BTreeMap<String, Tally>,
+        separation: SeparationReport,
     ) -> MissionReport {
         let remaining_kg = m.field.remaining_kg();
         let robots: Vec<RobotReport> = tallies
@@ -111,6 +125,7 @@ impl MissionReport {
             unswept_cells: m.field.mass_kg.iter().filter(|&&v| v > 0.0).count(),
             robots,
             total,
+            separation,
         }
     }
 }

@@ -359,6 +359,7 @@ async fn run(
             steps: states,
             bad_batches: 0,
             missed_wakes: 0,
+            ..FleetSnapshot::default()
         }));
     }
 }
