@@ -324,9 +324,12 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
             } else {
                 acked = acked.max(h.acked_state_seq);
             }
-            if h.sim_time_limit_s > 0.0 {
-                sim_limit_s = h.sim_time_limit_s;
-            }
+            // 0: no limit (a mothership that does not yet know the fleet's time)
+            sim_limit_s = if h.sim_time_limit_s > 0.0 {
+                h.sim_time_limit_s
+            } else {
+                f64::INFINITY
+            };
             heartbeat_seq = h.seq;
         }
         // at a time scale: the worker's own simulated time since the heartbeat (its steps), so

@@ -20,6 +20,8 @@ struct Mothership {
     ports: Option<ServerPorts>,
     _node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
     heartbeats: bool,
+    /// the heartbeats' `sim_time_limit_s` (0: none)
+    sim_limit_s: f64,
     hb_seq: u64,
     cmd_seq: u64,
     newest_seq: u64,
@@ -67,6 +69,7 @@ impl Mothership {
             ports: Some(ports),
             _node: node,
             heartbeats: true,
+            sim_limit_s: 0.0,
             hb_seq: 0,
             cmd_seq: 0,
             newest_seq: 0,
@@ -95,7 +98,7 @@ impl Mothership {
             seq: self.hb_seq,
             send_unix_ns: shm::unix_ns(),
             acked_state_seq: self.newest_seq,
-            sim_time_limit_s: 0.0,
+            sim_time_limit_s: self.sim_limit_s,
         };
         self.ports().heartbeats.send_copy(hb).unwrap();
         self.ports().to_worker.notify().unwrap();
@@ -268,6 +271,43 @@ fn zigzag_run_at_time_scale_0_then_shutdown() {
         m.newest_seq,
         s.distance_m,
         s.energy_j
+    );
+    m.shutdown();
+}
+
+/// Headless, the mothership's lockstep: the robots never step past the heartbeats' sim-time
+/// limit, and a restarted worker's clock starts where it is told.
+#[test]
+fn headless_robots_stop_at_the_sim_time_limit_and_the_clock_starts_where_told() {
+    let mut m = Mothership::start(&[
+        "--robot-id",
+        "r1",
+        "--time-scale",
+        "0",
+        "--clock-start-s",
+        "100",
+    ]);
+    m.sim_limit_s = 103.0;
+    m.command(|c| zigzag(c, 0, 12));
+    let t0 = Instant::now();
+    // well past the time the worker needs for 3 s of sim time (the zigzag's 130 s take 0.5 s)
+    m.pump_until("a second of wall time", LIMIT, |_| {
+        t0.elapsed() > Duration::from_secs(1)
+    });
+    let t = m.last[0].sim_time_s;
+    assert!(
+        (102.9..=103.0).contains(&t),
+        "held at {t} s, the limit 103 s"
+    );
+    assert!(!m.finished(0));
+    // the limit lifted: it goes on, its clock from 100 s
+    m.sim_limit_s = 0.0;
+    m.pump_until("RunFinished", LIMIT, |m| m.finished(0));
+    let fin = m.events_of(EventKind::RunFinished)[0];
+    assert!(
+        (229.0..231.0).contains(&fin.sim_time_s),
+        "129.6 s after 100 s: {}",
+        fin.sim_time_s
     );
     m.shutdown();
 }

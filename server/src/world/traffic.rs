@@ -77,6 +77,10 @@ impl Ring {
         }
     }
 
+    fn at_newest(&self) -> Option<HullPose> {
+        (self.len > 0).then(|| self.pose[self.head])
+    }
+
     fn newest_t(&self) -> Option<f64> {
         (self.len > 0).then(|| self.t[self.head])
     }
@@ -311,6 +315,16 @@ impl Separation {
                     *seen = 0;
                 }
             }
+        }
+        if near || contact {
+            let (pa, pb) = (
+                self.rings[a as usize].at_newest(),
+                self.rings[b as usize].at_newest(),
+            );
+            tracing::debug!(
+                robots = ?(a, b), d_m = d, contact, a = ?pa, b = ?pb,
+                "hulls closer than the safety distance"
+            );
         }
         let figs = std::iter::once(&mut self.fleet).chain(
             self.missions
