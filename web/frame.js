@@ -19,7 +19,7 @@ const COLS = new Map([
   [30, ['worker_id', 0, null]], [31, ['robot_id', 0, null]],
 ]);
 
-export const MODES = ['idle', 'transiting', 'sweeping', 'returning', 'unloading', 'paused', 'link_lost'];
+export const MODES = ['idle', 'transiting', 'sweeping', 'returning', 'unloading', 'paused', 'link_lost', 'waiting'];
 export const HEALTHS = ['starting', 'up', 'lost'];
 
 // The fields the dashboard asks for (JSON names; the rest it reads from GET /robots).

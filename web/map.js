@@ -351,6 +351,7 @@ export class MapView {
     const wy = (y) => H / 2 - (y - this.cy) * s;
 
     drawFleet(this, ctx, scene, wx, wy);
+    drawNearMisses(ctx, scene.nearMisses || [], now, wx, wy);
 
     // draft polygon
     if (this.draft && this.draft.length) {
@@ -468,4 +469,23 @@ export class MapView {
     ctx.fillText(m >= 1000 ? `${m / 1000} km` : `${m} m`, x + px + 6, y + 5);
     ctx.fillText('N ↑', x, y - 4);
   }
+}
+
+// How long a near miss stays marked on the map [ms].
+export const NEAR_MISS_SHOW_MS = 15000;
+
+// The near misses (amber) and contacts (red) of the last NEAR_MISS_SHOW_MS: a ring where they
+// happened, fading out.
+function drawNearMisses(ctx, marks, now, wx, wy) {
+  ctx.lineWidth = 2;
+  for (const m of marks) {
+    const age = now - m.at;
+    if (age > NEAR_MISS_SHOW_MS) continue;
+    ctx.globalAlpha = 1 - age / NEAR_MISS_SHOW_MS;
+    ctx.strokeStyle = m.contact ? '#ff3030' : '#ffb000';
+    ctx.beginPath();
+    ctx.arc(wx(m.x), wy(m.y), 12, 0, 2 * Math.PI);
+    ctx.stroke();
+  }
+  ctx.globalAlpha = 1;
 }

@@ -36,6 +36,7 @@ export function buildScene(view) {
     robots, selected: state.selectedRobot, showTrails: $('show-trails').checked, showLookahead: $('show-lookahead').checked,
     // regionSets: [{regions, dx, dy}], one per mission (moved by its drift) and one for the draft
     plans: [], regionSets: [], trashGrid: null, trashDx: 0, trashDy: 0, mothership: null, maxDensity: 0,
+    nearMisses: replay ? [] : state.nearMisses, // near_miss events, marked where they happened
   };
   const selId = replay ? replay.missionId : selectedMission;
   const sel = selectedMission && state.missionDetails.get(selId);

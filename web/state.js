@@ -42,6 +42,9 @@ const s = {
   wsBytes: 0, // their bytes (a JSON frame's characters)
   wsBadFrames: 0, // binary state frames that did not decode
   fitted: false, // the view was fitted to the first robots
+  // near misses and contacts the mothership told of (near_miss events), the last NEAR_MISS_KEEP
+  // of them: { x, y, contact, d, at: performance.now() }; the map marks each for a while (map.js)
+  nearMisses: [],
   frames: { draw: new Float32Array(FRAME_WINDOW), interval: new Float32Array(FRAME_WINDOW), n: 0, last: 0 },
 };
 
@@ -395,4 +398,13 @@ export function frameStats() {
     ws_bad_frames: s.wsBadFrames,
     robots: s.robots.size,
   };
+}
+
+const NEAR_MISS_KEEP = 50;
+
+// A near_miss event: marked on the map where it happened.
+export function noteNearMiss(ev) {
+  if (!Number.isFinite(ev.x) || !Number.isFinite(ev.y)) return;
+  s.nearMisses.push({ x: ev.x, y: ev.y, contact: !!ev.contact, d: ev.distance_m, at: performance.now() });
+  if (s.nearMisses.length > NEAR_MISS_KEEP) s.nearMisses.shift();
 }

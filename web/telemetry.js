@@ -1,6 +1,6 @@
 // The telemetry WebSocket's handlers: state frames into the state, the event log, and the
 // connection status in the header and the red banner while the socket is lost.
-import { state, applyStateFrame, applyBinaryFrame, noteBadFrame, setWsStatus, takeFirstFit } from './state.js';
+import { state, applyStateFrame, applyBinaryFrame, noteBadFrame, noteNearMiss, setWsStatus, takeFirstFit } from './state.js';
 import { decodeFrame } from './frame.js';
 import { $ } from './ui.js';
 
@@ -38,6 +38,7 @@ export function initTelemetry({ onFirstRobots, onMissionEvent }) {
     const log = $('event-log');
     log.prepend(li);
     while (log.childElementCount > 200) log.lastElementChild.remove();
+    if (kind === 'near_miss') noteNearMiss(ev);
     if (EVENT_REFRESH.has(kind) || kind.startsWith('mission')) onMissionEvent();
   }
 

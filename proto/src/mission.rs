@@ -213,11 +213,23 @@ pub struct PlannerParams {
     /// unswept at both ends. Default: 2 × l_min (README, "Planning for the follower").
     #[schema(minimum = 0.0)]
     pub lane_extension_m: Option<f64>,
+    /// unloading berths the schedule queues the runs' ends for (one robot unloads per berth at
+    /// a time; 0: none, all unload at once), 0–64; default: the mothership's `--berths` (1 for
+    /// `mothership plan`)
+    #[schema(minimum = 0, maximum = 64)]
+    pub berths: Option<u32>,
+    /// time a robot takes to unload at a berth, 0–3600 [s] (the worker's `--unload-time-s`)
+    #[schema(minimum = 0.0, maximum = 3600.0)]
+    pub unload_time_s: f64,
 }
 
 impl PlannerParams {
     /// Default lane overlap [m] (see [`PlannerParams::lane_overlap_m`]).
     pub const DEFAULT_LANE_OVERLAP_M: f64 = 0.3;
+    /// Default unloading time [s]: the worker's.
+    pub const DEFAULT_UNLOAD_TIME_S: f64 = 10.0;
+    /// Berths when the request names none and the caller has no dock of its own.
+    pub const DEFAULT_BERTHS: u32 = 1;
 
     /// The lane extension in effect [m].
     pub fn lane_extension_m(&self) -> f64 {
@@ -232,6 +244,8 @@ impl Default for PlannerParams {
             l_max_m: 8.0,
             lane_overlap_m: Self::DEFAULT_LANE_OVERLAP_M,
             lane_extension_m: None,
+            berths: None,
+            unload_time_s: Self::DEFAULT_UNLOAD_TIME_S,
         }
     }
 }
@@ -322,8 +336,12 @@ pub struct PlanTotals {
     pub lane_count: usize,
     /// Σ of all runs' lengths [m]
     pub total_length_m: f64,
-    /// time until the last robot is back at the mothership [s]
+    /// time until the last robot has unloaded at the mothership, its runs back to back and
+    /// their ends queued for the berths (`params.berths`, `params.unload_time_s`) [s]
     pub makespan_s: f64,
+    /// time the robots wait for a free berth, summed over the runs [s]
+    #[serde(default)]
+    pub dock_wait_s: f64,
     /// the planned overlap of adjacent lanes' swaths [m] (`params.lane_overlap_m`; the mission
     /// report states the overlap achieved)
     #[serde(default)]

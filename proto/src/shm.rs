@@ -12,6 +12,7 @@
 //! | `skimmer/worker/W/to-server` | worker → server | event (wake-up) | notified after each state batch or event |
 //! | `skimmer/worker/W/command` | server → worker | [`Command`] | start run, pause, resume, abort, return, shutdown |
 //! | `skimmer/worker/W/heartbeat` | server → worker | [`Heartbeat`] | link liveness and flow-control acks |
+//! | `skimmer/worker/W/traffic` | server → worker | [`TrafficHeader`] + `[NeighbourState]` | the robots near each of its robots, at 20 Hz |
 //! | `skimmer/worker/W/to-worker` | server → worker | event (wake-up) | notified after each command or heartbeat |
 //!
 //! Isolation: [`config`] gives every fleet instance (and every test) its own iceoryx2 prefix and
@@ -120,6 +121,8 @@ pub enum RobotMode {
     Paused = 5,
     /// holding position: nothing heard from the mothership
     LinkLost = 6,
+    /// back from its run, holding position at a waiting point for a free unloading berth
+    Waiting = 7,
 }
 
 impl std::str::FromStr for RobotMode {
@@ -160,6 +163,7 @@ impl TryFrom<u32> for RobotMode {
             4 => Self::Unloading,
             5 => Self::Paused,
             6 => Self::LinkLost,
+            7 => Self::Waiting,
             _ => return Err(UnknownMode(v)),
         })
     }
@@ -167,7 +171,7 @@ impl TryFrom<u32> for RobotMode {
 
 impl RobotMode {
     /// Every mode, in wire order.
-    pub const ALL: [Self; 7] = [
+    pub const ALL: [Self; 8] = [
         Self::Idle,
         Self::Transiting,
         Self::Sweeping,
@@ -175,6 +179,7 @@ impl RobotMode {
         Self::Unloading,
         Self::Paused,
         Self::LinkLost,
+        Self::Waiting,
     ];
 
     /// Lower-case name, as in the REST API (and its serde name).
@@ -187,6 +192,7 @@ impl RobotMode {
             Self::Unloading => "unloading",
             Self::Paused => "paused",
             Self::LinkLost => "link_lost",
+            Self::Waiting => "waiting",
         }
     }
 }
@@ -371,6 +377,10 @@ pub enum CommandKind {
     Shutdown = 6,
     /// sail in sea state `sea` from now on (every robot of the worker; `robot_index` unused)
     SetEnvironment = 7,
+    /// where the run ends: `waypoints[0]`, an unloading berth (`first_waypoint` 1: unload
+    /// there, then go to `waypoints[1]`, its parking spot, and idle) or a waiting point
+    /// (`first_waypoint` 0: hold there in mode `waiting` until a berth is given)
+    Dock = 8,
 }
 
 impl CommandKind {
@@ -384,6 +394,7 @@ impl CommandKind {
             5 => Self::ReturnHome,
             6 => Self::Shutdown,
             7 => Self::SetEnvironment,
+            8 => Self::Dock,
             _ => return None,
         })
     }
@@ -505,6 +516,45 @@ pub struct Heartbeat {
     pub sim_time_limit_s: f64,
 }
 
+/// The header of a traffic batch: for each robot of a worker, the robots near it (its
+/// collision avoidance keeps clear of them). The batch is a slice of [`NeighbourState`], grouped
+/// by `robot_index`; a robot with none listed has no neighbour.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("skimmer::TrafficHeader.v1")]
+pub struct TrafficHeader {
+    /// batch sequence number, from 1
+    pub seq: u64,
+}
+
+/// One robot near a robot of the worker, as the mothership last heard it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("skimmer::NeighbourState.v1")]
+pub struct NeighbourState {
+    /// the worker's robot this is for (its index in the worker)
+    pub robot_index: u32,
+    /// who the neighbour is: its slot in the fleet (stable while the mothership runs)
+    pub key: u32,
+    /// how old the state is, on the receiving robot's clock, when sent [s of sim time]
+    pub age_s: f64,
+    /// east [m]
+    pub x: f64,
+    /// north [m]
+    pub y: f64,
+    /// heading [rad]
+    pub theta: f64,
+    /// velocity over ground, east [m/s]
+    pub vx_mps: f64,
+    /// velocity over ground, north [m/s]
+    pub vy_mps: f64,
+    /// 1: restricted in its ability to manoeuvre (sweeping, unloading, waiting, holding
+    /// station, idle): others keep clear of it
+    pub restricted: u32,
+    /// padding
+    pub _pad: u32,
+}
+
 /// Wall clock in ns since the Unix epoch (0 if the clock is before it).
 pub fn unix_ns() -> u64 {
     std::time::SystemTime::now()
@@ -533,6 +583,10 @@ pub mod names {
     /// `skimmer/worker/W/heartbeat`
     pub fn heartbeat(worker_id: &str) -> String {
         format!("skimmer/worker/{worker_id}/heartbeat")
+    }
+    /// `skimmer/worker/W/traffic`
+    pub fn traffic(worker_id: &str) -> String {
+        format!("skimmer/worker/{worker_id}/traffic")
     }
     /// `skimmer/worker/W/to-worker`
     pub fn to_worker(worker_id: &str) -> String {
@@ -642,6 +696,18 @@ pub fn heartbeat_service(
         .map_err(err(&name))
 }
 
+/// Traffic, server → worker: only the newest matters.
+pub fn traffic_service(
+    node: &Node<ipc::Service>,
+    worker_id: &str,
+) -> Result<PubSubFactory<[NeighbourState], TrafficHeader>, ShmError> {
+    let name = names::traffic(worker_id);
+    pubsub::<[NeighbourState]>(node, &name, 1, 2)?
+        .user_header::<TrafficHeader>()
+        .open_or_create()
+        .map_err(err(&name))
+}
+
 fn wake_service(node: &Node<ipc::Service>, name: &str) -> Result<EventFactory, ShmError> {
     node.service_builder(&service_name(name)?)
         .event()
@@ -681,6 +747,8 @@ pub struct WorkerPorts {
     pub commands: Subscriber<ipc::Service, Command, ()>,
     /// heartbeats in
     pub heartbeats: Subscriber<ipc::Service, Heartbeat, ()>,
+    /// traffic in
+    pub traffic: Subscriber<ipc::Service, [NeighbourState], TrafficHeader>,
     /// woken by the server
     pub to_worker: Listener<ipc::Service>,
 }
@@ -730,6 +798,10 @@ impl WorkerPorts {
                 .subscriber_builder()
                 .create()
                 .map_err(err("heartbeat subscriber"))?,
+            traffic: traffic_service(node, worker_id)?
+                .subscriber_builder()
+                .create()
+                .map_err(err("traffic subscriber"))?,
             to_worker: to_worker_event(node, worker_id)?
                 .listener_builder()
                 .create()
@@ -750,6 +822,8 @@ pub struct ServerPorts {
     pub commands: Publisher<ipc::Service, Command, ()>,
     /// heartbeats out
     pub heartbeats: Publisher<ipc::Service, Heartbeat, ()>,
+    /// traffic out (grows with the batch: the server's side, not the 5 ms loop)
+    pub traffic: Publisher<ipc::Service, [NeighbourState], TrafficHeader>,
     /// wakes the worker
     pub to_worker: Notifier<ipc::Service>,
 }
@@ -785,6 +859,12 @@ impl ServerPorts {
                 .publisher_builder()
                 .create()
                 .map_err(err("heartbeat publisher"))?,
+            traffic: traffic_service(node, worker_id)?
+                .publisher_builder()
+                .initial_max_slice_len(64)
+                .allocation_strategy(AllocationStrategy::PowerOfTwo)
+                .create()
+                .map_err(err("traffic publisher"))?,
             to_worker: to_worker_event(node, worker_id)?
                 .notifier_builder()
                 .default_event_id(EventId::new(WAKE_DATA))
@@ -817,7 +897,7 @@ mod tests {
             assert_eq!(m as u32, i as u32);
             assert_eq!(RobotMode::try_from(m as u32), Ok(m));
         }
-        for v in [7, 8, 0x100, u32::MAX] {
+        for v in [8, 9, 0x100, u32::MAX] {
             assert_eq!(RobotMode::try_from(v), Err(UnknownMode(v)));
         }
         assert_eq!(UnknownMode(9).to_string(), "unknown robot mode 9");

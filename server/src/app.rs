@@ -51,6 +51,8 @@ pub struct AppConfig {
     pub environment: Environment,
     /// the basemap the dashboard draws under missions in WGS 84 (`--tiles`; default none)
     pub basemap: Option<Arc<crate::basemap::Basemap>>,
+    /// the dock's unloading berths, for the plans' schedules that name none (`PlannerParams::berths`)
+    pub berths: u32,
 }
 
 /// The default cap on concurrent plans: the number of cores, at least 1 (a plan is one core busy
@@ -74,6 +76,7 @@ impl AppConfig {
             mission: MissionConfig::default(),
             retention: Retention::default(),
             max_concurrent_plans: default_max_concurrent_plans(),
+            berths: 0,
             http: HttpLimits::default(),
             environment: Environment::default(),
             basemap: None,
@@ -164,6 +167,7 @@ pub async fn build(
         plan_slots: Arc::new(tokio::sync::Semaphore::new(config.max_concurrent_plans)),
         ws_slots: api::telemetry::WsSlots::new(config.http.max_ws_clients),
         basemap: config.basemap.clone(),
+        berths: config.berths,
     };
     let body_timeout = api::error::BodyTimeout {
         timeout: config.http.body_read_timeout,

@@ -68,6 +68,20 @@ pub struct ServeArgs {
     /// `busy` with `Retry-After` (default: the number of cores)
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..=1024))]
     pub max_concurrent_plans: Option<u16>,
+    /// unloading berths at the mothership: a robot coming back is given a free one, else waits
+    /// in a queue at a waiting point (README "Robots that share the water"); 0: none, every
+    /// robot unloads at the mothership's point. 0 by default until the mission manager
+    /// dispatches in sim time: headless its dispatch lags by seconds of sim time, and the queue
+    /// then makes a headless mission fly 10 % longer than the same mission at 20×
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = clap::value_parser!(u16).range(0..=64))]
+    pub berths: u16,
+    /// whether the robots keep clear of one another: the mothership tells each worker, at 20 Hz,
+    /// the robots near its robots, and their collision avoidance (COLREGs-style give-way) acts
+    /// on it (README "Robots that share the water"). Off by default: it cuts contacts but not to
+    /// none yet, and costs coverage (the README's figures)
+    #[arg(long, value_name = "on|off", default_value = "off", value_parser = parse_on_off,
+          action = clap::ArgAction::Set)]
+    pub avoidance: bool,
     /// the distance between two robots' hulls below which an approach counts as a near miss [m]
     /// (`/metrics`, the mission report)
     #[arg(long, value_name = "M", default_value_t = skimmer_proto::traffic::DEFAULT_SAFETY_DISTANCE_M,
@@ -194,6 +208,13 @@ pub struct PlanArgs {
     /// how far lanes run on past the region's edge [m] (default: 2 × l_min)
     #[arg(long)]
     pub lane_extension: Option<f64>,
+    /// unloading berths the schedule queues the runs' ends for (the makespan counts the wait)
+    #[arg(long, default_value_t = PlannerParams::DEFAULT_BERTHS,
+          value_parser = clap::value_parser!(u32).range(0..=64))]
+    pub berths: u32,
+    /// time a robot takes to unload [s]
+    #[arg(long, default_value_t = PlannerParams::DEFAULT_UNLOAD_TIME_S)]
+    pub unload_time: f64,
 }
 
 /// Runs the parsed command line; errors are printed on one line.
@@ -315,6 +336,8 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         environment,
         basemap,
         safety_distance_m: args.safety_distance_m,
+        berths: usize::from(args.berths),
+        avoidance: args.avoidance,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -387,6 +410,8 @@ pub fn run_plan(args: &PlanArgs) -> anyhow::Result<()> {
             l_max_m: args.l_max,
             lane_overlap_m: args.lane_overlap,
             lane_extension_m: args.lane_extension,
+            berths: Some(args.berths),
+            unload_time_s: args.unload_time,
         },
     };
     let planned =
@@ -432,6 +457,15 @@ pub fn run_plan(args: &PlanArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// `on` or `off`.
+fn parse_on_off(s: &str) -> Result<bool, String> {
+    match s {
+        "on" => Ok(true),
+        "off" => Ok(false),
+        _ => Err(format!("{s:?}: give on or off")),
+    }
 }
 
 /// `--safety-distance-m`: a finite number in (0, 100] m.

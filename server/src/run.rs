@@ -48,6 +48,10 @@ pub struct ServerConfig {
     pub basemap: Option<std::sync::Arc<crate::basemap::Basemap>>,
     /// hulls closer than this are a near miss [m] (`world::traffic`)
     pub safety_distance_m: f64,
+    /// the dock's unloading berths (`fleet::dock`; 0: none)
+    pub berths: usize,
+    /// relay the traffic to the robots' collision avoidance (`fleet::traffic`)
+    pub avoidance: bool,
 }
 
 /// The mothership's robots: `r1`…`rN` with the default spec.
@@ -83,6 +87,8 @@ fn fleet_config(config: &ServerConfig, robots: &[RobotSpec]) -> fleet_shm::ShmFl
             .collect();
     }
     cfg.worker_args = config.worker_args.clone();
+    cfg.berths = config.berths;
+    cfg.traffic_relay = config.avoidance;
     cfg
 }
 
@@ -113,6 +119,7 @@ pub async fn run(
     let mut app_config = AppConfig::new(config.token.clone(), config.db_path.clone());
     app_config.retention = config.retention;
     app_config.max_concurrent_plans = config.max_concurrent_plans;
+    app_config.berths = config.berths as u32;
     app_config.http = config.http.clone();
     app_config.environment = config.environment;
     app_config.basemap = config.basemap.clone();
@@ -124,6 +131,7 @@ pub async fn run(
         let mut snapshot = handle.snapshot.clone();
         let ids: Vec<String> = robots.iter().map(|r| r.id.clone()).collect();
         let url = url.clone();
+        let berths = config.berths as u32;
         tokio::spawn(async move {
             // wait for every robot to report, then submit the demo map
             let deadline = tokio::time::Instant::now() + Duration::from_secs(60);
@@ -143,7 +151,7 @@ pub async fn run(
                     return;
                 }
             }
-            match submit_demo(&missions, robots, ids).await {
+            match submit_demo(&missions, robots, ids, berths).await {
                 Ok(id) => println!("demo mission {id} submitted: watch it at {url}"),
                 Err(e) => tracing::error!("demo: {e:#}"),
             }
@@ -161,6 +169,7 @@ async fn submit_demo(
     missions: &crate::mission::Missions,
     robots: Vec<RobotSpec>,
     ids: Vec<String>,
+    berths: u32,
 ) -> anyhow::Result<u64> {
     let map = plan::load::map_from_str(DEMO_MAP)
         .context("the demo map")?
@@ -168,7 +177,10 @@ async fn submit_demo(
     let req = PlanRequest {
         map,
         fleet: Fleet { robots },
-        params: PlannerParams::default(),
+        params: PlannerParams {
+            berths: Some(berths),
+            ..PlannerParams::default()
+        },
     };
     let (req, p) = tokio::task::spawn_blocking(move || plan::plan(&req).map(|p| (req, p)))
         .await

@@ -110,8 +110,13 @@ async fn runs_finish_and_a_killed_worker_is_detected_and_restarted() {
         let world = &mut handle.world.lock().unwrap();
         world.register_run(r.run_id, mission, &r.waypoints, &r.density_kg_per_m2);
     }
-    let cfg =
+    let mut cfg =
         ShmFleetConfig::one_robot_per_worker(&instance, worker_bin(), &specs, [0.0, 0.0], 0.0);
+    // 4 m apart from the origin, heading north: each lane's start is ahead of its robot, which
+    // so sweeps its whole band
+    for (i, w) in cfg.workers.iter_mut().enumerate() {
+        w.starts = vec![[4.0 * i as f64, 0.0, std::f64::consts::FRAC_PI_2]];
+    }
     let backend = shm::spawn(cfg, backend).unwrap();
     let deadline = Instant::now() + Duration::from_secs(30);
     let mut up = 0;
@@ -264,6 +269,9 @@ fn played_worker(tag: &str, sea: Option<skimmer_proto::sea::Environment>) -> Pla
         }],
         time_scale: 1.0,
         worker_args: Vec::new(),
+        berths: 0,
+        mothership: [0.0, 0.0],
+        traffic_relay: false,
     };
     let backend = shm::spawn(config, backend).unwrap();
     Played {
@@ -353,7 +361,7 @@ async fn a_batch_with_an_unknown_mode_is_rejected_counted_and_changes_no_robot()
     assert_eq!(s.robots[0].x, 6.0);
     assert_eq!(s.bad_batches, 1);
 
-    send(3, 7, 7.0);
+    send(3, 100, 7.0);
     let s = wait_for("the second rejection", &|s| s.bad_batches == 2).await;
     assert_eq!(s.states_received, 1);
     assert_eq!(s.robots[0].mode, RobotMode::Sweeping);
@@ -516,7 +524,9 @@ async fn a_restarted_worker_starts_in_the_sea_state_as_it_is_now() {
     estimate_settles(&mut snap, [0.0, 0.4]).await;
 
     // kill -9 it: the new worker is started in the sea state of now
-    let sim_time_before = snap.borrow().robots[0].sim_time_s;
+    // the odometer starts again from 0 in the new worker (its clock goes on from the fleet's)
+    let distance_before = snap.borrow().robots[0].distance_m;
+    assert!(distance_before > 0.0, "it kept station in the current");
     let killed = std::process::Command::new("kill")
         .args(["-9", &pid.to_string()])
         .status()
@@ -537,8 +547,8 @@ async fn a_restarted_worker_starts_in_the_sea_state_as_it_is_now() {
         "{args:?}"
     );
     assert!(!args.iter().any(|a| a == "--current=0.3@90"), "{args:?}");
-    // its own estimate, from nothing (its clock starts again), settles on the current of now
-    while snap.borrow_and_update().robots[0].sim_time_s >= sim_time_before {
+    // its own estimate, from nothing (a new process), settles on the current of now
+    while snap.borrow_and_update().robots[0].distance_m >= distance_before {
         tokio::time::timeout(Duration::from_secs(10), snap.changed())
             .await
             .expect("a state of the new worker")
@@ -602,5 +612,136 @@ async fn a_re_attached_worker_is_sent_the_sea_state_once_it_is_up_and_each_chang
     assert_eq!(e.to_string(), "environment.leeway: must be within 0–0.1");
     assert_eq!(handle.environment(), second);
     assert_eq!(play(Duration::from_millis(300)), []);
+    backend.stop();
+}
+
+/// With one berth, three robots back from their runs at about the same time unload one at a
+/// time, in the order they came within the dock's approach radius; the others are queued at
+/// waiting points (mode `waiting` once there); every run finishes, and each robot parks where it
+/// started.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn with_one_berth_robots_unload_one_at_a_time_in_queue_order() {
+    use skimmer_proto::shm::RobotMode;
+    use skimmer_server::fleet::dock::APPROACH_M;
+    let instance = format!("fd{}", std::process::id());
+    let _fx = Fixture {
+        instance: instance.clone(),
+    };
+    let specs = robots(3);
+    let (handle, backend, mut events) = fleet::channels(specs.clone());
+    let mut cfg =
+        ShmFleetConfig::one_robot_per_worker(&instance, worker_bin(), &specs, [0.0, 0.0], 10.0);
+    cfg.berths = 1;
+    let starts: Vec<[f64; 2]> = cfg
+        .workers
+        .iter()
+        .map(|w| [w.starts[0][0], w.starts[0][1]])
+        .collect();
+    let backend = shm::spawn(cfg, backend).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(150);
+    let mut snap = handle.snapshot.clone();
+    while !snap.borrow().robots.iter().all(|r| r.health == Health::Up) {
+        tokio::time::timeout(Duration::from_secs(20), snap.changed())
+            .await
+            .unwrap()
+            .unwrap();
+    }
+    // the runs, each sent again until its robot is seen on it: the fleet does not promise
+    // delivery (the mission core requeues a run whose robot idles without it; in two runs of
+    // the whole suite one StartRun of three was never acted on, and the cause is not known)
+    let started = |snap: &fleet::FleetSnapshot, i: usize| {
+        snap.robots[i].run_id.map(|r| r.0) == Some(21 + i as u64)
+    };
+    for attempt in 0..10 {
+        for (i, y) in [20.0, 40.0, 60.0].into_iter().enumerate() {
+            if attempt == 0 || !started(&snap.borrow(), i) {
+                handle
+                    .send(FleetCommand::StartRun {
+                        robot_id: format!("r{}", i + 1),
+                        run: run(21 + i as u64, y),
+                    })
+                    .unwrap();
+            }
+        }
+        tokio::time::sleep(Duration::from_millis(500)).await;
+        if (0..3).all(|i| started(&snap.borrow(), i)) {
+            if attempt > 0 {
+                eprintln!("a StartRun was sent {} times", attempt + 1);
+            }
+            break;
+        }
+    }
+    // watch the snapshots: who asks first (back within the approach radius), who unloads when
+    let (mut asked, mut unloaded) = (Vec::new(), Vec::new());
+    let (mut waited, mut most_unloading) = (Vec::new(), 0);
+    let mut finished = 0;
+    let mut modes = [RobotMode::Idle; 3];
+    while finished < 3 {
+        tokio::select! {
+            ev = next_event(&mut events, deadline, |e| matches!(e, FleetEvent::RunFinished { .. })) => {
+                let _ = ev;
+                finished += 1;
+            }
+            r = tokio::time::timeout(Duration::from_secs(20), snap.changed()) => {
+                r.unwrap().unwrap();
+                let s = snap.borrow().clone();
+                let mut unloading = 0;
+                for (i, r) in s.robots.iter().enumerate() {
+                    if r.mode != modes[i] {
+                        modes[i] = r.mode;
+                        eprintln!("{} {:?} at {:.1} s ({:.1}, {:.1})", r.robot_id, r.mode, r.sim_time_s, r.x, r.y);
+                    }
+                    let id = r.robot_id.clone();
+                    let near = r.x.hypot(r.y) < APPROACH_M;
+                    if r.mode == RobotMode::Returning && near && !asked.contains(&id) {
+                        asked.push(id.clone());
+                    }
+                    if r.mode == RobotMode::Unloading {
+                        unloading += 1;
+                        if !unloaded.contains(&id) {
+                            unloaded.push(id.clone());
+                        }
+                    }
+                    if r.mode == RobotMode::Waiting && !waited.contains(&id) {
+                        waited.push(id);
+                    }
+                }
+                most_unloading = most_unloading.max(unloading);
+            }
+        }
+    }
+    eprintln!("asked {asked:?}, unloaded {unloaded:?}, waited {waited:?}");
+    assert_eq!(
+        most_unloading, 1,
+        "one berth: one robot unloading at a time"
+    );
+    assert_eq!(unloaded.len(), 3, "{unloaded:?}");
+    assert_eq!(unloaded, asked, "unloaded in the order they came back");
+    // r1 got the berth at once; r2 and r3 were queued, and one at least reached its waiting
+    // point (the other may be given the berth on its way there: the points are 80 m out)
+    assert!(
+        !waited.is_empty() && !waited.contains(&"r1".to_string()),
+        "waited: {waited:?}"
+    );
+    // each parks where it started (arrived within its l_min, 1.5 m, as at every waypoint)
+    let t0 = Instant::now();
+    loop {
+        let parked = {
+            let s = snap.borrow();
+            s.robots
+                .iter()
+                .zip(&starts)
+                .all(|(r, p)| r.mode == RobotMode::Idle && (r.x - p[0]).hypot(r.y - p[1]) < 2.0)
+        };
+        if parked {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "not parked: {:?}",
+            snap.borrow().robots
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
     backend.stop();
 }

@@ -4,6 +4,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use skimmer_proto::shm::{Command, RobotMode};
 use skimmer_sim::agent::{AgentParams, SkimmerAgent, example_zigzag_run};
 use skimmer_sim::experiments::paper::fig8_setting;
+use skimmer_sim::guidance::avoid::{MAX_NEIGHBOURS, Neighbour};
 use skimmer_sim::guidance::{Law, PurePursuit};
 use skimmer_sim::vessel::environment::{Current, Environment, Wind};
 use skimmer_sim::vessel::{BodyForces, VesselParams, VesselState, integrator::rk4_step};
@@ -88,6 +89,40 @@ fn benches(c: &mut Criterion) {
                 a = fresh_agent();
             }
             black_box(s)
+        })
+    });
+    // the collision avoidance: told of 8 robots every step, as the agent tells it, one holding
+    // station on the path (kept clear of), the others beside it (not to be brought closer)
+    let traffic: Vec<Neighbour> = (0..MAX_NEIGHBOURS)
+        .map(|k| {
+            let k = k as f64;
+            Neighbour {
+                key: k as u32,
+                x: 40.0 + 10.0 * k,
+                y: if k == 0.0 {
+                    0.0
+                } else {
+                    20.0 * (k % 2.0 - 0.5)
+                },
+                restricted: true,
+                ..Neighbour::default()
+            }
+        })
+        .collect();
+    let fresh_traffic = || {
+        let mut r = Robot::new(RobotParams::fleet(), VesselState::at_rest(0.0, 0.0, 0.0));
+        r.set_path(&[[150.0, 0.0]]);
+        r
+    };
+    let mut r = fresh_traffic();
+    c.bench_function("robot_step, 8 neighbours (one on the path)", |b| {
+        b.iter(|| {
+            r.set_traffic(black_box(&traffic));
+            let rec = r.step();
+            if rec.mode == Mode::Finished {
+                r = fresh_traffic();
+            }
+            black_box(rec)
         })
     });
     let p = VesselParams::default();

@@ -115,6 +115,21 @@ enum Task {
     Unload {
         remaining_s: f64,
     },
+    /// back from the run, holding at a waiting point until the mothership gives a berth
+    Wait([f64; 2]),
+    /// unloaded at a berth: clearing it for its parking spot (mode idle: a run may come)
+    Park([f64; 2]),
+}
+
+/// Where the mothership's dock wants the run to end ([`CommandKind::Dock`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct DockOrder {
+    /// the berth or the waiting point [m]
+    point: [f64; 2],
+    /// a berth (unload there), else a waiting point
+    berth: bool,
+    /// where to go after unloading at a berth [m]
+    park: [f64; 2],
 }
 
 /// The link to the mothership as the agent sees it.
@@ -141,6 +156,8 @@ enum Plan {
     GoHome,
     /// station keeping at a point
     Hold([f64; 2]),
+    /// straight to a point at the run's speed, then stop (clearing a berth)
+    GoTo([f64; 2]),
 }
 
 /// Why a command was refused (logged by the worker; the event carries the command's kind).
@@ -181,6 +198,8 @@ pub struct SkimmerAgent {
     station: [f64; 2],
     /// the sim time its clock started at [s] (the robot's own starts at 0)
     clock_start_s: f64,
+    /// where the current run ends, when the mothership's dock said (else its last waypoint)
+    dock: Option<DockOrder>,
 }
 
 impl SkimmerAgent {
@@ -231,6 +250,7 @@ impl SkimmerAgent {
             steps: 0,
             station: [start[0], start[1]],
             clock_start_s: 0.0,
+            dock: None,
         }
     }
 
@@ -238,6 +258,16 @@ impl SkimmerAgent {
     /// own time): a restarted worker goes on from the fleet's time.
     pub fn set_clock_start(&mut self, t_s: f64) {
         self.clock_start_s = t_s;
+    }
+
+    /// The robots near this one, `t_s` on its robot's own clock ([`Robot::time_s`]), for its
+    /// collision avoidance (copied; allocates nothing). An empty slice: none.
+    pub fn set_traffic(&mut self, neighbours: &[crate::guidance::avoid::Neighbour]) {
+        if neighbours.is_empty() {
+            self.robot.clear_traffic();
+        } else {
+            self.robot.set_traffic(neighbours);
+        }
     }
 
     /// Sim time [s].
@@ -260,9 +290,10 @@ impl SkimmerAgent {
             return RobotMode::Paused;
         }
         match self.task {
-            Task::Idle => RobotMode::Idle,
+            Task::Idle | Task::Park(_) => RobotMode::Idle,
             Task::Home => RobotMode::Returning,
             Task::Unload { .. } => RobotMode::Unloading,
+            Task::Wait(_) => RobotMode::Waiting,
             Task::Run => self.run.as_ref().map_or(RobotMode::Idle, Run::mode),
         }
     }
@@ -371,6 +402,31 @@ impl SkimmerAgent {
                 self.paused = None;
                 self.replan = true;
             }
+            CommandKind::Dock => {
+                let (point, park) = (c.waypoints[0], c.waypoints[1]);
+                if c.waypoint_count != 2 || !point.iter().chain(&park).all(|v| v.is_finite()) {
+                    return Err(self.reject(c.kind, "a dock order needs 2 finite points", out));
+                }
+                let order = DockOrder {
+                    point,
+                    berth: c.first_waypoint == 1,
+                    park,
+                };
+                match self.task {
+                    Task::Run => {
+                        self.dock = Some(order);
+                        self.replan = true;
+                    }
+                    // waiting, or on the way to a berth already: to this berth now
+                    Task::Wait(_) | Task::Home if order.berth => {
+                        self.dock = Some(order);
+                        self.home = Some(order.point);
+                        self.task = Task::Home;
+                        self.replan = true;
+                    }
+                    _ => return Err(self.reject(c.kind, "no run to end at a dock", out)),
+                }
+            }
             CommandKind::Shutdown | CommandKind::SetEnvironment => {
                 return Err(self.reject(c.kind, "that command is for the worker", out));
             }
@@ -421,6 +477,7 @@ impl SkimmerAgent {
         });
         self.run_id = c.run_id;
         self.task = Task::Run;
+        self.dock = None;
         self.paused = None;
         self.replan = true;
     }
@@ -481,6 +538,8 @@ impl SkimmerAgent {
             Task::Idle | Task::Unload { .. } => self.rest_plan(),
             Task::Run => Plan::FollowRun,
             Task::Home => Plan::GoHome,
+            Task::Wait(p) => Plan::Hold(p),
+            Task::Park(p) => Plan::GoTo(p),
         }
     }
 
@@ -507,6 +566,29 @@ impl SkimmerAgent {
         }
     }
 
+    /// From rest (a parking spot, a berth), with the first point not ahead: first
+    /// [`LEAD_OUT_M`] straight ahead, clear of the robots parked abreast, then (when the point
+    /// lies behind that) a point to the left as [`Self::push_side_point`]. Returns whether it
+    /// did.
+    fn push_lead_out(&mut self, first: [f64; 2], l_min_m: f64) -> bool {
+        let s = *self.robot.state();
+        let (sin, cos) = s.theta.sin_cos();
+        let (dx, dy) = (first[0] - s.x, first[1] - s.y);
+        let d = (dx * dx + dy * dy).sqrt();
+        let at_rest = s.v_x.abs() < 0.3 && s.v_y.abs() < 0.3;
+        if !at_rest || d < 2.0 * LEAD_OUT_M || cos * dx + sin * dy > d * LEAD_OUT_COS {
+            return false;
+        }
+        let out = [s.x + cos * LEAD_OUT_M, s.y + sin * LEAD_OUT_M];
+        self.scratch.push(out);
+        let (dx, dy) = (first[0] - out[0], first[1] - out[1]);
+        if cos * dx + sin * dy < 0.0 && dx * dx + dy * dy > l_min_m * l_min_m {
+            let r = (2.0 * l_min_m).max(3.0);
+            self.scratch.push([out[0] - sin * r, out[1] + cos * r]);
+        }
+        true
+    }
+
     fn enter(&mut self, plan: Plan) {
         if self.plan == Plan::FollowRun && self.lead_points == 0 {
             // in the trash's frame, as the run's waypoints
@@ -526,7 +608,12 @@ impl SkimmerAgent {
                 // the run's waypoints but the last (the mothership) are in the trash's frame,
                 // and so is everything put before them here
                 let first = self.resume_point.unwrap_or(run.waypoints[run.target]);
-                self.push_side_point(self.robot.over_ground(first), run.guidance.l_min_m);
+                let first_og = self.robot.over_ground(first);
+                if self.resume_point.is_some()
+                    || !self.push_lead_out(first_og, run.guidance.l_min_m)
+                {
+                    self.push_side_point(first_og, run.guidance.l_min_m);
+                }
                 for i in 0..self.scratch.len() {
                     self.scratch[i] = self.robot.in_frame(self.scratch[i]);
                 }
@@ -547,10 +634,21 @@ impl SkimmerAgent {
                 }
                 self.lead_points = self.scratch.len();
                 self.scratch.extend_from_slice(&run.waypoints[run.target..]);
+                if let (Some(d), Some(last)) = (self.dock, self.scratch.last_mut()) {
+                    // the dock's point instead of the mothership's (both over ground)
+                    *last = d.point;
+                }
                 self.robot.set_guidance(run.guidance);
                 self.robot
                     .set_drifting_path(&self.scratch, self.scratch.len() - 1);
                 self.run = Some(run);
+            }
+            Plan::GoTo(point) => {
+                self.push_side_point(point, self.default_guidance.l_min_m);
+                self.lead_points = self.scratch.len();
+                self.scratch.push(point);
+                self.robot.set_guidance(self.default_guidance);
+                self.robot.set_path(&self.scratch);
             }
             Plan::GoHome => {
                 let home = self.home.unwrap_or_else(|| self.position());
@@ -597,6 +695,14 @@ impl SkimmerAgent {
         if let Plan::Hold(p) = self.plan {
             self.keep_station(p);
         }
+        // others keep clear of a robot that sweeps, unloads, waits or keeps station
+        let mode = self.mode();
+        self.robot.set_restricted(!matches!(
+            mode,
+            RobotMode::Transiting | RobotMode::Returning
+        ));
+        // on a lane it only slows for others: a shift would leave a strip unswept
+        self.robot.set_keep_track(mode == RobotMode::Sweeping);
         let rec = self.robot.step();
         self.steps += 1;
         self.account(&rec);
@@ -612,7 +718,11 @@ impl SkimmerAgent {
                 out(self.event(EventKind::RunFinished, self.target_index(), 0.0));
                 self.drop_run();
                 self.run_id = 0;
-                self.task = Task::Idle;
+                // a berth is for unloading: clear it for the next robot
+                self.task = match self.dock.take() {
+                    Some(d) if d.berth => Task::Park(d.park),
+                    _ => Task::Idle,
+                };
             } else {
                 self.task = Task::Unload { remaining_s: left };
             }
@@ -652,7 +762,13 @@ impl SkimmerAgent {
                 }
                 out(self.event(EventKind::WaypointReached, reached as u32, 0.0));
                 if last {
-                    self.start_unloading();
+                    match self.dock {
+                        Some(d) if !d.berth => {
+                            self.task = Task::Wait(d.point);
+                            self.replan = true;
+                        }
+                        _ => self.start_unloading(),
+                    }
                 }
             }
             Plan::GoHome if robot_mode == Mode::Finished => match self.link {
@@ -670,6 +786,10 @@ impl SkimmerAgent {
             Plan::Hold(_) if robot_mode == Mode::Finished => {
                 self.hold_tracking = false;
                 self.robot.set_path(&[]);
+            }
+            Plan::GoTo(point) if robot_mode == Mode::Finished => {
+                self.station = point;
+                self.task = Task::Idle;
             }
             _ => {}
         }
@@ -721,6 +841,13 @@ impl SkimmerAgent {
         }
     }
 }
+
+/// A run started from rest with its first point not within 45° of the bow goes this far straight
+/// ahead first [m]: robots park abreast 10 m apart, and a turn on the spot swings a 6 m hull
+/// into the neighbour's water (the departures' contacts of the separation monitor).
+const LEAD_OUT_M: f64 = 10.0;
+/// cos 45°
+const LEAD_OUT_COS: f64 = std::f64::consts::FRAC_1_SQRT_2;
 
 /// A resume point farther than this from the segment it was on rejoins it first [m].
 const REJOIN_M: f64 = 0.25;

@@ -51,7 +51,7 @@ pub struct RunArgs {
     /// iceoryx2 instance [default: env SKIMMER_IOX_INSTANCE, else `default`]
     #[arg(long, value_name = "NAME")]
     pub instance: Option<String>,
-    /// start pose X,Y,THETA [m, m, rad]; once (several robots are spaced 5 m apart to its left)
+    /// start pose X,Y,THETA [m, m, rad]; once (several robots are spaced 10 m apart to its left)
     /// or once per robot
     #[arg(long, value_name = "X,Y,THETA", value_parser = crate::worker::parse_pose, allow_hyphen_values = true)]
     pub start: Vec<[f64; 3]>,

@@ -1,9 +1,11 @@
 //! One robot: guidance → speed control → thrusters → dynamics, one call per control period.
 //!
 //! [`Robot::step`] allocates nothing and takes no lock; the path is copied in once by
-//! [`Robot::set_path`], which reuses the robot's buffer.
+//! [`Robot::set_path`], which reuses the robot's buffer, and the neighbours by
+//! [`Robot::set_traffic`] into a fixed array.
 
 use crate::control::{SpeedControlParams, SpeedController};
+use crate::guidance::avoid::{self, AvoidParams, Avoidance, MAX_NEIGHBOURS, Neighbour, OwnShip};
 use crate::guidance::{GuidanceOutput, GuidanceParams, PurePursuit};
 use crate::vessel::environment::{Environment, Gusts};
 use crate::vessel::{BodyForces, VesselParams, VesselState, integrator::rk4_step_with_trig};
@@ -136,6 +138,14 @@ pub struct Robot {
     /// path points `0..drifting` are in the trash's frame (at `point + drift` over ground), the
     /// rest over ground ([`Robot::set_drifting_path`])
     drifting: usize,
+    /// the robots nearby, `traffic[..traffic_len]` ([`Robot::set_traffic`])
+    traffic: [Neighbour; MAX_NEIGHBOURS],
+    traffic_len: usize,
+    /// whether this robot is restricted in its ability to manoeuvre (others keep clear)
+    restricted: bool,
+    /// the avoidance only slows it, never shifts its path ([`Robot::set_keep_track`])
+    keep_track: bool,
+    avoid: Avoidance,
 }
 
 impl Robot {
@@ -160,6 +170,11 @@ impl Robot {
             grid: None,
             drifter: [0.0; 2],
             drifting: 0,
+            traffic: [Neighbour::default(); MAX_NEIGHBOURS],
+            traffic_len: 0,
+            restricted: false,
+            keep_track: false,
+            avoid: Avoidance::new(AvoidParams::default()),
         }
     }
 
@@ -255,6 +270,57 @@ impl Robot {
             .reserve((waypoints + 1).saturating_sub(self.path.len()));
     }
 
+    /// The robots nearby, to keep clear of from the next step on: the [`MAX_NEIGHBOURS`]
+    /// nearest of those with finite numbers, copied (allocates nothing). `t_s` on this robot's
+    /// clock; this robot itself must not be among them.
+    pub fn set_traffic(&mut self, neighbours: &[Neighbour]) {
+        let here = [self.state.x, self.state.y];
+        let d2 = |n: &Neighbour| (n.x - here[0]).powi(2) + (n.y - here[1]).powi(2);
+        self.traffic_len = 0;
+        for n in neighbours.iter().filter(|n| n.is_finite()) {
+            // insertion into the nearest so far, ties in the order given
+            let mut i = self.traffic_len;
+            while i > 0 && d2(&self.traffic[i - 1]) > d2(n) {
+                if i < MAX_NEIGHBOURS {
+                    self.traffic[i] = self.traffic[i - 1];
+                }
+                i -= 1;
+            }
+            if i < MAX_NEIGHBOURS {
+                self.traffic[i] = *n;
+                self.traffic_len = (self.traffic_len + 1).min(MAX_NEIGHBOURS);
+            }
+        }
+    }
+
+    /// No robots nearby (a manoeuvre under way is ramped out).
+    pub fn clear_traffic(&mut self) {
+        self.traffic_len = 0;
+    }
+
+    /// Whether this robot is restricted in its ability to manoeuvre (sweeping, unloading,
+    /// holding station): it then stands on for robots that are not.
+    pub fn set_restricted(&mut self, restricted: bool) {
+        self.restricted = restricted;
+    }
+
+    /// Whether the avoidance must keep the robot on its path (slowing down only): set while it
+    /// sweeps a lane, where a shift would leave a strip unswept.
+    pub fn set_keep_track(&mut self, keep_track: bool) {
+        self.keep_track = keep_track;
+    }
+
+    /// Changes the collision-avoidance parameters (must have passed
+    /// [`AvoidParams::validate`]); an encounter under way starts again.
+    pub fn set_avoidance(&mut self, params: AvoidParams) {
+        self.avoid = Avoidance::new(params);
+    }
+
+    /// The collision avoidance: its encounters and what it applies.
+    pub fn avoidance(&self) -> &Avoidance {
+        &self.avoid
+    }
+
     /// Changes the guidance parameters (e.g. the cruise speed) from the next step on.
     pub fn set_guidance(&mut self, params: GuidanceParams) {
         self.params.guidance = params;
@@ -335,6 +401,14 @@ impl Robot {
                 }
             }
         }
+        if self.mode == Mode::Tracking {
+            if self.traffic_len > 0 || self.avoid.is_active() {
+                g = self.keep_clear(g, pose, trig);
+            }
+        } else if self.avoid.is_active() {
+            // no path to keep clear of others on
+            self.avoid.reset();
+        }
         self.last_v_ref_mps = g.v_ref_mps;
         let surge = if self.mode == Mode::Tracking && self.target < self.drifting {
             surge_og - (cos * v_frame[0] + sin * v_frame[1])
@@ -384,6 +458,51 @@ impl Robot {
         record
     }
 
+    /// The collision avoidance's step: it judges the traffic against the path and slows the
+    /// guidance `g` down; the shift of the path it chooses acts in [`Robot::guide`] from the
+    /// next step on.
+    fn keep_clear(
+        &mut self,
+        mut g: GuidanceOutput,
+        pose: (f64, f64, f64),
+        (sin, cos): (f64, f64),
+    ) -> GuidanceOutput {
+        let (a, b) = self.segment_over_ground();
+        let position = [pose.0, pose.1];
+        let (path_point, path_dir) = avoid::abreast(position, a, b, [cos, sin]);
+        let own = OwnShip {
+            t_s: self.t_s,
+            position,
+            path_point,
+            path_dir,
+            lookahead_m: g.l_d_m,
+            speed_mps: self.params.guidance.v_d_mps,
+            restricted: self.restricted,
+            keep_track: self.keep_track,
+        };
+        let dt = self.params.control_period_s;
+        let traffic = &self.traffic[..self.traffic_len];
+        self.avoid.update(&own, traffic, dt);
+        let k = self.avoid.speed_factor();
+        g.v_ref_mps *= k;
+        g.omega_ref_rad_s *= k;
+        g
+    }
+
+    /// The segment being followed, W_{k−1} → W_k, over ground.
+    fn segment_over_ground(&self) -> ([f64; 2], [f64; 2]) {
+        let k = self.target;
+        let (a, b) = (self.path[k - 1], self.path[k]);
+        let ground = |i: usize, p: [f64; 2]| {
+            if i < self.drifting {
+                self.over_ground(p)
+            } else {
+                p
+            }
+        };
+        (ground(k - 1, a), ground(k, b))
+    }
+
     /// The guidance towards the target: in the trash's frame when the target drifts (the pose,
     /// the surge speed `surge_og` and the estimated current taken relative to the frame, which
     /// moves at `v_frame`; the speed loop then holds the speed through the frame, so that the
@@ -423,6 +542,13 @@ impl Robot {
             self.guidance.reference_direction(heading_trig, predicted)
         } else {
             heading_trig
+        };
+        let offset = self.avoid.offset_m();
+        // keeping clear of a neighbour: the segment shifted to starboard (port if negative)
+        let (a, b) = if offset != 0.0 {
+            avoid::shift(a, b, offset)
+        } else {
+            (a, b)
         };
         let mut g = self.guidance.step_with_trig(pose, reference, v_x, a, b);
         if k < self.drifting {

@@ -3,6 +3,7 @@
 //! over the iceoryx2 services of [`skimmer_proto::shm`].
 
 use crate::agent::{AgentParams, SkimmerAgent};
+use crate::guidance::avoid::{MAX_NEIGHBOURS, Neighbour};
 use crate::robot::RobotParams;
 use anyhow::{Context, Result, anyhow, bail};
 use iceoryx2::prelude::*;
@@ -20,7 +21,7 @@ pub const MAX_STEPS_PER_WAKE: u64 = 64;
 /// Longest WaitSet wait: bounds how late a signal, a shutdown or a link timeout is noticed.
 const MAX_WAIT: Duration = Duration::from_millis(50);
 /// Spacing of the start poses when one `--start` is given for several robots [m].
-pub const START_SPACING_M: f64 = 5.0;
+pub const START_SPACING_M: f64 = 10.0;
 
 /// Everything `sim-worker run` needs, checked.
 #[derive(Debug, Clone)]
@@ -286,6 +287,7 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
     // time scale 0: the sim time the mothership lets the robots step to (it keeps every worker
     // near the slowest); none until it says
     let mut sim_limit_s = f64::INFINITY;
+    let mut traffic = Traffic::default();
     let due = |k: u64| period.map(|p| t0 + p.mul_f64(k as f64));
     // whether step `k + 1` would take the robots past the limit (time scale 0)
     let held = |k: u64, limit: f64| cfg.clock_start_s + (k + 1) as f64 * dt > limit;
@@ -348,6 +350,7 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
         for a in &mut agents {
             a.update_link(silence_s, &mut |e| events.publish(e));
         }
+        traffic.read(&ports, &mut agents, steps, dt)?;
         while let Some(c) = ports
             .commands
             .receive()
@@ -451,6 +454,80 @@ pub fn run(cfg: &WorkerConfig) -> Result<()> {
     tracing::info!(steps, misses, batches = batch_seq, "worker stopped");
     // the guards, the WaitSet, the ports and the node drop here, in that order
     Ok(())
+}
+
+/// The mothership's traffic batches, handed to the robots' collision avoidance.
+#[derive(Debug, Default)]
+struct Traffic {
+    /// the worker's step count when the last batch came (None: none yet)
+    at_step: Option<u64>,
+    buf: [Neighbour; MAX_NEIGHBOURS],
+}
+
+/// Neighbours not refreshed for this long are dropped [s of sim time] (the mothership sends
+/// them at 20 Hz).
+const TRAFFIC_STALE_S: f64 = 1.0;
+
+impl Traffic {
+    /// Takes the newest traffic batch, if any, into the robots (each gets its own entries, or
+    /// none); drops them all once no batch has come for [`TRAFFIC_STALE_S`].
+    fn read(
+        &mut self,
+        ports: &WorkerPorts,
+        agents: &mut [SkimmerAgent],
+        steps: u64,
+        dt: f64,
+    ) -> Result<()> {
+        let mut newest = None;
+        while let Some(b) = ports
+            .traffic
+            .receive()
+            .map_err(|e| anyhow!("traffic receive: {e:?}"))?
+        {
+            newest = Some(b);
+        }
+        let Some(batch) = newest else {
+            if let Some(at) = self.at_step
+                && (steps - at) as f64 * dt > TRAFFIC_STALE_S
+            {
+                self.at_step = None;
+                for a in agents.iter_mut() {
+                    a.set_traffic(&[]);
+                }
+            }
+            return Ok(());
+        };
+        self.at_step = Some(steps);
+        let entries = batch.payload();
+        let mut k = 0;
+        for (i, a) in agents.iter_mut().enumerate() {
+            let mut n = 0;
+            let now = a.robot().time_s();
+            while k < entries.len() && entries[k].robot_index as usize == i {
+                let e = &entries[k];
+                if n < MAX_NEIGHBOURS {
+                    self.buf[n] = Neighbour {
+                        key: e.key,
+                        t_s: now - e.age_s,
+                        x: e.x,
+                        y: e.y,
+                        theta: e.theta,
+                        vx_mps: e.vx_mps,
+                        vy_mps: e.vy_mps,
+                        restricted: e.restricted != 0,
+                    };
+                    n += 1;
+                }
+                k += 1;
+            }
+            // entries for a robot this worker does not have (a batch out of order) are skipped
+            while k < entries.len() && (entries[k].robot_index as usize) < i {
+                k += 1;
+            }
+            a.set_traffic(&self.buf[..n]);
+        }
+        Ok(())
+    }
 }
 
 /// Puts this (the control) thread under SCHED_FIFO at `cfg.rt_priority` when the time scale is

@@ -54,6 +54,74 @@ fn control_step_does_not_allocate() {
 }
 
 #[test]
+fn control_step_with_traffic_does_not_allocate() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    use skimmer_sim::guidance::avoid::{MAX_NEIGHBOURS, Neighbour};
+    use skimmer_sim::vessel::VesselState;
+    // two robots crossing, each told of the other and of more robots than it keeps (holding
+    // station near their paths, one on robot 0's), every step, as the agent will tell it
+    let mut robots = [
+        skimmer_sim::Robot::new(RobotParams::fleet(), VesselState::at_rest(-40.0, 0.0, 0.0)),
+        skimmer_sim::Robot::new(
+            RobotParams::fleet(),
+            VesselState::at_rest(0.0, -40.0, std::f64::consts::FRAC_PI_2),
+        ),
+    ];
+    robots[0].set_path(&[[60.0, 0.0]]);
+    robots[1].set_path(&[[0.0, 60.0]]);
+    let mut told = [Neighbour::default(); MAX_NEIGHBOURS + 4];
+    for (k, n) in told.iter_mut().enumerate().skip(1) {
+        let k = k as f64;
+        *n = Neighbour {
+            key: 10 + k as u32,
+            x: 30.0 + 3.0 * k,
+            y: if k == 1.0 { 0.0 } else { 30.0 + 9.0 * k },
+            restricted: true,
+            ..Neighbour::default()
+        };
+    }
+    let mut engaged = [false; 2];
+    let before = MINE.with(|c| c.get());
+    let mut steps = 0;
+    while robots.iter().any(|r| r.mode() != Mode::Finished) && steps < 200_000 {
+        for i in 0..2 {
+            let (r, s) = (&robots[1 - i], robots[1 - i].state());
+            let (sin, cos) = s.theta.sin_cos();
+            told[0] = Neighbour {
+                key: 1 - i as u32,
+                t_s: r.time_s(),
+                x: s.x,
+                y: s.y,
+                theta: s.theta,
+                vx_mps: s.v_x * cos - s.v_y * sin,
+                vy_mps: s.v_x * sin + s.v_y * cos,
+                restricted: false,
+            };
+            if steps == 12_000 {
+                robots[i].clear_traffic();
+            } else if steps < 12_000 {
+                robots[i].set_traffic(&told);
+            }
+            std::hint::black_box(robots[i].step());
+            engaged[i] |= !robots[i].avoidance().encounters().is_empty();
+        }
+        steps += 1;
+    }
+    let after = MINE.with(|c| c.get());
+    assert!(
+        robots.iter().all(|r| r.mode() == Mode::Finished),
+        "both arrive"
+    );
+    assert_eq!(engaged, [true; 2], "both kept clear of something");
+    assert_eq!(
+        after - before,
+        0,
+        "{} allocations in {steps} steps",
+        after - before
+    );
+}
+
+#[test]
 fn agent_step_does_not_allocate() {
     let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     use skimmer_proto::shm::{Command, CommandKind, RobotEvent, RobotMode};

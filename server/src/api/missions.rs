@@ -144,11 +144,15 @@ fn resolve(state: &AppState, req: MissionRequest) -> Result<(PlanRequest, Vec<St
         }
     };
     let ids = robots.iter().map(|r| r.id.clone()).collect();
+    let params = req.params.unwrap_or_default();
     Ok((
         PlanRequest {
             map,
             fleet: Fleet { robots },
-            params: req.params.unwrap_or_default(),
+            params: PlannerParams {
+                berths: Some(params.berths.unwrap_or(state.berths)),
+                ..params
+            },
         },
         ids,
     ))

@@ -81,6 +81,8 @@ pub struct AppState {
     pub ws_slots: telemetry::WsSlots,
     /// the basemap of `--tiles`, if any
     pub basemap: Option<Arc<crate::basemap::Basemap>>,
+    /// the dock's unloading berths: a plan request that names none is scheduled for these
+    pub berths: u32,
 }
 
 /// The routes with their OpenAPI document.

@@ -92,6 +92,7 @@ fn robot_of(e: &FleetEvent) -> &str {
         | FleetEvent::WaypointReached { robot_id, .. }
         | FleetEvent::RunFinished { robot_id, .. }
         | FleetEvent::HopperFull { robot_id, .. }
+        | FleetEvent::NearMiss { robot_id, .. }
         | FleetEvent::Paused { robot_id }
         | FleetEvent::Resumed { robot_id }
         | FleetEvent::Aborted { robot_id, .. }

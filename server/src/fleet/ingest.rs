@@ -5,6 +5,7 @@
 //! allocates nothing but the world's track samples (a row per robot per second of sim time,
 //! `world`).
 
+use super::dock::{Dock, DockOrder};
 use super::process::Worker;
 use super::shm::WorkerSpec;
 use super::{CurrentEstimate, FleetBackend, FleetEvent, FleetSnapshot, Health, RobotTelemetry};
@@ -86,6 +87,10 @@ pub(super) struct Telemetry {
     pub clock: FleetClock,
     /// the separation monitor's fleet figures and safety distance [m], as last evaluated
     pub separation: (SeparationFigures, f64),
+    /// the berths and the queue (`None`: no dock, robots unload where their runs end)
+    pub dock: Option<Dock>,
+    /// the dock's orders not sent yet: (robot slot, order)
+    pub dock_orders: Vec<(usize, DockOrder)>,
     last_publish: Instant,
     /// the snapshot published before the last, reused when no reader holds it
     spare: Option<Arc<FleetSnapshot>>,
@@ -120,6 +125,8 @@ impl Telemetry {
             dirty: true,
             clock: FleetClock::SimTime,
             separation: (SeparationFigures::default(), 0.0),
+            dock: None,
+            dock_orders: Vec::new(),
             last_publish: now - publish_period,
             spare: None,
         }
@@ -193,6 +200,9 @@ impl Telemetry {
                 };
                 let t = self.clock.at(s.sim_time_s, batch.publish_unix_ns);
                 world.separation.observe(slot, t, pose, mission);
+                if let Some(d) = &mut self.dock {
+                    d.observe(slot, m, [s.x, s.y], &mut self.dock_orders);
+                }
                 update(r, s, m, batch.publish_unix_ns, now_ns, world.hopper(slot));
             }
         }
@@ -224,6 +234,11 @@ impl Telemetry {
             r.health = Health::Lost;
             r.run_id = None;
             starts.push([r.x, r.y, r.theta]);
+        }
+        if let Some(d) = &mut self.dock {
+            for slot in base..base + count {
+                d.lost(slot, &mut self.dock_orders);
+            }
         }
         self.dirty = true;
         starts
@@ -531,7 +546,7 @@ mod tests {
         assert_eq!(w.live.last_state, Some(t0));
         assert_eq!(w.last_seq, 3);
         // then a bad one changes nothing of what the good one wrote
-        let later = [state(0, 7, 70.0), state(1, RobotMode::Idle as u32, 80.0)];
+        let later = [state(0, 99, 70.0), state(1, RobotMode::Idle as u32, 80.0)];
         t.ingest(0, &mut w, &header(4), &later, t0, 4, &mut world, &mut ev);
         assert_eq!(t.robots[0].x, 7.0);
         assert_eq!(t.robots[1].mode, RobotMode::LinkLost);

@@ -9,10 +9,13 @@
 //! `ingest` turns batches and events into telemetry and snapshots; `process` spawns, restarts,
 //! kills and shuts down the worker processes.
 
+pub mod dock;
 mod ingest;
 mod process;
+mod send;
 pub mod shm;
 pub mod supervisor;
+mod traffic;
 
 use serde::Serialize;
 use skimmer_proto::RobotSpec;
@@ -226,6 +229,22 @@ pub enum FleetEvent {
         /// where it filled, east [m]
         x: f64,
         /// where it filled, north [m]
+        y: f64,
+    },
+    /// two robots' hulls came closer than the safety distance (an episode begins:
+    /// `world::traffic`); one event per episode, and another if they then touch
+    NearMiss {
+        /// one robot
+        robot_id: String,
+        /// the other
+        other_id: String,
+        /// their hulls' distance when it was measured [m] (0: touching)
+        distance_m: f64,
+        /// they touch
+        contact: bool,
+        /// where, midway between them, east [m]
+        x: f64,
+        /// likewise, north [m]
         y: f64,
     },
     /// paused on command

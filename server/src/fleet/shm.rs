@@ -17,14 +17,17 @@
 //! This file is the setup and the event loop; the loop calls `ingest` (batches and events in),
 //! [`supervisor`] (the verdict on each worker) and `process` (spawn, restart, kill, shutdown).
 
+use super::dock::{Dock, DockLayout};
 use super::ingest::{FleetClock, Telemetry, fleet_events};
 use super::process::{self, Worker};
+use super::send::{send_command, send_dock, send_environment, send_heartbeat};
 use super::supervisor::{self, Verdict};
-use super::{FleetBackend, FleetCommand, FleetEvent};
+use super::traffic::Relay;
+use super::{FleetBackend, FleetEvent};
 use iceoryx2::prelude::*;
 use skimmer_proto::RobotSpec;
 use skimmer_proto::sea::Environment;
-use skimmer_proto::shm::{self, CommandKind, ServerPorts};
+use skimmer_proto::shm::{self, ServerPorts};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -60,16 +63,21 @@ pub const ACK_EVERY: u64 = 16;
 /// stay about together, so that the separation monitor can compare their robots at one instant
 /// (its rings hold 1.28 s of states) and a fast worker does not run minutes ahead.
 pub const LOCKSTEP_WINDOW_S: f64 = 0.5;
+/// A worker with no state for this long is left out of the lockstep's slowest robot (and of the
+/// separation's common instant) until it is heard again: well inside [`LOST_AFTER`], so that the
+/// workers it would hold back are never judged silent themselves.
+pub const LOCKSTEP_STALL: Duration = Duration::from_millis(150);
 
-/// Spacing of the robots' start poses [m]: abreast, 3 m between hulls (2 m beams), more than the
-/// safety distance.
-pub const START_SPACING_M: f64 = 5.0;
+/// Spacing of the robots' start poses, which are also their parking spots after unloading at a
+/// berth [m]: more than two hull radii and the safety distance (8.3 m), so that robots parked
+/// there in any heading are clear of one another.
+pub const START_SPACING_M: f64 = 10.0;
 
-/// Where robot `i` of the fleet starts: [`START_SPACING_M`] × `i` east of `origin`, heading
-/// north.
+/// Where robot `i` of the fleet starts (and parks): [`START_SPACING_M`] × (`i` + 1) east of
+/// `origin` (the mothership, where the runs begin and end, stays clear), heading north.
 pub fn start_pose(origin: [f64; 2], i: usize) -> [f64; 3] {
     [
-        origin[0] + START_SPACING_M * i as f64,
+        origin[0] + START_SPACING_M * (i + 1) as f64,
         origin[1],
         std::f64::consts::FRAC_PI_2,
     ]
@@ -100,6 +108,12 @@ pub struct ShmFleetConfig {
     pub time_scale: f64,
     /// extra arguments for every worker (e.g. `--link-timeout-s 1.5`)
     pub worker_args: Vec<String>,
+    /// the dock's berths (0: none, every robot unloads at its run's last waypoint)
+    pub berths: usize,
+    /// where the robots' runs start and end [m]
+    pub mothership: [f64; 2],
+    /// tell each worker the robots near its robots (`traffic`), for their collision avoidance
+    pub traffic_relay: bool,
 }
 
 impl ShmFleetConfig {
@@ -126,6 +140,9 @@ impl ShmFleetConfig {
                 .collect(),
             time_scale,
             worker_args: Vec::new(),
+            berths: 0,
+            mothership: origin,
+            traffic_relay: false,
         }
     }
 
@@ -290,6 +307,8 @@ struct Fleet<'a> {
     last_iteration: Instant,
     /// the latest instant every robot has reached on the fleet's clock (`world::traffic`)
     common_s: Option<f64>,
+    /// the traffic relay (when `config.traffic_relay`)
+    relay: Relay,
 }
 
 fn emit(backend: &FleetBackend, ev: FleetEvent) {
@@ -330,6 +349,12 @@ fn run(
     let _ = ready.send(Ok(()));
 
     let mut view = Telemetry::new(&config.workers, Instant::now(), SNAPSHOT_PERIOD);
+    if config.berths > 0 {
+        // each robot parks where it started
+        let parking = view.robots.iter().map(|r| [r.x, r.y]).collect();
+        let layout = DockLayout::around(config.mothership, config.berths, parking);
+        view.dock = Some(Dock::new(layout, view.robots.len()));
+    }
     if config.time_scale > 0.0 {
         view.clock = FleetClock::Wall {
             scale: config.time_scale,
@@ -346,6 +371,7 @@ fn run(
         heartbeat_period,
         last_iteration: Instant::now(),
         common_s: None,
+        relay: Relay::default(),
     };
     let mut woken: Vec<usize> = Vec::with_capacity(ports.len());
     while !stop.load(Ordering::Relaxed) {
@@ -422,20 +448,70 @@ impl Fleet<'_> {
                 }
             }
         }
+        // the dock's orders, to whichever workers their robots are in
+        self.send_dock_orders(ports);
         // 2. how close the robots came, at the instants they have all reached; headless, the
         //    workers that got ahead wait for that instant to move on
         if !woken.is_empty() || housekeeping {
             let mut world = self.backend.world.lock().unwrap_or_else(|e| e.into_inner());
+            // a worker quiet for a while (stopped, hung) holds nobody back: headless, the others
+            // would wait for it at the lockstep's limit, go quiet themselves and be judged lost
+            for (wi, w) in self.workers.iter().enumerate() {
+                if w.live
+                    .last_state
+                    .is_none_or(|t| now.duration_since(t) > LOCKSTEP_STALL)
+                {
+                    let first = self.view.first_slot[wi];
+                    for slot in first..first + w.spec.robots.len() {
+                        world.separation.stall(slot);
+                    }
+                }
+            }
             world.separation.evaluate();
             self.common_s = world.separation.common_time_s();
+            let begun = world.separation.take_begun();
             let figures = (world.separation.fleet(), world.separation.safety_m());
             if figures != self.view.separation {
                 self.view.separation = figures;
                 self.view.dirty = true;
             }
+            drop(world);
+            for b in begun {
+                let id = |slot: u32| self.view.robots[slot as usize].robot_id.clone();
+                emit(
+                    &self.backend,
+                    FleetEvent::NearMiss {
+                        robot_id: id(b.robots.0),
+                        other_id: id(b.robots.1),
+                        distance_m: b.distance_m,
+                        contact: b.contact,
+                        x: b.at[0],
+                        y: b.at[1],
+                    },
+                );
+            }
         }
         if self.config.time_scale == 0.0 {
             self.release_lockstep(ports);
+        }
+        if self.config.traffic_relay {
+            let clock = self.view.clock;
+            let now_s = match clock {
+                FleetClock::SimTime => self.common_s,
+                FleetClock::Wall { .. } => Some(clock.at(0.0, now_ns)),
+            };
+            if let Some(now_s) = now_s {
+                let v = &self.view;
+                self.relay.relay(
+                    now_s,
+                    now_ns,
+                    clock,
+                    &v.robots,
+                    &v.slots,
+                    &v.first_slot,
+                    ports,
+                );
+            }
         }
         // 3. commands from the mothership
         self.forward_commands(ports);
@@ -513,6 +589,17 @@ impl Fleet<'_> {
         for (w, p) in self.workers.iter_mut().zip(ports) {
             if w.sim_time_limit_s < common + 0.5 * LOCKSTEP_WINDOW_S {
                 send_heartbeat(w, p, self.common_s);
+            }
+        }
+    }
+
+    /// Sends the orders the dock gave while the states came in.
+    fn send_dock_orders(&mut self, ports: &[ServerPorts]) {
+        for (slot, order) in std::mem::take(&mut self.view.dock_orders) {
+            let s = self.view.slots[slot];
+            let w = &mut self.workers[s.worker];
+            if let Err(e) = send_dock(w, &ports[s.worker], s.index, &order) {
+                tracing::warn!(robot = %self.view.robots[slot].robot_id, "dock order not sent: {e}");
             }
         }
     }
@@ -611,83 +698,4 @@ impl Fleet<'_> {
             self.view.dirty = true;
         }
     }
-}
-
-/// A heartbeat to `w`, acknowledging its batches; with the fleet's `common_s`, its robots may
-/// step to [`LOCKSTEP_WINDOW_S`] past it (only time scale 0 workers heed that).
-fn send_heartbeat(w: &mut Worker, p: &ServerPorts, common_s: Option<f64>) {
-    w.heartbeat_seq += 1;
-    let limit = common_s.map_or(0.0, |c| c + LOCKSTEP_WINDOW_S);
-    let hb = shm::Heartbeat {
-        seq: w.heartbeat_seq,
-        send_unix_ns: shm::unix_ns(),
-        acked_state_seq: w.last_seq,
-        sim_time_limit_s: limit,
-    };
-    if p.heartbeats.send_copy(hb).is_ok() {
-        let _ = p.to_worker.notify();
-        w.acked_seq = w.last_seq;
-        w.last_heartbeat = Instant::now();
-        w.sim_time_limit_s = limit;
-    }
-}
-
-fn send_command(
-    w: &mut Worker,
-    p: &ServerPorts,
-    robot_index: u32,
-    spec: &RobotSpec,
-    cmd: &FleetCommand,
-) -> Result<(), String> {
-    send(w, p, |c| {
-        c.robot_index = robot_index;
-        c.v_d_mps = spec.v_d;
-        c.kind = match cmd {
-            FleetCommand::StartRun { run, .. } => {
-                c.run_id = run.run_id.0;
-                c.v_d_mps = run.v_d_mps;
-                c.l_min_m = run.l_min_m;
-                c.l_max_m = run.l_max_m;
-                c.first_waypoint = run.first_waypoint;
-                c.drift_set = u32::from(run.drift_origin_m.is_some());
-                c.drift_origin_m = run.drift_origin_m.unwrap_or_default();
-                c.drifter_m = run.drifter_m;
-                c.set_path(&run.waypoints, &run.density_kg_per_m2)
-                    .map_err(|e| e.to_string())?;
-                CommandKind::StartRun
-            }
-            FleetCommand::Pause { .. } => CommandKind::Pause,
-            FleetCommand::Resume { .. } => CommandKind::Resume,
-            FleetCommand::Abort { .. } => CommandKind::Abort,
-            FleetCommand::ReturnHome { .. } => CommandKind::ReturnHome,
-        } as u32;
-        Ok(())
-    })
-}
-
-/// Sends sea state `env` to worker `w` (one `SetEnvironment` command: the worker applies it to
-/// every robot it hosts).
-fn send_environment(w: &mut Worker, p: &ServerPorts, env: &Environment) -> Result<(), String> {
-    send(w, p, |c| {
-        c.kind = CommandKind::SetEnvironment as u32;
-        c.sea = *env;
-        Ok(())
-    })
-}
-
-/// Loans a command sample, numbers it, lets `fill` write it (the fields its kind reads: a
-/// loaned sample may hold an earlier command's), sends it and wakes the worker.
-fn send(
-    w: &mut Worker,
-    p: &ServerPorts,
-    fill: impl FnOnce(&mut shm::Command) -> Result<(), String>,
-) -> Result<(), String> {
-    let mut sample = p.commands.loan().map_err(|e| format!("{e:?}"))?;
-    let c = sample.payload_mut();
-    w.command_seq += 1;
-    c.seq = w.command_seq;
-    fill(c)?;
-    sample.send().map_err(|e| format!("{e:?}"))?;
-    p.to_worker.notify().map_err(|e| format!("{e:?}"))?;
-    Ok(())
 }

@@ -73,6 +73,7 @@ impl Book {
                 }
             }
             FleetEvent::RobotUp { .. }
+            | FleetEvent::NearMiss { .. }
             | FleetEvent::Paused { .. }
             | FleetEvent::Resumed { .. }
             | FleetEvent::LinkLost { .. }
@@ -104,6 +105,7 @@ impl Book {
             | FleetEvent::Resumed { robot_id }
             | FleetEvent::LinkLost { robot_id }
             | FleetEvent::LinkRestored { robot_id }
+            | FleetEvent::NearMiss { robot_id, .. }
             | FleetEvent::CommandRejected { robot_id, .. } => (robot_id, None),
         };
         fx.push(Effect::StoreEvent(event_row(

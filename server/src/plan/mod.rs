@@ -8,6 +8,7 @@
 
 pub mod assign;
 pub mod decompose;
+pub mod dock;
 pub mod error;
 pub mod geojson;
 pub mod geometry;
@@ -167,7 +168,11 @@ pub fn plan_with(
         lane_extension_m: extension_m,
         ..PlanTotals::default()
     };
-    let (robot_plans, totals, greedy_makespan_s) = robot_plans(best, robots, &speeds, totals);
+    let (mut robot_plans, mut totals, greedy_makespan_s) =
+        robot_plans(best, robots, &speeds, totals);
+    let berths = req.params.berths.unwrap_or(PlannerParams::DEFAULT_BERTHS) as usize;
+    (totals.makespan_s, totals.dock_wait_s) =
+        dock::schedule(&mut robot_plans, berths, req.params.unload_time_s);
     check_finite(&totals)?;
     Ok(Planned {
         plan: Plan {
@@ -360,7 +365,6 @@ fn robot_plans(
             rp.runs.push(run);
         }
     }
-    totals.makespan_s = robot_plans.iter().map(|r| r.time_s).fold(0.0, f64::max);
     (robot_plans, totals, greedy_makespan_s)
 }
 

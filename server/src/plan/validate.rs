@@ -362,6 +362,21 @@ pub fn params(p: &PlannerParams) -> Result<(), PlanError> {
     };
     margin("lane_overlap_m", p.lane_overlap_m)?;
     margin("lane_extension_m", p.lane_extension_m())?;
+    if p.berths.is_some_and(|b| b > 64) {
+        return Err(PlanError::invalid(
+            "params",
+            Problem::Other("berths must be 0 to 64".into()),
+        ));
+    }
+    if !(p.unload_time_s.is_finite() && (0.0..=3600.0).contains(&p.unload_time_s)) {
+        return Err(PlanError::invalid(
+            "params",
+            Problem::Other(format!(
+                "unload_time_s must be in [0, 3600] s, got {}",
+                p.unload_time_s
+            )),
+        ));
+    }
     Ok(())
 }
 

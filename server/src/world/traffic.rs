@@ -154,6 +154,21 @@ pub struct Separation {
     /// instants checked, and pairs measured hull to hull
     pub instants: u64,
     pub pairs_measured: u64,
+    /// near misses and contacts begun since the last [`Separation::take_begun`]
+    episodes_begun: Vec<Begun>,
+}
+
+/// A near miss or a contact that began.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Begun {
+    /// the robots' slots
+    pub robots: (u32, u32),
+    /// their hulls' distance [m]
+    pub distance_m: f64,
+    /// they touch
+    pub contact: bool,
+    /// midway between them [m]
+    pub at: [f64; 2],
 }
 
 fn cell_key(x: f64, y: f64) -> (i32, i32) {
@@ -181,7 +196,13 @@ impl Separation {
             missions: BTreeMap::new(),
             instants: 0,
             pairs_measured: 0,
+            episodes_begun: Vec::new(),
         }
+    }
+
+    /// The near misses and contacts begun since the last call (the fleet tells of each).
+    pub fn take_begun(&mut self) -> Vec<Begun> {
+        std::mem::take(&mut self.episodes_begun)
     }
 
     /// The safety distance [m].
@@ -195,6 +216,14 @@ impl Separation {
             r.push(t_s, pose);
             r.mission = mission;
             self.active[slot] = true;
+        }
+    }
+
+    /// Robot `slot` has gone quiet (its worker stopped, not yet judged lost): it holds nobody
+    /// back until it is heard again; its states are kept.
+    pub fn stall(&mut self, slot: usize) {
+        if let Some(a) = self.active.get_mut(slot) {
+            *a = false;
         }
     }
 
@@ -325,6 +354,14 @@ impl Separation {
                 robots = ?(a, b), d_m = d, contact, a = ?pa, b = ?pb,
                 "hulls closer than the safety distance"
             );
+            if let (Some(pa), Some(pb)) = (pa, pb) {
+                self.episodes_begun.push(Begun {
+                    robots: (a, b),
+                    distance_m: d,
+                    contact,
+                    at: [0.5 * (pa.x + pb.x), 0.5 * (pa.y + pb.y)],
+                });
+            }
         }
         let figs = std::iter::once(&mut self.fleet).chain(
             self.missions

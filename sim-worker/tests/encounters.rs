@@ -1,0 +1,291 @@
+//! Robots meeting on the water. Each is told the others' states every 10 control steps (20 Hz,
+//! as the mothership relays them: up to 50 ms old, with their time) when within 40 m, and keeps
+//! clear by the rules of `guidance::avoid`. Every case ends with every robot finished at its
+//! goal within a bound of its time alone on the same path, the hulls never closer than the
+//! safety distance, and, sailed again with nobody told of anybody, closer than that: the cases
+//! can fail. `cargo test -p skimmer-sim --test encounters -- --nocapture` prints the figures
+//! (`ENCOUNTER` lines).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use skimmer_proto::traffic::{DEFAULT_SAFETY_DISTANCE_M, HullPose, hull_distance_m};
+use skimmer_sim::guidance::avoid::{MAX_NEIGHBOURS, Neighbour};
+use skimmer_sim::vessel::VesselState;
+use skimmer_sim::{Mode, Robot, RobotParams};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// How often the mothership relays the neighbours, in 5 ms control steps (20 Hz).
+const RELAY_EVERY_STEPS: u64 = 10;
+/// How far from a robot the mothership relays its neighbours [m].
+const RELAY_RANGE_M: f64 = 40.0;
+/// A finished robot is at its goal: within l_min (eq 23) and a little [m].
+const AT_GOAL_M: f64 = 2.0;
+/// How much longer than alone a robot may take to reach its goal [s].
+const EXTRA_TIME_S: f64 = 15.0;
+/// Every run ends by then [s].
+const MAX_S: f64 = 300.0;
+
+#[derive(Clone)]
+struct Boat {
+    start: [f64; 3],
+    path: Vec<[f64; 2]>,
+    v_d_mps: f64,
+    /// told of the others (one that is not holds its course: Rule 17's case)
+    told: bool,
+    /// restricted in its ability to manoeuvre (sweeping)
+    restricted: bool,
+}
+
+fn boat(start: [f64; 3], goal: [f64; 2]) -> Boat {
+    Boat {
+        start,
+        path: vec![goal],
+        v_d_mps: 2.0,
+        told: true,
+        restricted: false,
+    }
+}
+
+struct Outcome {
+    /// the least hull-to-hull distance over every step and pair [m]
+    min_gap_m: f64,
+    /// when each robot finished [s]
+    finished_s: Vec<Option<f64>>,
+    /// where each ended
+    end: Vec<[f64; 2]>,
+}
+
+/// What the mothership relays of robot `r`.
+fn neighbour(key: u32, r: &Robot, restricted: bool) -> Neighbour {
+    let s = r.state();
+    let (sin, cos) = s.theta.sin_cos();
+    Neighbour {
+        key,
+        t_s: r.time_s(),
+        x: s.x,
+        y: s.y,
+        theta: s.theta,
+        // still water: over ground is through the water
+        vx_mps: s.v_x * cos - s.v_y * sin,
+        vy_mps: s.v_x * sin + s.v_y * cos,
+        restricted,
+    }
+}
+
+fn pose(x: f64, y: f64, theta: f64) -> HullPose {
+    HullPose { x, y, theta }
+}
+
+fn hull(r: &Robot) -> HullPose {
+    let s = r.state();
+    pose(s.x, s.y, s.theta)
+}
+
+/// Sails `boats` and the fixed neighbours `fixed` in lockstep until every boat has finished or
+/// `MAX_S`; `avoid` false: nobody is told of anybody.
+fn sail(boats: &[Boat], fixed: &[Neighbour], avoid: bool) -> Outcome {
+    let mut robots: Vec<Robot> = boats
+        .iter()
+        .map(|b| {
+            let mut p = RobotParams::fleet();
+            p.guidance.v_d_mps = b.v_d_mps;
+            let s = b.start;
+            let mut r = Robot::new(p, VesselState::at_rest(s[0], s[1], s[2]));
+            r.set_restricted(b.restricted);
+            r.set_path(&b.path);
+            r
+        })
+        .collect();
+    let mut finished_s = vec![None; boats.len()];
+    let mut min_gap_m = f64::INFINITY;
+    let mut told = Vec::with_capacity(MAX_NEIGHBOURS);
+    let mut step = 0u64;
+    while finished_s.iter().any(Option::is_none) && robots[0].time_s() < MAX_S {
+        if avoid && step.is_multiple_of(RELAY_EVERY_STEPS) {
+            for (i, _) in boats.iter().enumerate().filter(|(_, b)| b.told) {
+                let here = *robots[i].state();
+                let near = |n: &Neighbour| (n.x - here.x).hypot(n.y - here.y) <= RELAY_RANGE_M;
+                told.clear();
+                for (j, other) in robots.iter().enumerate().filter(|&(j, _)| j != i) {
+                    told.push(neighbour(j as u32 + 1, other, boats[j].restricted));
+                }
+                told.extend_from_slice(fixed);
+                told.retain(near);
+                robots[i].set_traffic(&told);
+            }
+        }
+        for (r, done) in robots.iter_mut().zip(&mut finished_s) {
+            r.step();
+            if r.mode() == Mode::Finished && done.is_none() {
+                *done = Some(r.time_s());
+            }
+        }
+        for (i, a) in robots.iter().enumerate() {
+            for b in &robots[i + 1..] {
+                min_gap_m = min_gap_m.min(hull_distance_m(&hull(a), &hull(b)));
+            }
+            for n in fixed {
+                let d = hull_distance_m(&hull(a), &pose(n.x, n.y, n.theta));
+                min_gap_m = min_gap_m.min(d);
+            }
+        }
+        step += 1;
+    }
+    Outcome {
+        min_gap_m,
+        finished_s,
+        end: robots.iter().map(|r| [r.state().x, r.state().y]).collect(),
+    }
+}
+
+/// Checks that every boat finished at its goal, and the gap was kept.
+fn check(name: &str, boats: &[Boat], out: &Outcome, alone_s: &[f64]) {
+    for (i, b) in boats.iter().enumerate() {
+        let t = out.finished_s[i].unwrap_or_else(|| panic!("{name}: robot {i} never finished"));
+        let goal = b.path[b.path.len() - 1];
+        let off = (out.end[i][0] - goal[0]).hypot(out.end[i][1] - goal[1]);
+        assert!(off <= AT_GOAL_M, "{name}: robot {i} ended {off:.2} m off");
+        assert!(
+            t <= alone_s[i] + EXTRA_TIME_S,
+            "{name}: robot {i} took {t:.2} s, alone {:.2} s",
+            alone_s[i]
+        );
+    }
+    assert!(
+        out.min_gap_m >= DEFAULT_SAFETY_DISTANCE_M,
+        "{name}: {:.3} m",
+        out.min_gap_m
+    );
+}
+
+fn alone_s(boats: &[Boat]) -> Vec<f64> {
+    boats
+        .iter()
+        .map(|b| sail(std::slice::from_ref(b), &[], false).finished_s[0].unwrap())
+        .collect()
+}
+
+/// Sails an encounter with the avoidance, without it, and each boat alone; prints the figures
+/// and checks them.
+fn encounter(name: &str, boats: &[Boat], fixed: &[Neighbour]) -> Outcome {
+    let with = sail(boats, fixed, true);
+    let without = sail(boats, fixed, false);
+    let alone = alone_s(boats);
+    let mut line = format!(
+        "ENCOUNTER {name}: min gap {:.2} m (without avoidance {:.2} m)",
+        with.min_gap_m, without.min_gap_m
+    );
+    for (i, t) in with.finished_s.iter().enumerate() {
+        let t = t.map_or("never".into(), |t| format!("{t:.2} s"));
+        line += &format!("; robot {i} {t} (alone {:.2} s)", alone[i]);
+    }
+    println!("{line}");
+    check(name, boats, &with, &alone);
+    assert!(
+        without.min_gap_m < DEFAULT_SAFETY_DISTANCE_M,
+        "{name} is no test: {:.3} m apart without avoidance",
+        without.min_gap_m
+    );
+    with
+}
+
+#[test]
+fn crossing_at_right_angles_the_one_with_the_other_to_starboard_passes_astern() {
+    // both reach the crossing point at the same time: robot 0 has robot 1 on its starboard bow
+    let boats = [
+        boat([-40.0, 0.0, 0.0], [40.0, 0.0]),
+        boat([0.0, -40.0, FRAC_PI_2], [0.0, 40.0]),
+    ];
+    let out = encounter("crossing at 90°", &boats, &[]);
+    // the stand-on robot held its course and speed: no slower than alone
+    assert!(out.finished_s[1].unwrap() <= alone_s(&boats[1..])[0] + 0.1);
+}
+
+#[test]
+fn head_on_on_the_same_line_both_alter_to_starboard() {
+    let boats = [
+        boat([-45.0, 0.0, 0.0], [45.0, 0.0]),
+        boat([45.0, 0.0, PI], [-45.0, 0.0]),
+    ];
+    encounter("head-on", &boats, &[]);
+}
+
+#[test]
+fn overtaking_on_the_same_line_the_overtaker_keeps_clear() {
+    // robot 0 at 2 m/s comes up behind robot 1 at 1 m/s; robot 1's goal is on the line, but
+    // robot 0 is past it long before robot 1 gets there
+    let mut slow = boat([15.0, 0.0, 0.0], [100.0, 0.0]);
+    slow.v_d_mps = 1.0;
+    let boats = [boat([0.0, 0.0, 0.0], [150.0, 0.0]), slow];
+    encounter("overtaking", &boats, &[]);
+}
+
+#[test]
+fn a_robot_holding_station_on_the_path_is_kept_clear_of() {
+    // restricted (holding station), broadside across the path
+    let holding = Neighbour {
+        key: 9,
+        t_s: 0.0,
+        x: 40.0,
+        y: 0.0,
+        theta: FRAC_PI_2,
+        vx_mps: 0.0,
+        vy_mps: 0.0,
+        restricted: true,
+    };
+    let boats = [boat([0.0, 0.0, 0.0], [80.0, 0.0])];
+    encounter("holding station on the path", &boats, &[holding]);
+}
+
+#[test]
+fn a_transiting_robot_keeps_clear_of_a_sweeping_one() {
+    // the crossing of the first case, but the robot that would give way by Rule 15 (it has the
+    // other on its starboard side) is sweeping, restricted: it stands on (Rule 18), and the
+    // transiting one keeps clear
+    let mut sweeping = boat([-40.0, 0.0, 0.0], [40.0, 0.0]);
+    sweeping.restricted = true;
+    let boats = [sweeping, boat([0.0, -40.0, FRAC_PI_2], [0.0, 40.0])];
+    let out = encounter("transiting and sweeping", &boats, &[]);
+    assert!(out.finished_s[0].unwrap() <= alone_s(&boats[..1])[0] + 0.1);
+}
+
+#[test]
+fn rule_17_the_stand_on_robot_acts_when_the_give_way_one_does_not() {
+    // the crossing of the first case, but the give-way robot is told nothing and holds on
+    let mut blind = boat([-40.0, 0.0, 0.0], [40.0, 0.0]);
+    blind.told = false;
+    let boats = [blind, boat([0.0, -40.0, FRAC_PI_2], [0.0, 40.0])];
+    encounter("rule 17 (give-way robot blind)", &boats, &[]);
+}
+
+#[test]
+fn three_robots_head_on_and_crossing_at_one_point() {
+    let boats = [
+        boat([-45.0, 0.0, 0.0], [45.0, 0.0]),
+        boat([45.0, 0.0, PI], [-45.0, 0.0]),
+        boat([0.0, -45.0, FRAC_PI_2], [0.0, 45.0]),
+    ];
+    encounter("three robots", &boats, &[]);
+}
+
+#[test]
+fn every_crossing_angle_and_timing_keeps_the_gap() {
+    // robot 1 heads for robot 0's path at each angle, reaching the meeting point when robot 0
+    // does, or 6 m ahead or behind: both run the same rules, whatever the geometry
+    let d = 45.0;
+    let mut worst = f64::INFINITY;
+    for angle_deg in [30.0, 60.0, 90.0, 120.0, 150.0, 175.0, -60.0, -120.0f64] {
+        for lead_m in [-6.0, 0.0, 6.0] {
+            let a = angle_deg.to_radians();
+            let (c, s) = (a.cos(), a.sin());
+            let boats = [
+                boat([-d, 0.0, 0.0], [d, 0.0]),
+                boat([-(d + lead_m) * c, -(d + lead_m) * s, a], [d * c, d * s]),
+            ];
+            let out = sail(&boats, &[], true);
+            let name = format!("{angle_deg}° lead {lead_m} m");
+            check(&name, &boats, &out, &alone_s(&boats));
+            worst = worst.min(out.min_gap_m);
+        }
+    }
+    println!("ENCOUNTER sweep of 24 crossings: min gap {worst:.2} m");
+}
