@@ -596,4 +596,23 @@ impl Robot {
     pub fn time_s(&self) -> f64 {
         self.t_s
     }
+
+    /// This robot as a neighbour of others ([`Robot::set_traffic`]), as the mothership relays it
+    /// (`skimmer_server::fleet::traffic`): its pose, and its velocity over ground as its
+    /// surge and sway turned into the world frame plus its estimate of the current.
+    pub fn as_neighbour(&self, key: u32, restricted: bool) -> Neighbour {
+        let s = &self.state;
+        let (sin, cos) = s.theta.sin_cos();
+        let c = self.current_estimate;
+        Neighbour {
+            key,
+            t_s: self.t_s,
+            x: s.x,
+            y: s.y,
+            theta: s.theta,
+            vx_mps: s.v_x * cos - s.v_y * sin + c[0],
+            vy_mps: s.v_x * sin + s.v_y * cos + c[1],
+            restricted,
+        }
+    }
 }

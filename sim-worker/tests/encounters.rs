@@ -54,23 +54,6 @@ struct Outcome {
     end: Vec<[f64; 2]>,
 }
 
-/// What the mothership relays of robot `r`.
-fn neighbour(key: u32, r: &Robot, restricted: bool) -> Neighbour {
-    let s = r.state();
-    let (sin, cos) = s.theta.sin_cos();
-    Neighbour {
-        key,
-        t_s: r.time_s(),
-        x: s.x,
-        y: s.y,
-        theta: s.theta,
-        // still water: over ground is through the water
-        vx_mps: s.v_x * cos - s.v_y * sin,
-        vy_mps: s.v_x * sin + s.v_y * cos,
-        restricted,
-    }
-}
-
 fn pose(x: f64, y: f64, theta: f64) -> HullPose {
     HullPose { x, y, theta }
 }
@@ -106,7 +89,7 @@ fn sail(boats: &[Boat], fixed: &[Neighbour], avoid: bool) -> Outcome {
                 let near = |n: &Neighbour| (n.x - here.x).hypot(n.y - here.y) <= RELAY_RANGE_M;
                 told.clear();
                 for (j, other) in robots.iter().enumerate().filter(|&(j, _)| j != i) {
-                    told.push(neighbour(j as u32 + 1, other, boats[j].restricted));
+                    told.push(other.as_neighbour(j as u32 + 1, boats[j].restricted));
                 }
                 told.extend_from_slice(fixed);
                 told.retain(near);

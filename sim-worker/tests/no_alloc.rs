@@ -85,18 +85,7 @@ fn control_step_with_traffic_does_not_allocate() {
     let mut steps = 0;
     while robots.iter().any(|r| r.mode() != Mode::Finished) && steps < 200_000 {
         for i in 0..2 {
-            let (r, s) = (&robots[1 - i], robots[1 - i].state());
-            let (sin, cos) = s.theta.sin_cos();
-            told[0] = Neighbour {
-                key: 1 - i as u32,
-                t_s: r.time_s(),
-                x: s.x,
-                y: s.y,
-                theta: s.theta,
-                vx_mps: s.v_x * cos - s.v_y * sin,
-                vy_mps: s.v_x * sin + s.v_y * cos,
-                restricted: false,
-            };
+            told[0] = robots[1 - i].as_neighbour(1 - i as u32, false);
             if steps == 12_000 {
                 robots[i].clear_traffic();
             } else if steps < 12_000 {
