@@ -19,7 +19,7 @@
 use std::collections::{BTreeMap, HashMap};
 
 use serde::Serialize;
-use skimmer_proto::traffic::{HULL_RADIUS_M, HullPose, hull_distance_m};
+use skimmer_proto::traffic::{HullPose, hull_distance_m};
 
 use crate::ids::MissionId;
 
@@ -381,9 +381,6 @@ impl Separation {
         self.missions.entry(id).or_default();
     }
 }
-
-/// The farthest apart two measured hulls can be [m] (pairs beyond it are not measured).
-pub const MEASURED_HULLS_WITHIN_M: f64 = MEASURED_WITHIN_M - 2.0 * HULL_RADIUS_M;
 
 #[cfg(test)]
 mod tests {
