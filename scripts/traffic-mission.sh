@@ -7,7 +7,7 @@
 #
 # The map: one 160 m × 100 m region of 0.1 kg/m² north of the robots' start line, N robots of 40 kg
 # hoppers (about four runs each for 10). Uses $MOTHERSHIP_BIN, else target/release when built, else
-# target/debug (cargo build [--release] --workspace --bins). Loopback, a port the OS picks, its own
+# target/debug (cargo build [--release] --workspace --bins); KEEP_LOG=FILE keeps its log. Loopback, a port the OS picks, its own
 # iceoryx2 instance and database in a temporary directory.
 set -euo pipefail
 if [[ "${1:-}" == "-h" || "${1:-}" == "--help" ]]; then sed -n 2,10p "$0"; exit 0; fi
@@ -15,7 +15,7 @@ N="${1:-10}"; shift || true
 cd "$(dirname "$0")/.."
 BIN=${MOTHERSHIP_BIN:-target/release/mothership}; [[ -x $BIN ]] || BIN=target/debug/mothership
 [[ -x $BIN ]] || { echo "build first: cargo build --workspace --bins" >&2; exit 1; }
-DIR=$(mktemp -d); trap 'kill $PID 2>/dev/null; wait $PID 2>/dev/null; rm -rf "$DIR"' EXIT
+DIR=$(mktemp -d); trap 'kill $PID 2>/dev/null; wait $PID 2>/dev/null; [[ -n ${KEEP_LOG:-} ]] && cp "$DIR/err" "$KEEP_LOG"; rm -rf "$DIR"' EXIT
 MOTHERSHIP_TOKEN=t "$BIN" --robots "$N" --time-scale 0 --port 0 --db "$DIR/m.db" --instance "tm$$" "$@" \
   > "$DIR/out" 2> "$DIR/err" &
 PID=$!

@@ -70,15 +70,13 @@ pub struct ServeArgs {
     pub max_concurrent_plans: Option<u16>,
     /// unloading berths at the mothership: a robot coming back is given a free one, else waits
     /// in a queue at a waiting point (README "Robots that share the water"); 0: none, every
-    /// robot unloads at the mothership's point. 0 by default until the mission manager
-    /// dispatches in sim time: headless its dispatch lags by seconds of sim time, and the queue
-    /// then makes a headless mission fly 10 % longer than the same mission at 20×
-    #[arg(long, value_name = "N", default_value_t = 0, value_parser = clap::value_parser!(u16).range(0..=64))]
+    /// robot unloads at the mothership's point, all at once where they arrive
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u16).range(0..=64))]
     pub berths: u16,
     /// whether the robots keep clear of one another: the mothership tells each worker, at 20 Hz,
     /// the robots near its robots, and their collision avoidance (COLREGs-style give-way) acts
     /// on it (README "Robots that share the water"). Off by default: it cuts contacts but not to
-    /// none yet, and costs coverage (the README's figures)
+    /// none, and costs coverage (the README's figures)
     #[arg(long, value_name = "on|off", default_value = "off", value_parser = parse_on_off,
           action = clap::ArgAction::Set)]
     pub avoidance: bool,

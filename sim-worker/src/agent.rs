@@ -14,6 +14,10 @@ use skimmer_proto::shm::{
     Command, CommandKind, EventKind, MAX_RUN_WAYPOINTS, RobotEvent, RobotMode, RobotState,
 };
 
+/// A robot going to its parking spot is parked once within this of it [m] (the avoidance may
+/// end its path off the spot: it goes again).
+pub const PARK_WITHIN_M: f64 = 2.0;
+
 /// Mission parameters of an agent (the control loops' come with [`RobotParams`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AgentParams {
@@ -417,6 +421,12 @@ impl SkimmerAgent {
                         self.dock = Some(order);
                         self.replan = true;
                     }
+                    // waiting: the queue moved up, to the next place
+                    Task::Wait(_) if !order.berth => {
+                        self.dock = Some(order);
+                        self.task = Task::Wait(order.point);
+                        self.replan = true;
+                    }
                     // waiting, or on the way to a berth already: to this berth now
                     Task::Wait(_) | Task::Home if order.berth => {
                         self.dock = Some(order);
@@ -788,8 +798,15 @@ impl SkimmerAgent {
                 self.robot.set_path(&[]);
             }
             Plan::GoTo(point) if robot_mode == Mode::Finished => {
-                self.station = point;
-                self.task = Task::Idle;
+                // a path shifted to keep clear of another robot ends where it passes the point,
+                // up to a shift's width off it: go again from there until parked
+                let [x, y] = self.position();
+                if (point[0] - x).hypot(point[1] - y) > PARK_WITHIN_M {
+                    self.replan = true;
+                } else {
+                    self.station = point;
+                    self.task = Task::Idle;
+                }
             }
             _ => {}
         }

@@ -59,6 +59,19 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// The write token every test mothership is started with.
+/// Where robot `i` (0-based, in the fleet's order) of a mothership at the origin parks after
+/// its runs, with the dock of the default `--berths 1`: its start pose, 10 m × (i + 1) east
+/// (`skimmer_server::fleet::shm::start_pose`).
+pub fn parking_spot(i: usize) -> [f64; 2] {
+    [10.0 * (i + 1) as f64, 0.0]
+}
+
+/// The distance of robot state `s` (with `x`, `y`) from [`parking_spot`] `i` [m].
+pub fn from_parking_spot(s: &Value, i: usize) -> f64 {
+    let p = parking_spot(i);
+    (num(s, "x") - p[0]).hypot(num(s, "y") - p[1])
+}
+
 pub const TOKEN: &str = "e2e-test-token";
 
 /// The directory holding the workspace's binaries (`target/debug` or `target/release`), found

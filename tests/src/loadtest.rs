@@ -97,6 +97,14 @@ pub struct LoadConfig {
     /// the simulated sea: the wind, SPEED_MPS@FROM_DEG (passed to the mothership)
     #[arg(long, value_name = "SPEED_MPS@FROM_DEG")]
     pub wind: Option<String>,
+    /// an extra argument for the mothership, e.g. --mothership-arg=--berths=4 or
+    /// --mothership-arg=--avoidance=off (repeatable)
+    #[arg(
+        long = "mothership-arg",
+        value_name = "ARG",
+        allow_hyphen_values = true
+    )]
+    pub mothership_args: Vec<String>,
 }
 
 impl Default for LoadConfig {
@@ -816,6 +824,7 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
         .map(|a| format!("--worker-arg={a}"))
         .chain(cfg.current.iter().map(|c| format!("--current={c}")))
         .chain(cfg.wind.iter().map(|w| format!("--wind={w}")))
+        .chain(cfg.mothership_args.iter().cloned())
         .collect(),
         ..Options::default()
     })?;

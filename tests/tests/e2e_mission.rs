@@ -6,7 +6,7 @@
 
 use futures_util::StreamExt;
 use serde_json::{Value, json};
-use skimmer_tests::{Mothership, Options, small_map};
+use skimmer_tests::{Mothership, Options, from_parking_spot, small_map};
 use std::collections::BTreeSet;
 use std::time::{Duration, Instant};
 
@@ -100,26 +100,24 @@ async fn mission_over_http_followed_over_websocket() {
         assert_eq!(r["status"], "finished", "{r}");
     }
 
-    // every robot back at the mothership (the origin), idle and empty (the snapshot may trail
-    // the last run_finished event by a few milliseconds)
-    let deadline = Instant::now() + Duration::from_secs(10);
+    // every robot back at its parking spot by the mothership, idle and empty (the snapshot
+    // may trail the last run_finished event by a few milliseconds, and a robot is idle on its
+    // way from the berth to its spot)
+    let deadline = Instant::now() + Duration::from_secs(30);
     loop {
         let robots = m.get("/api/v1/robots").await.unwrap();
-        let settled = robots.as_array().unwrap().iter().all(|r| {
+        let settled = robots.as_array().unwrap().iter().enumerate().all(|(i, r)| {
             let s = &r["state"];
-            s["mode"] == "idle" && s["trash_on_board_kg"].as_f64() == Some(0.0)
+            s["mode"] == "idle"
+                && s["trash_on_board_kg"].as_f64() == Some(0.0)
+                && from_parking_spot(s, i) < 3.0
         });
         if settled {
-            for r in robots.as_array().unwrap() {
-                let s = &r["state"];
-                let d = s["x"].as_f64().unwrap().hypot(s["y"].as_f64().unwrap());
-                assert!(d < 3.0, "{} is {d} m from the mothership", r["id"]);
-            }
             break;
         }
         assert!(
             Instant::now() < deadline,
-            "robots not idle and empty: {robots}"
+            "robots not idle, empty and parked: {robots}"
         );
         tokio::time::sleep(Duration::from_millis(20)).await;
     }

@@ -8,7 +8,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use serde_json::{Value, json};
-use skimmer_tests::{Mothership, Options, num as f, two_region_fleet, two_region_map};
+use skimmer_tests::{
+    Mothership, Options, from_parking_spot, num as f, two_region_fleet, two_region_map,
+};
 use std::time::Duration;
 
 const SEA: [&str; 4] = ["--current", "0.3@60", "--wind", "6@200"];
@@ -42,9 +44,9 @@ async fn fly_on(m: Mothership) -> (Value, Value, Value) {
     let deadline = std::time::Instant::now() + Duration::from_secs(30);
     let robots = loop {
         let r = m.get("/api/v1/robots").await.unwrap();
-        let home = r.as_array().unwrap().iter().all(|b| {
+        let home = r.as_array().unwrap().iter().enumerate().all(|(i, b)| {
             let s = &b["state"];
-            s["mode"] == "idle" && f(s, "x").hypot(f(s, "y")) < 3.0
+            s["mode"] == "idle" && from_parking_spot(s, i) < 3.0
         });
         if home || std::time::Instant::now() > deadline {
             break r;
@@ -92,11 +94,11 @@ async fn a_mission_in_a_current_and_wind_covers_the_drifting_trash_and_brings_ev
             runs.iter().all(|x| x["status"] == "finished"),
             "{label}: {runs:?}"
         );
-        for b in robots.as_array().unwrap() {
+        for (i, b) in robots.as_array().unwrap().iter().enumerate() {
             let s = &b["state"];
             assert_eq!(b["health"], "up", "{label}: {b}");
             assert_eq!(s["mode"], "idle", "{label}: {b}");
-            let home = f(s, "x").hypot(f(s, "y"));
+            let home = from_parking_spot(s, i);
             assert!(home < 3.0, "{label}: {} left {home} m from home", b["id"]);
             // each robot's estimate of the current, from its own motion
             let est = &s["current_estimate"];

@@ -256,7 +256,8 @@ try {
   await page.click('#mission-cancel');
   await page.waitForSelector(`#mission-list .mission-row[data-mission-id="${mid}"][data-status="cancelled"]`, { timeout: 15000 });
   for (const r of robots) await api(`/api/v1/robots/${r}/resume`, { method: 'POST' });
-  await page.waitForFunction(() => skimmerDebug.robots().every((r) => r.mode === 'idle' && Math.hypot(r.x, r.y) < 20), null, { timeout: 60000 });
+  // home: each robot parks where it started, 10 m × (k + 1) east of the mothership (the dock)
+  await page.waitForFunction(() => skimmerDebug.robots().every((r) => r.mode === 'idle' && Math.hypot(r.x, r.y) < 40), null, { timeout: 60000 });
   await page.evaluate(() => skimmerDebug.fit([-10, -10, 100, 100]));
 
   stub.drift.set(mid, [0, 0]);

@@ -17,9 +17,10 @@
 //! Geometry (`DockLayout::around`): berths on a line 15 m west of the mothership, going south,
 //! [`BERTH_SPACING_M`] apart (10 m is more than two hull radii plus the safety distance, 8.3 m,
 //! so two robots at neighbouring berths are clear of each other whatever their headings);
-//! waiting points on an arc south of the first berth ([`DockLayout::waiting`]). Waiting
-//! points on a straight line 10 m apart were where every contact of a 10-robot mission was: a
-//! robot leaving for the berth, or arriving, passed its neighbours at arm's length.
+//! the queue on a lane going west from the first berth, which moves up as its head is called to
+//! a berth ([`DockLayout::waiting`]). Fixed waiting points on a straight line 10 m apart were
+//! where every contact of a 10-robot mission was: a robot leaving for the berth, or arriving,
+//! passed its neighbours at arm's length.
 
 use std::collections::VecDeque;
 
@@ -31,10 +32,10 @@ pub const BERTH_SPACING_M: f64 = 10.0;
 pub const APPROACH_M: f64 = 80.0;
 /// A berth is free again once the robot that unloaded there is this far from it [m].
 pub const RELEASE_M: f64 = 8.0;
-/// Radius of the arc of waiting points around the first berth [m].
-pub const WAIT_RING_M: f64 = 80.0;
-/// Waiting points on one arc (7° apart, 185° to 353°).
-pub const WAIT_PER_RING: usize = 25;
+/// The head of the queue waits this far west of the first berth [m].
+pub const WAIT_FIRST_M: f64 = 20.0;
+/// Between two robots in the queue [m]: a hull length, the safety distance and two hold radii.
+pub const WAIT_SPACING_M: f64 = 12.0;
 
 /// Where the dock's points are.
 #[derive(Debug, Clone, PartialEq)]
@@ -63,17 +64,25 @@ impl DockLayout {
         }
     }
 
-    /// Waiting point `q` [m] (as many as there are robots in the queue): on an arc
-    /// [`WAIT_RING_M`] around the first berth, from west (185°) round by the south towards east,
-    /// 7° (9.8 m) apart, so that the straight way from each point to the berth passes no other
-    /// point; past [`WAIT_PER_RING`] points, on arcs 40 m farther out (whose ways do pass the
-    /// inner points: a queue that long is not kept clear).
+    /// Waiting point `q` [m], the place of the robot `q`-th in the queue: on a lane going
+    /// west from the first berth, the head [`WAIT_FIRST_M`] from it, [`WAIT_SPACING_M`] apart.
+    /// The queue moves up as its head leaves for a berth, so a robot only ever follows the one
+    /// ahead of it and never passes another. (Fixed waiting points, on a line or an arc, had a
+    /// robot called to the berth pass the others, and a 80 m arc made every robot in the queue
+    /// cross 80 m of water while the berth stood empty: one berth served one robot in 100 s.)
     pub fn waiting(&self, q: usize) -> [f64; 2] {
         let berth = self.berths.first().copied().unwrap_or(self.mothership);
-        let (ring, k) = (q / WAIT_PER_RING, q % WAIT_PER_RING);
-        let r = WAIT_RING_M + 40.0 * ring as f64;
-        let (s, c) = (185.0 + 7.0 * k as f64).to_radians().sin_cos();
-        [berth[0] + r * c, berth[1] + r * s]
+        [
+            berth[0] - WAIT_FIRST_M - WAIT_SPACING_M * q as f64,
+            self.mothership[1],
+        ]
+    }
+
+    /// How long a berth is held beyond the unloading itself, at `v_mps` [s]: the way in from
+    /// the head of the queue and out until the berth is free again ([`RELEASE_M`]). What the
+    /// plan's makespan counts (`crate::plan::dock`).
+    pub fn turnaround_s(v_mps: f64) -> f64 {
+        (WAIT_FIRST_M + RELEASE_M) / v_mps.max(0.1)
     }
 }
 
@@ -98,8 +107,8 @@ pub enum DockOrder {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Holds {
     Nothing,
-    /// waiting point `q`, in the queue
-    Queued(usize),
+    /// a place in the queue
+    Queued,
     /// berth `b`
     Berth(usize),
 }
@@ -110,8 +119,6 @@ pub struct Dock {
     layout: DockLayout,
     /// the robot at each berth
     berth_of: Vec<Option<usize>>,
-    /// the robot at each waiting point
-    waiting_of: Vec<Option<usize>>,
     holds: Vec<Holds>,
     queue: VecDeque<usize>,
     /// berths given, in order: (robot slot, berth) — what the tests check the queue by
@@ -125,7 +132,6 @@ impl Dock {
     pub fn new(layout: DockLayout, robots: usize) -> Self {
         Self {
             berth_of: vec![None; layout.berths.len()],
-            waiting_of: Vec::new(),
             holds: vec![Holds::Nothing; robots],
             queue: VecDeque::new(),
             given: Vec::new(),
@@ -169,7 +175,7 @@ impl Dock {
                     self.release(slot, out);
                 }
             }
-            Holds::Queued(_) => {
+            Holds::Queued => {
                 // it left the queue: a new run, an abort (a return home keeps its place)
                 if !matches!(
                     mode,
@@ -196,23 +202,27 @@ impl Dock {
             self.give(slot, b, out);
             return;
         }
-        let q = match self.waiting_of.iter().position(Option::is_none) {
-            Some(q) => q,
-            None => {
-                self.waiting_of.push(None);
-                self.waiting_of.len() - 1
-            }
-        };
-        self.waiting_of[q] = Some(slot);
-        self.holds[slot] = Holds::Queued(q);
+        self.holds[slot] = Holds::Queued;
         self.queue.push_back(slot);
         self.longest_queue = self.longest_queue.max(self.queue.len());
         out.push((
             slot,
             DockOrder::Wait {
-                point: self.layout.waiting(q),
+                point: self.layout.waiting(self.queue.len() - 1),
             },
         ));
+    }
+
+    /// The robots from place `from` of the queue on move up to their new places.
+    fn move_up(&self, from: usize, out: &mut Vec<(usize, DockOrder)>) {
+        for (q, &r) in self.queue.iter().enumerate().skip(from) {
+            out.push((
+                r,
+                DockOrder::Wait {
+                    point: self.layout.waiting(q),
+                },
+            ));
+        }
     }
 
     fn give(&mut self, slot: usize, b: usize, out: &mut Vec<(usize, DockOrder)>) {
@@ -234,23 +244,24 @@ impl Dock {
         ));
     }
 
-    /// Frees what `slot` holds; a freed berth goes to the head of the queue.
+    /// Frees what `slot` holds; a freed berth goes to the head of the queue, and the queue
+    /// moves up.
     fn release(&mut self, slot: usize, out: &mut Vec<(usize, DockOrder)>) {
         match self.holds.get(slot).copied() {
             Some(Holds::Berth(b)) => {
                 self.berth_of[b] = None;
                 self.holds[slot] = Holds::Nothing;
                 if let Some(next) = self.queue.pop_front() {
-                    if let Holds::Queued(q) = self.holds[next] {
-                        self.waiting_of[q] = None;
-                    }
                     self.give(next, b, out);
+                    self.move_up(0, out);
                 }
             }
-            Some(Holds::Queued(q)) => {
-                self.waiting_of[q] = None;
+            Some(Holds::Queued) => {
                 self.holds[slot] = Holds::Nothing;
-                self.queue.retain(|&r| r != slot);
+                if let Some(q) = self.queue.iter().position(|&r| r == slot) {
+                    self.queue.remove(q);
+                    self.move_up(q, out);
+                }
             }
             _ => {}
         }
@@ -300,24 +311,30 @@ mod tests {
         d.observe(2, Idle, [berth[0] + 5.0, berth[1]], &mut out);
         assert!(out.is_empty());
         d.observe(2, Idle, [berth[0] + 9.0, berth[1]], &mut out);
+        // ... and the queue moves up: 3 to the head's place
         assert_eq!(
             out,
-            [(
-                0,
-                DockOrder::Berth {
-                    point: berth,
-                    park: [0.0, 0.0]
-                }
-            )]
+            [
+                (
+                    0,
+                    DockOrder::Berth {
+                        point: berth,
+                        park: [0.0, 0.0]
+                    }
+                ),
+                (3, DockOrder::Wait { point: w0 }),
+            ]
         );
         out.clear();
-        // a robot that asks now queues at the freed waiting point 0, behind 3
+        // a robot that asks now queues behind 3
         d.observe(1, Returning, [0.0, 60.0], &mut out);
+        assert_eq!(out, [(1, DockOrder::Wait { point: w1 })]);
+        out.clear();
+        // 3 leaves the queue (aborted): 1 moves up; 0 leaves its berth on a new run: the
+        // berth goes to 1
+        d.observe(3, Idle, [100.0, 0.0], &mut out);
         assert_eq!(out, [(1, DockOrder::Wait { point: w0 })]);
         out.clear();
-        // 3 leaves the queue (aborted); 0 leaves its berth on a new run: the berth goes to 1
-        d.observe(3, Idle, [100.0, 0.0], &mut out);
-        assert!(out.is_empty());
         d.observe(0, Transiting, [100.0, 0.0], &mut out);
         assert_eq!(
             out,
@@ -335,28 +352,37 @@ mod tests {
     }
 
     #[test]
-    fn waiting_points_keep_their_distance_and_a_clear_way_to_the_berth() {
-        let l = DockLayout::around([0.0, 0.0], 1, Vec::new());
-        let b = l.berths[0];
-        let pts: Vec<[f64; 2]> = (0..WAIT_PER_RING).map(|q| l.waiting(q)).collect();
-        for (i, p) in pts.iter().enumerate() {
-            for (j, o) in pts.iter().enumerate().filter(|(j, _)| *j != i) {
-                // more than two hull radii, the safety distance (8.3 m) and a hold radius
-                assert!((p[0] - o[0]).hypot(p[1] - o[1]) > 9.5, "{i} {j}");
-                // the other point is off the way from this one to the berth
-                let (dx, dy) = (b[0] - p[0], b[1] - p[1]);
-                let len = dx.hypot(dy);
-                let t = (((o[0] - p[0]) * dx + (o[1] - p[1]) * dy) / (len * len)).clamp(0.0, 1.0);
-                let off = (p[0] + t * dx - o[0]).hypot(p[1] + t * dy - o[1]);
-                assert!(off > 8.3, "{j} is {off} m off the way from {i}");
+    fn the_queue_is_a_lane_where_each_robot_only_follows_the_one_ahead() {
+        let l = DockLayout::around([0.0, 0.0], 4, vec![[10.0, 0.0], [20.0, 0.0]]);
+        let pts: Vec<[f64; 2]> = (0..60).map(|q| l.waiting(q)).collect();
+        let dist = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+        // the head is WAIT_FIRST_M from the first berth
+        assert!((dist(pts[0], l.berths[0]) - WAIT_FIRST_M).abs() < 1e-9);
+        for (q, p) in pts.iter().enumerate() {
+            // more than two hull radii, the safety distance (8.3 m) and two hold radii
+            for o in &pts[q + 1..] {
+                assert!(dist(*p, *o) >= WAIT_SPACING_M - 1e-9, "{q}");
             }
-            // south of the berth, 80 m away: clear of the berths (the first four reach 30 m
-            // south) and of the parking line (along y = 0)
-            assert!(p[1] < b[1] - 5.0, "{i}: {p:?}");
-            assert!(
-                ((p[0] - b[0]).hypot(p[1] - b[1]) - 80.0).abs() < 1e-9,
-                "{i}: {p:?}"
-            );
+            // moving up (to the place ahead) passes no other place: the places are in a row
+            if q > 0 {
+                let (a, b) = (pts[q - 1], *p);
+                for (k, o) in pts
+                    .iter()
+                    .enumerate()
+                    .filter(|(k, _)| *k + 1 != q && *k != q)
+                {
+                    let (dx, dy) = (a[0] - b[0], a[1] - b[1]);
+                    let t = (((o[0] - b[0]) * dx + (o[1] - b[1]) * dy) / (dx * dx + dy * dy))
+                        .clamp(0.0, 1.0);
+                    let off = dist([b[0] + t * dx, b[1] + t * dy], *o);
+                    assert!(off > 8.3, "moving up from {q} passes {k} at {off} m");
+                }
+            }
+            // west of the berths, the mothership and the parking line: clear of all three
+            for b in l.berths.iter().chain(&l.parking) {
+                assert!(dist(*p, *b) >= WAIT_FIRST_M - 1e-9, "{q}: {p:?} by {b:?}");
+            }
+            assert!(p[0] < l.berths[0][0], "{q}: {p:?}");
         }
     }
 

@@ -91,6 +91,9 @@ pub(super) struct Telemetry {
     pub dock: Option<Dock>,
     /// the dock's orders not sent yet: (robot slot, order)
     pub dock_orders: Vec<(usize, DockOrder)>,
+    /// a robot went idle or was lost since the fleet thread last asked the mission manager for
+    /// a round (`super::rounds`)
+    pub wants_round: bool,
     last_publish: Instant,
     /// the snapshot published before the last, reused when no reader holds it
     spare: Option<Arc<FleetSnapshot>>,
@@ -127,6 +130,7 @@ impl Telemetry {
             separation: (SeparationFigures::default(), 0.0),
             dock: None,
             dock_orders: Vec::new(),
+            wants_round: false,
             last_publish: now - publish_period,
             spare: None,
         }
@@ -203,6 +207,9 @@ impl Telemetry {
                 if let Some(d) = &mut self.dock {
                     d.observe(slot, m, [s.x, s.y], &mut self.dock_orders);
                 }
+                if m == RobotMode::Idle && r.mode != RobotMode::Idle {
+                    self.wants_round = true;
+                }
                 update(r, s, m, batch.publish_unix_ns, now_ns, world.hopper(slot));
             }
         }
@@ -241,6 +248,7 @@ impl Telemetry {
             }
         }
         self.dirty = true;
+        self.wants_round = true;
         starts
     }
 

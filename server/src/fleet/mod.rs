@@ -12,6 +12,7 @@
 pub mod dock;
 mod ingest;
 mod process;
+pub mod rounds;
 mod send;
 pub mod shm;
 pub mod supervisor;
@@ -285,6 +286,23 @@ pub enum FleetEvent {
     },
 }
 
+impl FleetEvent {
+    /// Whether the mission manager acts on it at once (dispatch, requeue, send home): headless,
+    /// the robots then wait for its round (`rounds`). A waypoint reached or a near miss does
+    /// not (each run has hundreds of waypoints: a round for each cost headless runs 7× their
+    /// speed).
+    pub fn asks_a_round(&self) -> bool {
+        matches!(
+            self,
+            FleetEvent::RobotUp { .. }
+                | FleetEvent::RobotLost { .. }
+                | FleetEvent::RunFinished { .. }
+                | FleetEvent::HopperFull { .. }
+                | FleetEvent::Aborted { .. }
+        )
+    }
+}
+
 impl From<crate::world::HopperFull> for FleetEvent {
     fn from(f: crate::world::HopperFull) -> Self {
         FleetEvent::HopperFull {
@@ -406,6 +424,8 @@ pub struct FleetHandle {
     /// the sea state the robots sail in now (the live value: [`FleetHandle::set_environment`]
     /// writes it, the backend sends it to its workers and spawns every worker it (re)starts in it)
     sea: Arc<watch::Sender<Environment>>,
+    /// headless, the fleet asks the mission manager for its rounds here ([`rounds`])
+    pub rounds: Arc<rounds::RoundSync>,
 }
 
 /// The backend's end of a [`FleetHandle`].
@@ -424,6 +444,8 @@ pub struct FleetBackend {
     /// the sea state the robots are to sail in now, always valid: give it to every worker, once
     /// per change, and (re)start every worker in it
     pub sea: watch::Receiver<Environment>,
+    /// headless, ask the mission manager for a round here when it has something to act on
+    pub rounds: Arc<rounds::RoundSync>,
 }
 
 /// A handle, its backend's end, and the mission manager's lossless event stream.
@@ -440,6 +462,7 @@ pub fn channels(
     let (cmd_tx, cmd_rx) = mpsc::unbounded_channel();
     let (sea_tx, sea_rx) = watch::channel(Environment::default());
     let world = Arc::new(Mutex::new(World::new(&robots, DEFAULT_TRACK_PERIOD_S)));
+    let rounds = Arc::new(rounds::RoundSync::default());
     (
         FleetHandle {
             index: Arc::new(
@@ -455,6 +478,7 @@ pub fn channels(
             world: world.clone(),
             commands: cmd_tx,
             sea: Arc::new(sea_tx),
+            rounds: rounds.clone(),
         },
         FleetBackend {
             snapshot: snap_tx,
@@ -463,6 +487,7 @@ pub fn channels(
             commands: cmd_rx,
             world,
             sea: sea_rx,
+            rounds,
         },
         mission_rx,
     )

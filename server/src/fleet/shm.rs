@@ -20,6 +20,7 @@
 use super::dock::{Dock, DockLayout};
 use super::ingest::{FleetClock, Telemetry, fleet_events};
 use super::process::{self, Worker};
+use super::rounds::{Hold, ROUND_WAIT};
 use super::send::{send_command, send_dock, send_environment, send_heartbeat};
 use super::supervisor::{self, Verdict};
 use super::traffic::Relay;
@@ -61,8 +62,9 @@ pub const MISSED_WAKE_AFTER: Duration = Duration::from_millis(250);
 pub const ACK_EVERY: u64 = 16;
 /// At time scale 0, how far past the slowest robot's sim time the workers may step [s]: they
 /// stay about together, so that the separation monitor can compare their robots at one instant
-/// (its rings hold 1.28 s of states) and a fast worker does not run minutes ahead.
-pub const LOCKSTEP_WINDOW_S: f64 = 0.5;
+/// (its rings hold 2.56 s of states) and a fast worker does not run minutes ahead. (0.5 s made
+/// the 50-robot headless loadtest wait on the lockstep: 1 s gave it a quarter more speed.)
+pub const LOCKSTEP_WINDOW_S: f64 = 1.0;
 /// A worker with no state for this long is left out of the lockstep's slowest robot (and of the
 /// separation's common instant) until it is heard again: well inside [`LOST_AFTER`], so that the
 /// workers it would hold back are never judged silent themselves.
@@ -309,6 +311,10 @@ struct Fleet<'a> {
     common_s: Option<f64>,
     /// the traffic relay (when `config.traffic_relay`)
     relay: Relay,
+    /// headless, the mission manager's round the lockstep waits for (`super::rounds`)
+    hold: Hold,
+    /// where the lockstep's limit goes from: `common_s`, or less while a round is awaited
+    lockstep_base_s: Option<f64>,
 }
 
 fn emit(backend: &FleetBackend, ev: FleetEvent) {
@@ -372,6 +378,8 @@ fn run(
         last_iteration: Instant::now(),
         common_s: None,
         relay: Relay::default(),
+        hold: Hold::default(),
+        lockstep_base_s: None,
     };
     let mut woken: Vec<usize> = Vec::with_capacity(ports.len());
     while !stop.load(Ordering::Relaxed) {
@@ -478,6 +486,17 @@ impl Fleet<'_> {
             drop(world);
             for b in begun {
                 let id = |slot: u32| self.view.robots[slot as usize].robot_id.clone();
+                let mode = |slot: u32| self.view.robots[slot as usize].mode.as_str();
+                tracing::debug!(
+                    a = %id(b.robots.0),
+                    a_mode = mode(b.robots.0),
+                    b = %id(b.robots.1),
+                    b_mode = mode(b.robots.1),
+                    contact = b.contact,
+                    x = b.at[0],
+                    y = b.at[1],
+                    "near miss begun"
+                );
                 emit(
                     &self.backend,
                     FleetEvent::NearMiss {
@@ -490,9 +509,6 @@ impl Fleet<'_> {
                     },
                 );
             }
-        }
-        if self.config.time_scale == 0.0 {
-            self.release_lockstep(ports);
         }
         if self.config.traffic_relay {
             let clock = self.view.clock;
@@ -513,8 +529,33 @@ impl Fleet<'_> {
                 );
             }
         }
-        // 3. commands from the mothership
+        // 3. commands from the mothership, and headless the lockstep: a round asked of the
+        //    mission manager and answered before these commands were taken lets the robots on
+        //    (`super::rounds`)
+        if self.config.time_scale == 0.0 {
+            self.lockstep_base_s = self.hold.base(&self.backend.rounds, self.common_s, now);
+        } else {
+            self.lockstep_base_s = self.common_s;
+        }
         self.forward_commands(ports);
+        if self.config.time_scale == 0.0 {
+            if self.view.wants_round && self.backend.rounds.attached() {
+                self.view.publish(&self.backend, &self.workers, now);
+                self.view.dirty = false;
+                let rounds = &self.backend.rounds;
+                let n = self.hold.ask(rounds, self.common_s.unwrap_or(0.0), now);
+                // the mission manager answers within a millisecond or so: wait for it here
+                // rather than a tick, then take its commands
+                let until = now + ROUND_WAIT;
+                while !rounds.is_answered(n) && Instant::now() < until {
+                    std::thread::sleep(Duration::from_micros(50));
+                }
+                self.lockstep_base_s = self.hold.base(rounds, self.common_s, now);
+                self.forward_commands(ports);
+            }
+            self.release_lockstep(ports);
+        }
+        self.view.wants_round = false;
         // 4. heartbeats and liveness
         if housekeeping || woken.is_empty() {
             self.supervise(ports, now);
@@ -562,6 +603,7 @@ impl Fleet<'_> {
                     found += 1;
                     let first = self.view.first_slot[wi];
                     for fe in fleet_events(&ev, first, &self.view.robots, &w.spec, &world) {
+                        self.view.wants_round |= fe.asks_a_round();
                         emit(&self.backend, fe);
                     }
                 }
@@ -574,10 +616,11 @@ impl Fleet<'_> {
         }
         drop(world);
         for fe in full {
+            self.view.wants_round |= fe.asks_a_round();
             emit(&self.backend, fe);
         }
         if self.config.time_scale == 0.0 && w.last_seq >= w.acked_seq + ACK_EVERY {
-            send_heartbeat(w, p, self.common_s);
+            send_heartbeat(w, p, self.lockstep_base_s);
         }
         found
     }
@@ -585,10 +628,12 @@ impl Fleet<'_> {
     /// Time scale 0: a heartbeat to each worker whose sim-time limit the slowest robot has
     /// come within half a window of, moving it on.
     fn release_lockstep(&mut self, ports: &[ServerPorts]) {
-        let Some(common) = self.common_s else { return };
+        let Some(base) = self.lockstep_base_s else {
+            return;
+        };
         for (w, p) in self.workers.iter_mut().zip(ports) {
-            if w.sim_time_limit_s < common + 0.5 * LOCKSTEP_WINDOW_S {
-                send_heartbeat(w, p, self.common_s);
+            if w.sim_time_limit_s < base + 0.5 * LOCKSTEP_WINDOW_S {
+                send_heartbeat(w, p, self.lockstep_base_s);
             }
         }
     }
@@ -627,7 +672,7 @@ impl Fleet<'_> {
         let sea = *self.backend.sea.borrow();
         for (wi, (w, p)) in self.workers.iter_mut().zip(ports).enumerate() {
             if now.duration_since(w.last_heartbeat) >= self.heartbeat_period {
-                send_heartbeat(w, p, self.common_s);
+                send_heartbeat(w, p, self.lockstep_base_s);
             }
             let exited = w.exit_status();
             let verdict = supervisor::verdict(&w.live, exited, now);

@@ -418,6 +418,8 @@ impl Missions {
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let persist_every = (self.config.sample_hz.round() as u64).max(1);
         let mut n: u64 = 0;
+        let rounds = self.fleet.rounds.clone();
+        rounds.attach(true);
         loop {
             tokio::select! {
                 _ = shutdown.changed() => break,
@@ -426,28 +428,39 @@ impl Missions {
                     None => break,
                 },
                 _ = tick.tick() => {
-                    // the fleet sends a robot's events before the snapshot that shows their
-                    // effect: take them all first, so that a robot seen idle after its last run
-                    // is never mistaken for one that dropped it
-                    while let Ok(ev) = events.try_recv() {
-                        self.on_fleet_event(&ev);
-                    }
                     n += 1;
-                    let snap = self.fleet.snapshot.borrow().clone();
-                    let persist = n.is_multiple_of(persist_every);
-                    self.apply(|b, fx| {
-                        let t = now();
-                        b.sample(&snap, t, fx);
-                        if persist {
-                            b.persist(fx);
-                        }
-                        b.dispatch(&snap, t, fx);
-                    });
+                    self.round(&mut events, n.is_multiple_of(persist_every));
+                }
+                // headless, the robots wait for this round (`crate::fleet::rounds`)
+                _ = rounds.asked() => {
+                    let asked = rounds.latest();
+                    self.round(&mut events, false);
+                    rounds.answer(asked);
                 }
                 _ = self.wake.notified() => self.dispatch(),
             }
         }
+        rounds.attach(false);
         self.apply(|b, fx| b.persist(fx));
+    }
+
+    /// One round: the fleet's events so far, then a sample of its snapshot and dispatch.
+    fn round(&self, events: &mut mpsc::UnboundedReceiver<FleetEvent>, persist: bool) {
+        // the fleet sends a robot's events before the snapshot that shows their effect: take
+        // them all first, so that a robot seen idle after its last run is never mistaken for
+        // one that dropped it
+        while let Ok(ev) = events.try_recv() {
+            self.on_fleet_event(&ev);
+        }
+        let snap = self.fleet.snapshot.borrow().clone();
+        self.apply(|b, fx| {
+            let t = now();
+            b.sample(&snap, t, fx);
+            if persist {
+                b.persist(fx);
+            }
+            b.dispatch(&snap, t, fx);
+        });
     }
 
     /// Hands the world's new track samples to the store.

@@ -171,8 +171,10 @@ pub fn plan_with(
     let (mut robot_plans, mut totals, greedy_makespan_s) =
         robot_plans(best, robots, &speeds, totals);
     let berths = req.params.berths.unwrap_or(PlannerParams::DEFAULT_BERTHS) as usize;
-    (totals.makespan_s, totals.dock_wait_s) =
-        dock::schedule(&mut robot_plans, berths, req.params.unload_time_s);
+    // the dock's ways in and out at the slowest robot's speed (the plan is an estimate)
+    let slowest_mps = speeds.iter().copied().fold(f64::INFINITY, f64::min);
+    let berthing = dock::Berthing::at(req.params.unload_time_s, slowest_mps, &req.params);
+    (totals.makespan_s, totals.dock_wait_s) = dock::schedule(&mut robot_plans, berths, berthing);
     check_finite(&totals)?;
     Ok(Planned {
         plan: Plan {

@@ -23,9 +23,9 @@ use skimmer_proto::traffic::{HullPose, hull_distance_m};
 
 use crate::ids::MissionId;
 
-/// States kept per robot: 1.28 s headless (a state every 20 ms), 0.32 s in real time; more than
+/// States kept per robot: 2.56 s headless (a state every 20 ms), 0.64 s in real time; more than
 /// the headless workers' lockstep window, so every robot's ring covers the common instant.
-pub const RING: usize = 64;
+pub const RING: usize = 128;
 /// The fleet's clock between two separation checks [s]: 4 cm at 2 m/s.
 pub const EVAL_PERIOD_S: f64 = 0.02;
 /// Robots whose positions are closer than this are measured hull to hull [m].
