@@ -134,7 +134,13 @@ struct DockOrder {
     berth: bool,
     /// where to go after unloading at a berth [m]
     park: [f64; 2],
+    /// the way there (the first `via_len`) [m]
+    via: [[f64; 2]; MAX_PARK_VIA],
+    via_len: usize,
 }
+
+/// Most points on the way from a berth to the parking spot.
+const MAX_PARK_VIA: usize = 3;
 
 /// The link to the mothership as the agent sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -204,6 +210,8 @@ pub struct SkimmerAgent {
     clock_start_s: f64,
     /// where the current run ends, when the mothership's dock said (else its last waypoint)
     dock: Option<DockOrder>,
+    /// the dock's way to the parking spot, not yet taken (points, how many)
+    park_via: ([[f64; 2]; MAX_PARK_VIA], usize),
 }
 
 impl SkimmerAgent {
@@ -255,6 +263,7 @@ impl SkimmerAgent {
             station: [start[0], start[1]],
             clock_start_s: 0.0,
             dock: None,
+            park_via: ([[0.0; 2]; MAX_PARK_VIA], 0),
         }
     }
 
@@ -407,14 +416,25 @@ impl SkimmerAgent {
                 self.replan = true;
             }
             CommandKind::Dock => {
-                let (point, park) = (c.waypoints[0], c.waypoints[1]);
-                if c.waypoint_count != 2 || !point.iter().chain(&park).all(|v| v.is_finite()) {
-                    return Err(self.reject(c.kind, "a dock order needs 2 finite points", out));
+                // [berth or waiting point, the way to the parking spot..., the parking spot]
+                let n = c.waypoint_count as usize;
+                if !(2..=2 + MAX_PARK_VIA).contains(&n)
+                    || !c.waypoints[..n].iter().flatten().all(|v| v.is_finite())
+                {
+                    return Err(self.reject(
+                        c.kind,
+                        "a dock order needs 2 to 5 finite points",
+                        out,
+                    ));
                 }
+                let mut via = [[0.0; 2]; MAX_PARK_VIA];
+                via[..n - 2].copy_from_slice(&c.waypoints[1..n - 1]);
                 let order = DockOrder {
-                    point,
+                    point: c.waypoints[0],
                     berth: c.first_waypoint == 1,
-                    park,
+                    park: c.waypoints[n - 1],
+                    via,
+                    via_len: n - 2,
                 };
                 match self.task {
                     Task::Run => {
@@ -654,8 +674,14 @@ impl SkimmerAgent {
                 self.run = Some(run);
             }
             Plan::GoTo(point) => {
-                self.push_side_point(point, self.default_guidance.l_min_m);
+                // to the parking spot the dock's way, once (a second try goes straight)
+                let (via, n) = self.park_via;
+                let via = &via[..n];
+                let first = via.first().copied().unwrap_or(point);
+                self.push_side_point(first, self.default_guidance.l_min_m);
                 self.lead_points = self.scratch.len();
+                self.scratch.extend_from_slice(via);
+                self.park_via.1 = 0;
                 self.scratch.push(point);
                 self.robot.set_guidance(self.default_guidance);
                 self.robot.set_path(&self.scratch);
@@ -705,12 +731,13 @@ impl SkimmerAgent {
         if let Plan::Hold(p) = self.plan {
             self.keep_station(p);
         }
-        // others keep clear of a robot that sweeps, unloads, waits or keeps station
+        // others keep clear of a robot that sweeps, unloads, waits or keeps station (one on its
+        // way to its parking spot is idle for the missions, but under way like any other)
         let mode = self.mode();
-        self.robot.set_restricted(!matches!(
-            mode,
-            RobotMode::Transiting | RobotMode::Returning
-        ));
+        self.robot.set_restricted(
+            !matches!(mode, RobotMode::Transiting | RobotMode::Returning)
+                && !matches!(self.task, Task::Park(_)),
+        );
         // on a lane it only slows for others: a shift would leave a strip unswept
         self.robot.set_keep_track(mode == RobotMode::Sweeping);
         let rec = self.robot.step();
@@ -730,7 +757,10 @@ impl SkimmerAgent {
                 self.run_id = 0;
                 // a berth is for unloading: clear it for the next robot
                 self.task = match self.dock.take() {
-                    Some(d) if d.berth => Task::Park(d.park),
+                    Some(d) if d.berth => {
+                        self.park_via = (d.via, d.via_len);
+                        Task::Park(d.park)
+                    }
                     _ => Task::Idle,
                 };
             } else {

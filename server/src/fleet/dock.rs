@@ -1,26 +1,28 @@
 //! The mothership's dock: unloading berths, a queue at waiting points, parking spots.
 //!
 //! Every run ends at the mothership, where its robot unloads. With one point for all, robots
-//! arrive and unload on top of one another; here a robot coming back is given a berth of its own
-//! when one is free, else a waiting point, where it keeps station in mode `waiting`, in a queue,
-//! first come first served: the order in which the robots came within [`APPROACH_M`] of the
-//! mothership on their way back. A robot that has unloaded clears its berth for its parking spot
-//! (its start pose), and the berth goes to the head of the queue once the robot is
-//! [`RELEASE_M`] from it.
+//! arrive and unload on top of one another; here a robot coming back, once within
+//! [`ASK_M`] of the mothership, is given a berth of its own when one is free; else the
+//! berth's staging point [`WAIT_FIRST_M`] from it, when free, to be next; else a waiting point
+//! near where it is, [`APPROACH_M`] out ([`DockLayout::waiting_near`]). A waiting robot keeps
+//! station in mode `waiting`. The queue is first come first served: the order in which the
+//! robots came within [`ASK_M`]. A robot that has unloaded clears its berth for its parking
+//! spot (its start pose); once it is [`RELEASE_M`] from the berth, the staged robot is given the
+//! berth and the head of the queue comes in to the staging point.
 //!
 //! The decisions are taken in the fleet's thread at each state a robot sends (each 5 ms step in
-//! real time, each 20 ms of sim time headless), not in the mission manager's 20 Hz rounds of wall
-//! time, which headless are tens of seconds of sim time apart: so the queue is the same at any
-//! time scale. Pure: states in, orders out; the fleet thread sends the orders
-//! ([`skimmer_proto::shm::CommandKind::Dock`]).
+//! real time, each 20 ms of sim time headless), not in the mission manager's rounds: so the
+//! queue is the same at any time scale. Pure: states in, orders out; the fleet thread sends the
+//! orders ([`skimmer_proto::shm::CommandKind::Dock`]).
 //!
 //! Geometry (`DockLayout::around`): berths on a line 15 m west of the mothership, going south,
 //! [`BERTH_SPACING_M`] apart (10 m is more than two hull radii plus the safety distance, 8.3 m,
-//! so two robots at neighbouring berths are clear of each other whatever their headings);
-//! the queue on a lane going west from the first berth, which moves up as its head is called to
-//! a berth ([`DockLayout::waiting`]). Fixed waiting points on a straight line 10 m apart were
-//! where every contact of a 10-robot mission was: a robot leaving for the berth, or arriving,
-//! passed its neighbours at arm's length.
+//! so two robots at neighbouring berths are clear of each other whatever their headings); each
+//! berth's staging point west of it; waiting points round the mothership, [`WAIT_SPACING_M`]
+//! apart. Earlier layouts and where their contacts were: fixed points on a line 10 m apart (a
+//! robot called to the berth passed the others at arm's length); an arc 80 m from the berth
+//! (the berth stood empty while each robot crossed the 80 m); a lane west of the berths moving
+//! up (the 50-robot loadtest's robots coming back from the east passed the whole queue).
 
 use std::collections::VecDeque;
 
@@ -28,13 +30,22 @@ use skimmer_proto::shm::RobotMode;
 
 /// Between two berths, and two waiting points [m].
 pub const BERTH_SPACING_M: f64 = 10.0;
-/// A robot coming back asks for a berth when it is this close to the mothership [m].
+/// Waiting points are this far from the mothership [m].
 pub const APPROACH_M: f64 = 80.0;
+/// A robot coming back asks for a berth when it is this close to the mothership [m]: 40 m
+/// outside the waiting points, so that one sent to a point beside a taken one comes in from
+/// outside, past its neighbour at about the points' spacing (asked on the circle, it went
+/// along it, through its neighbour: the 50-robot loadtest's contacts).
+pub const ASK_M: f64 = APPROACH_M + 40.0;
 /// A berth is free again once the robot that unloaded there is this far from it [m].
 pub const RELEASE_M: f64 = 8.0;
-/// The head of the queue waits this far west of the first berth [m].
+/// A berth's staging point, where the next robot for it waits, is this far west of it [m].
 pub const WAIT_FIRST_M: f64 = 20.0;
-/// Between two robots in the queue [m]: a hull length, the safety distance and two hold radii.
+/// A robot that has unloaded leaves its berth this far east before it turns south [m].
+pub const PARK_LANE_EAST_M: f64 = 10.0;
+/// The lane to the parking spots is this far south of the last berth [m].
+pub const PARK_LANE_SOUTH_M: f64 = 25.0;
+/// Between two waiting points [m]: a hull length, the safety distance and two hold radii.
 pub const WAIT_SPACING_M: f64 = 12.0;
 
 /// Where the dock's points are.
@@ -64,37 +75,78 @@ impl DockLayout {
         }
     }
 
-    /// Waiting point `q` [m], the place of the robot `q`-th in the queue: on a lane going
-    /// west from the first berth, the head [`WAIT_FIRST_M`] from it, [`WAIT_SPACING_M`] apart.
-    /// The queue moves up as its head leaves for a berth, so a robot only ever follows the one
-    /// ahead of it and never passes another. (Fixed waiting points, on a line or an arc, had a
-    /// robot called to the berth pass the others, and a 80 m arc made every robot in the queue
-    /// cross 80 m of water while the berth stood empty: one berth served one robot in 100 s.)
-    pub fn waiting(&self, q: usize) -> [f64; 2] {
-        let berth = self.berths.first().copied().unwrap_or(self.mothership);
-        [
-            berth[0] - WAIT_FIRST_M - WAIT_SPACING_M * q as f64,
-            self.mothership[1],
-        ]
+    /// Berth `b`'s staging point [m]: [`WAIT_FIRST_M`] west of it, where the next robot for
+    /// the berth waits while it is taken, so that the way in is short (a queue 80 m out left
+    /// the berth empty while each robot crossed those 80 m: one berth served one robot in
+    /// 100 s).
+    pub fn staging(&self, b: usize) -> [f64; 2] {
+        let p = self.berths[b];
+        [p[0] - WAIT_FIRST_M, p[1]]
     }
 
-    /// How long a berth is held beyond the unloading itself, at `v_mps` [s]: the way in from
-    /// the head of the queue and out until the berth is free again ([`RELEASE_M`]). What the
-    /// plan's makespan counts (`crate::plan::dock`).
-    pub fn turnaround_s(v_mps: f64) -> f64 {
-        (WAIT_FIRST_M + RELEASE_M) / v_mps.max(0.1)
+    /// The way from berth `b` to parking spot `spot` [m]: east out of the berth, south past
+    /// the last berth, east on a lane below them all, and north into the spot. Straight from
+    /// the berth to the spot, a robot ran along the line of parked robots (they park on one
+    /// line east of the mothership), through each one short of its own.
+    pub fn park_via(&self, b: usize, spot: [f64; 2]) -> [[f64; 2]; 3] {
+        let berth = self.berths[b];
+        let x = berth[0] + PARK_LANE_EAST_M;
+        let lane_y = self.mothership[1]
+            - BERTH_SPACING_M * self.berths.len().saturating_sub(1) as f64
+            - PARK_LANE_SOUTH_M;
+        [[x, berth[1]], [x, lane_y], [spot[0], lane_y]]
+    }
+
+    /// A waiting point for a robot that asked at `pos`: on the circle [`APPROACH_M`] around
+    /// the mothership, at the robot's bearing or the nearest [`WAIT_SPACING_M`] steps round
+    /// it that is that far from every point in `taken` and 20 m from the berths, their staging
+    /// points and the parking spots. The queue waits where it came from, spread round the
+    /// mothership: no robot joins it through the others (on a lane west of the berths, robots
+    /// coming back from the east passed the whole queue), and a robot called in goes straight
+    /// towards the middle, away from the others.
+    pub fn waiting_near(&self, pos: [f64; 2], taken: &[[f64; 2]]) -> [f64; 2] {
+        let m = self.mothership;
+        let bearing = (pos[1] - m[1]).atan2(pos[0] - m[0]);
+        let step = WAIT_SPACING_M / APPROACH_M;
+        let clear = |p: [f64; 2]| {
+            let d = |q: &[f64; 2]| (p[0] - q[0]).hypot(p[1] - q[1]);
+            taken.iter().all(|q| d(q) >= WAIT_SPACING_M)
+                && self.berths.iter().all(|q| d(q) >= 20.0)
+                && (0..self.berths.len()).all(|b| d(&self.staging(b)) >= 20.0)
+                && self.parking.iter().all(|q| d(q) >= 20.0)
+        };
+        let mut first = None;
+        for ring in 0..4 {
+            let r = APPROACH_M + WAIT_SPACING_M * ring as f64;
+            let step = step * APPROACH_M / r;
+            let n = (std::f64::consts::TAU / step) as i64;
+            for k in 0..=n / 2 {
+                for sign in [1.0, -1.0] {
+                    let a = bearing + sign * k as f64 * step;
+                    let p = [m[0] + r * a.cos(), m[1] + r * a.sin()];
+                    first.get_or_insert(p);
+                    if clear(p) {
+                        return p;
+                    }
+                }
+            }
+        }
+        // a queue that fills four rings: at the bearing (not kept clear)
+        first.unwrap_or(pos)
     }
 }
 
 /// What the dock tells a robot: where its run ends.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum DockOrder {
-    /// unload at `point`, then go to `park`
+    /// unload at `point`, then go to `park` by way of `via`
     Berth {
         /// the berth [m]
         point: [f64; 2],
         /// its parking spot [m]
         park: [f64; 2],
+        /// the way there ([`DockLayout::park_via`]) [m]
+        via: [[f64; 2]; 3],
     },
     /// hold at `point` until a berth is given
     Wait {
@@ -104,11 +156,13 @@ pub enum DockOrder {
 }
 
 /// What a robot holds of the dock.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 enum Holds {
     Nothing,
-    /// a place in the queue
-    Queued,
+    /// a waiting point, in the queue
+    Queued([f64; 2]),
+    /// berth `b`'s staging point: the next at `b`
+    Staged(usize),
     /// berth `b`
     Berth(usize),
 }
@@ -119,11 +173,13 @@ pub struct Dock {
     layout: DockLayout,
     /// the robot at each berth
     berth_of: Vec<Option<usize>>,
+    /// the robot at each berth's staging point
+    staged_of: Vec<Option<usize>>,
     holds: Vec<Holds>,
     queue: VecDeque<usize>,
     /// berths given, in order: (robot slot, berth) — what the tests check the queue by
     pub given: Vec<(usize, usize)>,
-    /// most robots in the queue at once
+    /// most robots in the queue at once (the staged ones included)
     pub longest_queue: usize,
 }
 
@@ -132,6 +188,7 @@ impl Dock {
     pub fn new(layout: DockLayout, robots: usize) -> Self {
         Self {
             berth_of: vec![None; layout.berths.len()],
+            staged_of: vec![None; layout.berths.len()],
             holds: vec![Holds::Nothing; robots],
             queue: VecDeque::new(),
             given: Vec::new(),
@@ -161,10 +218,10 @@ impl Dock {
             // coming back; or waiting with nothing held: a mothership restarted under a queue
             // (its dock starts empty) takes the waiting robots in again
             Holds::Nothing
-                if (mode == RobotMode::Returning && near(self.layout.mothership, APPROACH_M))
+                if (mode == RobotMode::Returning && near(self.layout.mothership, ASK_M))
                     || mode == RobotMode::Waiting =>
             {
-                self.request(slot, out);
+                self.request(slot, pos, out);
             }
             Holds::Berth(b) => {
                 let away = matches!(
@@ -175,7 +232,7 @@ impl Dock {
                     self.release(slot, out);
                 }
             }
-            Holds::Queued => {
+            Holds::Queued(_) | Holds::Staged(_) => {
                 // it left the queue: a new run, an abort (a return home keeps its place)
                 if !matches!(
                     mode,
@@ -196,33 +253,50 @@ impl Dock {
         self.release(slot, out);
     }
 
-    /// A berth for `slot`, or the end of the queue.
-    fn request(&mut self, slot: usize, out: &mut Vec<(usize, DockOrder)>) {
-        if let Some(b) = self.berth_of.iter().position(Option::is_none) {
+    /// Robots waiting now, staged ones included.
+    fn waiting_count(&self) -> usize {
+        self.queue.len() + self.staged_of.iter().flatten().count()
+    }
+
+    /// A berth for `slot` (at `pos`), else a staging point, else a waiting point at the end of
+    /// the queue.
+    fn request(&mut self, slot: usize, pos: [f64; 2], out: &mut Vec<(usize, DockOrder)>) {
+        let free = |b: usize| self.berth_of[b].is_none() && self.staged_of[b].is_none();
+        if let Some(b) = (0..self.berth_of.len()).find(|&b| free(b)) {
             self.give(slot, b, out);
             return;
         }
-        self.holds[slot] = Holds::Queued;
+        if self.queue.is_empty()
+            && let Some(b) = self.staged_of.iter().position(Option::is_none)
+        {
+            self.stage(slot, b, out);
+            return;
+        }
+        let taken: Vec<[f64; 2]> = self
+            .holds
+            .iter()
+            .filter_map(|h| match h {
+                Holds::Queued(p) => Some(*p),
+                _ => None,
+            })
+            .collect();
+        let point = self.layout.waiting_near(pos, &taken);
+        self.holds[slot] = Holds::Queued(point);
         self.queue.push_back(slot);
-        self.longest_queue = self.longest_queue.max(self.queue.len());
+        self.longest_queue = self.longest_queue.max(self.waiting_count());
+        out.push((slot, DockOrder::Wait { point }));
+    }
+
+    fn stage(&mut self, slot: usize, b: usize, out: &mut Vec<(usize, DockOrder)>) {
+        self.staged_of[b] = Some(slot);
+        self.holds[slot] = Holds::Staged(b);
+        self.longest_queue = self.longest_queue.max(self.waiting_count());
         out.push((
             slot,
             DockOrder::Wait {
-                point: self.layout.waiting(self.queue.len() - 1),
+                point: self.layout.staging(b),
             },
         ));
-    }
-
-    /// The robots from place `from` of the queue on move up to their new places.
-    fn move_up(&self, from: usize, out: &mut Vec<(usize, DockOrder)>) {
-        for (q, &r) in self.queue.iter().enumerate().skip(from) {
-            out.push((
-                r,
-                DockOrder::Wait {
-                    point: self.layout.waiting(q),
-                },
-            ));
-        }
     }
 
     fn give(&mut self, slot: usize, b: usize, out: &mut Vec<(usize, DockOrder)>) {
@@ -240,28 +314,49 @@ impl Dock {
             DockOrder::Berth {
                 point: self.layout.berths[b],
                 park,
+                via: self.layout.park_via(b, park),
             },
         ));
     }
 
-    /// Frees what `slot` holds; a freed berth goes to the head of the queue, and the queue
-    /// moves up.
+    /// The head of the queue to berth `b`'s staging point, if it is free.
+    fn restage(&mut self, b: usize, out: &mut Vec<(usize, DockOrder)>) {
+        if self.staged_of[b].is_none()
+            && let Some(next) = self.queue.pop_front()
+        {
+            self.stage(next, b, out);
+        }
+    }
+
+    /// Frees what `slot` holds: a freed berth goes to the robot staged for it (else to the head
+    /// of the queue, else to one staged for another berth), a freed staging point to the head
+    /// of the queue.
     fn release(&mut self, slot: usize, out: &mut Vec<(usize, DockOrder)>) {
         match self.holds.get(slot).copied() {
             Some(Holds::Berth(b)) => {
                 self.berth_of[b] = None;
                 self.holds[slot] = Holds::Nothing;
-                if let Some(next) = self.queue.pop_front() {
+                // the robot staged for it, else the head of the queue, else one staged for
+                // another berth
+                let next = self.staged_of[b]
+                    .take()
+                    .or_else(|| self.queue.pop_front())
+                    .or_else(|| self.staged_of.iter_mut().find_map(Option::take));
+                if let Some(next) = next {
                     self.give(next, b, out);
-                    self.move_up(0, out);
+                }
+                for b in 0..self.staged_of.len() {
+                    self.restage(b, out);
                 }
             }
-            Some(Holds::Queued) => {
+            Some(Holds::Staged(b)) => {
+                self.staged_of[b] = None;
                 self.holds[slot] = Holds::Nothing;
-                if let Some(q) = self.queue.iter().position(|&r| r == slot) {
-                    self.queue.remove(q);
-                    self.move_up(q, out);
-                }
+                self.restage(b, out);
+            }
+            Some(Holds::Queued(_)) => {
+                self.holds[slot] = Holds::Nothing;
+                self.queue.retain(|&r| r != slot);
             }
             _ => {}
         }
@@ -278,112 +373,89 @@ mod tests {
         Dock::new(DockLayout::around([0.0, 0.0], berths, parking), 4)
     }
 
+    fn berth(d: &Dock, b: usize, park: [f64; 2]) -> DockOrder {
+        DockOrder::Berth {
+            point: d.layout().berths[b],
+            park,
+            via: d.layout().park_via(b, park),
+        }
+    }
+
     #[test]
     fn one_berth_serves_the_robots_in_the_order_they_came_back() {
         let mut d = dock(1);
         let mut out = Vec::new();
+        let staging = d.layout().staging(0);
         // far out: nothing asked yet
         d.observe(2, Returning, [200.0, 0.0], &mut out);
         assert!(out.is_empty());
-        // robot 2 comes within 80 m first, then 0, then 3
-        for r in [2, 0, 3] {
-            d.observe(r, Returning, [50.0, 10.0], &mut out);
-        }
-        let berth = d.layout().berths[0];
-        let (w0, w1) = (d.layout().waiting(0), d.layout().waiting(1));
-        assert_eq!(
-            out,
-            [
-                (
-                    2,
-                    DockOrder::Berth {
-                        point: berth,
-                        park: [20.0, 0.0]
-                    }
-                ),
-                (0, DockOrder::Wait { point: w0 }),
-                (3, DockOrder::Wait { point: w1 }),
-            ]
-        );
+        // robot 2 comes within 120 m first (north), then 0 and 3 (east)
+        d.observe(2, Returning, [0.0, 70.0], &mut out);
+        d.observe(0, Returning, [70.0, 5.0], &mut out);
+        d.observe(3, Returning, [70.0, 5.0], &mut out);
+        assert_eq!(out.len(), 3, "{out:?}");
+        assert_eq!(out[0], (2, berth(&d, 0, [20.0, 0.0])));
+        assert_eq!(out[1], (0, DockOrder::Wait { point: staging }));
+        // 3 waits where it came from, 80 m out at its bearing
+        let DockOrder::Wait { point: w3 } = out[2].1 else {
+            panic!("{out:?}")
+        };
+        let k = APPROACH_M / 70.0f64.hypot(5.0);
+        assert!((w3[0] - 70.0 * k).hypot(w3[1] - 5.0 * k) < 1e-9, "{w3:?}");
         out.clear();
-        // 2 unloads, then parks: the berth is free once it is 8 m away, and goes to 0
-        d.observe(2, Unloading, berth, &mut out);
-        d.observe(2, Idle, [berth[0] + 5.0, berth[1]], &mut out);
+        // 2 unloads, then parks: the berth is free once it is 8 m away, and goes to the staged
+        // 0; 3 comes in to the staging point
+        d.observe(2, Unloading, d.layout().berths[0], &mut out);
+        d.observe(2, Idle, [-10.0, 0.0], &mut out);
         assert!(out.is_empty());
-        d.observe(2, Idle, [berth[0] + 9.0, berth[1]], &mut out);
-        // ... and the queue moves up: 3 to the head's place
+        d.observe(2, Idle, [-6.0, 0.0], &mut out);
         assert_eq!(
             out,
             [
-                (
-                    0,
-                    DockOrder::Berth {
-                        point: berth,
-                        park: [0.0, 0.0]
-                    }
-                ),
-                (3, DockOrder::Wait { point: w0 }),
+                (0, berth(&d, 0, [0.0, 0.0])),
+                (3, DockOrder::Wait { point: staging })
             ]
         );
         out.clear();
-        // a robot that asks now queues behind 3
-        d.observe(1, Returning, [0.0, 60.0], &mut out);
-        assert_eq!(out, [(1, DockOrder::Wait { point: w1 })]);
+        // 1 asks now: it waits, behind 3
+        d.observe(1, Returning, [0.0, -75.0], &mut out);
+        assert!(matches!(out[..], [(1, DockOrder::Wait { .. })]), "{out:?}");
         out.clear();
-        // 3 leaves the queue (aborted): 1 moves up; 0 leaves its berth on a new run: the
-        // berth goes to 1
+        // 3 leaves the queue (aborted): 1 comes to the staging point; 0 leaves its berth on a
+        // new run: the berth goes to 1
         d.observe(3, Idle, [100.0, 0.0], &mut out);
-        assert_eq!(out, [(1, DockOrder::Wait { point: w0 })]);
+        assert_eq!(out, [(1, DockOrder::Wait { point: staging })]);
         out.clear();
         d.observe(0, Transiting, [100.0, 0.0], &mut out);
-        assert_eq!(
-            out,
-            [(
-                1,
-                DockOrder::Berth {
-                    point: berth,
-                    park: [10.0, 0.0]
-                }
-            )]
-        );
+        assert_eq!(out, [(1, berth(&d, 0, [10.0, 0.0]))]);
         let order: Vec<usize> = d.given.iter().map(|g| g.0).collect();
         assert_eq!(order, [2, 0, 1]);
         assert_eq!(d.longest_queue, 2);
     }
 
     #[test]
-    fn the_queue_is_a_lane_where_each_robot_only_follows_the_one_ahead() {
-        let l = DockLayout::around([0.0, 0.0], 4, vec![[10.0, 0.0], [20.0, 0.0]]);
-        let pts: Vec<[f64; 2]> = (0..60).map(|q| l.waiting(q)).collect();
+    fn waiting_points_keep_their_distance_round_the_mothership() {
+        let parking: Vec<[f64; 2]> = (0..50).map(|i| [10.0 * (i + 1) as f64, 0.0]).collect();
+        let l = DockLayout::around([0.0, 0.0], 2, parking.clone());
         let dist = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
-        // the head is WAIT_FIRST_M from the first berth
-        assert!((dist(pts[0], l.berths[0]) - WAIT_FIRST_M).abs() < 1e-9);
-        for (q, p) in pts.iter().enumerate() {
-            // more than two hull radii, the safety distance (8.3 m) and two hold radii
-            for o in &pts[q + 1..] {
-                assert!(dist(*p, *o) >= WAIT_SPACING_M - 1e-9, "{q}");
+        // 60 robots all asking from the north-east: spread round, each far enough from the rest
+        let mut taken = Vec::new();
+        for _ in 0..60 {
+            let p = l.waiting_near([50.0, 50.0], &taken);
+            for q in &taken {
+                assert!(dist(p, *q) >= WAIT_SPACING_M - 1e-9, "{p:?} by {q:?}");
             }
-            // moving up (to the place ahead) passes no other place: the places are in a row
-            if q > 0 {
-                let (a, b) = (pts[q - 1], *p);
-                for (k, o) in pts
-                    .iter()
-                    .enumerate()
-                    .filter(|(k, _)| *k + 1 != q && *k != q)
-                {
-                    let (dx, dy) = (a[0] - b[0], a[1] - b[1]);
-                    let t = (((o[0] - b[0]) * dx + (o[1] - b[1]) * dy) / (dx * dx + dy * dy))
-                        .clamp(0.0, 1.0);
-                    let off = dist([b[0] + t * dx, b[1] + t * dy], *o);
-                    assert!(off > 8.3, "moving up from {q} passes {k} at {off} m");
-                }
+            for q in l.berths.iter().chain(&parking) {
+                assert!(dist(p, *q) >= 20.0 - 1e-9, "{p:?} by {q:?}");
             }
-            // west of the berths, the mothership and the parking line: clear of all three
-            for b in l.berths.iter().chain(&l.parking) {
-                assert!(dist(*p, *b) >= WAIT_FIRST_M - 1e-9, "{q}: {p:?} by {b:?}");
-            }
-            assert!(p[0] < l.berths[0][0], "{q}: {p:?}");
+            assert!(p[0].hypot(p[1]) >= APPROACH_M - 1e-9, "{p:?}");
+            taken.push(p);
         }
+        // the first at the robot's bearing, 80 m out
+        let p = taken[0];
+        assert!((p[0] - p[1]).abs() < 1e-9 && (p[0].hypot(p[1]) - 80.0).abs() < 1e-9);
+        // the staging points are the berths' own, 20 m west
+        assert_eq!(l.staging(1), [l.berths[1][0] - 20.0, l.berths[1][1]]);
     }
 
     #[test]
@@ -400,23 +472,14 @@ mod tests {
         assert!(matches!(out[2].1, DockOrder::Wait { .. }));
         out.clear();
         d.lost(1, &mut out);
-        assert_eq!(
-            out,
-            [(
-                2,
-                DockOrder::Berth {
-                    point: b[1],
-                    park: [20.0, 0.0]
-                }
-            )]
-        );
+        assert_eq!(out, [(2, berth(&d, 1, [20.0, 0.0]))]);
         // asking again while holding a berth changes nothing
         out.clear();
         d.observe(2, Returning, [0.0, 10.0], &mut out);
         assert!(out.is_empty());
         // a robot found waiting with nothing held (a restarted mothership) is queued again
         let mut d = dock(1);
-        d.observe(3, Waiting, d.layout().waiting(4), &mut out);
+        d.observe(3, Waiting, [0.0, -80.0], &mut out);
         assert!(matches!(out[..], [(3, DockOrder::Berth { .. })]), "{out:?}");
     }
 }

@@ -104,13 +104,19 @@ pub(super) fn send_dock(
     send(w, p, |c| {
         c.kind = CommandKind::Dock as u32;
         c.robot_index = robot_index;
-        let (point, park, berth) = match *order {
-            DockOrder::Berth { point, park } => (point, park, 1),
-            DockOrder::Wait { point } => (point, point, 0),
-        };
-        c.set_path(&[point, park], &[0.0, 0.0])
-            .map_err(|e| e.to_string())?;
-        c.first_waypoint = berth;
+        // [the berth or waiting point, the way to the parking spot..., the parking spot]
+        match *order {
+            DockOrder::Berth { point, park, via } => {
+                c.set_path(&[point, via[0], via[1], via[2], park], &[0.0; 5])
+                    .map_err(|e| e.to_string())?;
+                c.first_waypoint = 1;
+            }
+            DockOrder::Wait { point } => {
+                c.set_path(&[point, point], &[0.0; 2])
+                    .map_err(|e| e.to_string())?;
+                c.first_waypoint = 0;
+            }
+        }
         Ok(())
     })
 }
