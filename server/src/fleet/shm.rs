@@ -62,8 +62,9 @@ pub const MISSED_WAKE_AFTER: Duration = Duration::from_millis(250);
 pub const ACK_EVERY: u64 = 16;
 /// At time scale 0, how far past the slowest robot's sim time the workers may step [s]: they
 /// stay about together, so that the separation monitor can compare their robots at one instant
-/// (its rings hold 2.56 s of states) and a fast worker does not run minutes ahead. (0.5 s made
-/// the 50-robot headless loadtest wait on the lockstep: 1 s gave it a quarter more speed.)
+/// (its rings hold 5.12 s of states) and a fast worker does not run minutes ahead. (0.5 s made
+/// the 50-robot headless loadtest wait on the lockstep: 262× real time, 1 s 324×; 2 s ran 447×
+/// but the 10-robot mission of `scripts/traffic-mission.sh` flew twice as long, cause not found.)
 pub const LOCKSTEP_WINDOW_S: f64 = 1.0;
 /// A worker with no state for this long is left out of the lockstep's slowest robot (and of the
 /// separation's common instant) until it is heard again: well inside [`LOST_AFTER`], so that the

@@ -23,9 +23,9 @@ use skimmer_proto::traffic::{HullPose, hull_distance_m};
 
 use crate::ids::MissionId;
 
-/// States kept per robot: 2.56 s headless (a state every 20 ms), 0.64 s in real time; more than
+/// States kept per robot: 5.12 s headless (a state every 20 ms), 1.28 s in real time; more than
 /// the headless workers' lockstep window, so every robot's ring covers the common instant.
-pub const RING: usize = 128;
+pub const RING: usize = 256;
 /// The fleet's clock between two separation checks [s]: 4 cm at 2 m/s.
 pub const EVAL_PERIOD_S: f64 = 0.02;
 /// Robots whose positions are closer than this are measured hull to hull [m].
@@ -102,32 +102,41 @@ impl Ring {
 
     /// The pose at `t`, interpolated between the states around it; `None` outside the ring.
     fn at(&self, t: f64) -> Option<HullPose> {
-        let mut newer = self.head;
-        for k in 0..self.len {
-            let i = (self.head + RING - k) % RING;
-            if self.t[i] <= t {
-                if k == 0 {
-                    return (self.t[i] == t).then_some(self.pose[i]);
-                }
-                let (a, b) = (&self.pose[i], &self.pose[newer]);
-                let span = self.t[newer] - self.t[i];
-                let f = if span > 0.0 {
-                    (t - self.t[i]) / span
-                } else {
-                    0.0
-                };
-                let turn = (b.theta - a.theta + std::f64::consts::PI)
-                    .rem_euclid(std::f64::consts::TAU)
-                    - std::f64::consts::PI;
-                return Some(HullPose {
-                    x: a.x + f * (b.x - a.x),
-                    y: a.y + f * (b.y - a.y),
-                    theta: a.theta + f * turn,
-                });
+        // k-th newest state's index; times fall as k grows: the first k at or before `t` by
+        // bisection (a worker up to the lockstep's window ahead is that many states deep)
+        let idx = |k: usize| (self.head + RING - k) % RING;
+        let (mut lo, mut hi) = (0, self.len);
+        while lo < hi {
+            let mid = (lo + hi) / 2;
+            if self.t[idx(mid)] <= t {
+                hi = mid;
+            } else {
+                lo = mid + 1;
             }
-            newer = i;
         }
-        None
+        let k = lo;
+        if k == self.len {
+            return None;
+        }
+        let i = idx(k);
+        if k == 0 {
+            return (self.t[i] == t).then_some(self.pose[i]);
+        }
+        let newer = idx(k - 1);
+        let (a, b) = (&self.pose[i], &self.pose[newer]);
+        let span = self.t[newer] - self.t[i];
+        let f = if span > 0.0 {
+            (t - self.t[i]) / span
+        } else {
+            0.0
+        };
+        let turn = (b.theta - a.theta + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        Some(HullPose {
+            x: a.x + f * (b.x - a.x),
+            y: a.y + f * (b.y - a.y),
+            theta: a.theta + f * turn,
+        })
     }
 }
 
