@@ -252,11 +252,13 @@ impl Telemetry {
         starts
     }
 
-    /// Publishes the next snapshot at `now`; the one it replaces becomes the spare for the next.
+    /// Publishes the next snapshot at `now` (nothing is left to publish); the one it replaces
+    /// becomes the spare for the next.
     pub fn publish(&mut self, backend: &FleetBackend, workers: &[Worker], now: Instant) {
         let snap = next_snapshot(self.spare.take(), self, workers);
         self.spare = Some(backend.snapshot.send_replace(snap));
         self.last_publish = now;
+        self.dirty = false;
     }
 
     /// Publishes if anything changed and the last publish is `period` old.
@@ -269,7 +271,6 @@ impl Telemetry {
     ) {
         if self.dirty && now.duration_since(self.last_publish) >= period {
             self.publish(backend, workers, now);
-            self.dirty = false;
         }
     }
 }

@@ -533,16 +533,16 @@ impl Fleet<'_> {
         // 3. commands from the mothership, and headless the lockstep: a round asked of the
         //    mission manager and answered before these commands were taken lets the robots on
         //    (`super::rounds`)
-        if self.config.time_scale == 0.0 {
-            self.lockstep_base_s = self.hold.base(&self.backend.rounds, self.common_s, now);
+        let headless = self.config.time_scale == 0.0;
+        self.lockstep_base_s = if headless {
+            self.hold.base(&self.backend.rounds, self.common_s, now)
         } else {
-            self.lockstep_base_s = self.common_s;
-        }
+            self.common_s
+        };
         self.forward_commands(ports);
-        if self.config.time_scale == 0.0 {
+        if headless {
             if self.view.wants_round && self.backend.rounds.attached() {
                 self.view.publish(&self.backend, &self.workers, now);
-                self.view.dirty = false;
                 let rounds = &self.backend.rounds;
                 let n = self.hold.ask(rounds, self.common_s.unwrap_or(0.0), now);
                 // the mission manager answers within a millisecond or so: wait for it here
