@@ -441,7 +441,7 @@ impl SkimmerAgent {
                         self.dock = Some(order);
                         self.replan = true;
                     }
-                    // waiting: the queue moved up, to the next place
+                    // waiting: called in from the waiting point to the staging point
                     Task::Wait(_) if !order.berth => {
                         self.dock = Some(order);
                         self.task = Task::Wait(order.point);
