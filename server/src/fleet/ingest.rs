@@ -184,6 +184,10 @@ impl Telemetry {
         self.states_received += 1;
         w.live.on_state(now);
         w.last_seq = batch.seq;
+        w.newest_sim_s = states
+            .iter()
+            .map(|s| s.sim_time_s)
+            .fold(w.newest_sim_s, f64::max);
         w.deadline_misses = batch.deadline_misses;
         w.steps = batch.steps;
         for s in states {
@@ -207,8 +211,20 @@ impl Telemetry {
                 if let Some(d) = &mut self.dock {
                     d.observe(slot, m, [s.x, s.y], &mut self.dock_orders);
                 }
-                if m == RobotMode::Idle && r.mode != RobotMode::Idle {
-                    self.wants_round = true;
+                if m != r.mode {
+                    tracing::trace!(
+                        robot = %r.robot_id,
+                        t_s = s.sim_time_s,
+                        from = r.mode.as_str(),
+                        to = m.as_str(),
+                        run = s.run_id,
+                        x = s.x,
+                        y = s.y,
+                        "mode"
+                    );
+                    if m == RobotMode::Idle {
+                        self.wants_round = true;
+                    }
                 }
                 update(r, s, m, batch.publish_unix_ns, now_ns, world.hopper(slot));
             }

@@ -33,6 +33,8 @@ pub(super) struct Worker {
     pub last_heartbeat: Instant,
     /// the sim-time limit of the last heartbeat (time scale 0; 0: none)
     pub sim_time_limit_s: f64,
+    /// the newest sim time its robots reported (0: none since its start) [s]
+    pub newest_sim_s: f64,
     /// deadline misses, from its last batch
     pub deadline_misses: u64,
     /// control steps, from its last batch
@@ -67,6 +69,7 @@ impl Worker {
             command_seq: 0,
             last_heartbeat: now.checked_sub(heartbeat_period).unwrap_or(now),
             sim_time_limit_s: 0.0,
+            newest_sim_s: 0.0,
             deadline_misses: 0,
             steps: 0,
             bad_mode_logged: false,
@@ -112,8 +115,19 @@ impl Worker {
         self.last_seq = 0;
         self.acked_seq = 0;
         self.sim_time_limit_s = 0.0;
+        self.newest_sim_s = 0.0;
+    }
+
+    /// Time scale 0: its robots have stepped to the sim-time limit it was given and wait for the
+    /// next: it is silent because of us, not hung.
+    pub fn held(&self) -> bool {
+        self.sim_time_limit_s > 0.0 && self.newest_sim_s >= self.sim_time_limit_s - HELD_WITHIN_S
     }
 }
+
+/// A worker whose robots have reported a sim time this close to its limit is held there [s]:
+/// more than a state batch's span (4 steps of 5 ms headless), well under the lockstep's window.
+const HELD_WITHIN_S: f64 = 0.1;
 
 /// Starts `sim-worker run` for `spec`, its robots at `starts` with their clocks at `clock_s`
 /// [s of sim time], in sea state `sea`.

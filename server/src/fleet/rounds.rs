@@ -101,7 +101,9 @@ impl Hold {
     /// The base the lockstep's limit may go from now: `common_s`, or less while a round is
     /// awaited.
     pub fn base(&mut self, sync: &RoundSync, common_s: Option<f64>, now: Instant) -> Option<f64> {
-        let (n, at, since) = self.pending?;
+        let Some((n, at, since)) = self.pending else {
+            return common_s;
+        };
         if sync.is_answered(n) || !sync.attached() {
             self.pending = None;
             return common_s;
@@ -127,6 +129,9 @@ mod tests {
         let sync = RoundSync::default();
         let mut hold = Hold::default();
         let t0 = Instant::now();
+        // nothing asked: the lockstep goes from the common instant (a `None` here would lift
+        // the lockstep altogether: the workers ran unbounded and drifted apart)
+        assert_eq!(hold.base(&sync, Some(9.0), t0), Some(9.0));
         // no mission manager: nobody is held
         hold.ask(&sync, 10.0, t0);
         assert_eq!(hold.base(&sync, Some(12.0), t0), Some(12.0));
@@ -140,6 +145,11 @@ mod tests {
         assert_eq!(hold.base(&sync, Some(12.0), t0), Some(10.0));
         sync.answer(n);
         assert_eq!(hold.base(&sync, Some(12.0), t0), Some(12.0));
+        assert_eq!(
+            hold.base(&sync, Some(12.5), t0),
+            Some(12.5),
+            "answered: still locked"
+        );
         // a mission manager that never answers holds for ROUND_TIMEOUT at most
         hold.ask(&sync, 13.0, t0);
         assert_eq!(hold.base(&sync, Some(14.0), t0), Some(13.0));

@@ -66,10 +66,6 @@ pub const ACK_EVERY: u64 = 16;
 /// the 50-robot headless loadtest wait on the lockstep: 262× real time, 1 s 324×; 2 s ran 447×
 /// but the 10-robot mission of `scripts/traffic-mission.sh` flew twice as long, cause not found.)
 pub const LOCKSTEP_WINDOW_S: f64 = 1.0;
-/// A worker with no state for this long is left out of the lockstep's slowest robot (and of the
-/// separation's common instant) until it is heard again: well inside [`LOST_AFTER`], so that the
-/// workers it would hold back are never judged silent themselves.
-pub const LOCKSTEP_STALL: Duration = Duration::from_millis(150);
 
 /// Spacing of the robots' start poses, which are also their parking spots after unloading at a
 /// berth [m]: more than two hull radii and the safety distance (8.3 m), so that robots parked
@@ -463,19 +459,6 @@ impl Fleet<'_> {
         //    workers that got ahead wait for that instant to move on
         if !woken.is_empty() || housekeeping {
             let mut world = self.backend.world.lock().unwrap_or_else(|e| e.into_inner());
-            // a worker quiet for a while (stopped, hung) holds nobody back: headless, the others
-            // would wait for it at the lockstep's limit, go quiet themselves and be judged lost
-            for (wi, w) in self.workers.iter().enumerate() {
-                if w.live
-                    .last_state
-                    .is_none_or(|t| now.duration_since(t) > LOCKSTEP_STALL)
-                {
-                    let first = self.view.first_slot[wi];
-                    for slot in first..first + w.spec.robots.len() {
-                        world.separation.stall(slot);
-                    }
-                }
-            }
             world.separation.evaluate();
             self.common_s = world.separation.common_time_s();
             let begun = world.separation.take_begun();
@@ -674,6 +657,13 @@ impl Fleet<'_> {
         for (wi, (w, p)) in self.workers.iter_mut().zip(ports).enumerate() {
             if now.duration_since(w.last_heartbeat) >= self.heartbeat_period {
                 send_heartbeat(w, p, self.lockstep_base_s);
+            }
+            // headless, a worker held at its limit waits for the slowest: its silence counts
+            // from when it is let on. (Leaving a quiet worker out of the slowest instead let
+            // the others run ahead of a live one the machine had not scheduled for 150 ms: the
+            // fleet's robots drifted hundreds of seconds of sim time apart.)
+            if w.held() {
+                w.live.forgive_gap(now);
             }
             let exited = w.exit_status();
             let verdict = supervisor::verdict(&w.live, exited, now);

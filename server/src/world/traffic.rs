@@ -228,14 +228,6 @@ impl Separation {
         }
     }
 
-    /// Robot `slot` has gone quiet (its worker stopped, not yet judged lost): it holds nobody
-    /// back until it is heard again; its states are kept.
-    pub fn stall(&mut self, slot: usize) {
-        if let Some(a) = self.active.get_mut(slot) {
-            *a = false;
-        }
-    }
-
     /// Robot `slot` is lost: it holds nobody back, and its old states are dropped.
     pub fn forget(&mut self, slot: usize) {
         if let Some(r) = self.rings.get_mut(slot) {
