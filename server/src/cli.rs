@@ -85,6 +85,12 @@ pub struct ServeArgs {
     #[arg(long, value_name = "M", default_value_t = skimmer_proto::traffic::DEFAULT_SAFETY_DISTANCE_M,
           value_parser = parse_safety_distance)]
     pub safety_distance_m: f64,
+    /// no two robots sweep lanes closer than this at once: a run whose lanes come this near lanes
+    /// another robot has still to sweep waits for them (README "Robots that share the water";
+    /// default two hull radii, the safety distance and 1 m); 0: runs are sent regardless [m]
+    #[arg(long, value_name = "M", default_value_t = skimmer_server_sweep_clearance(),
+          value_parser = parse_clearance)]
+    pub sweep_clearance_m: f64,
     /// an extra argument for every worker, e.g. --worker-arg=--link-return-after-s=60 (repeatable;
     /// not the sea state's flags, which the mothership passes itself)
     #[arg(long = "worker-arg", allow_hyphen_values = true)]
@@ -336,6 +342,7 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         safety_distance_m: args.safety_distance_m,
         berths: usize::from(args.berths),
         avoidance: args.avoidance,
+        sweep_clearance_m: args.sweep_clearance_m,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -467,6 +474,17 @@ fn parse_on_off(s: &str) -> Result<bool, String> {
 }
 
 /// `--safety-distance-m`: a finite number in (0, 100] m.
+fn skimmer_server_sweep_clearance() -> f64 {
+    crate::mission::swaths::SWEEP_CLEARANCE_M
+}
+
+fn parse_clearance(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if (0.0..=200.0).contains(&v) => Ok(v),
+        _ => Err(format!("{s:?}: give a distance in metres, from 0 to 200")),
+    }
+}
+
 fn parse_safety_distance(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v > 0.0 && v <= 100.0 => Ok(v),

@@ -52,6 +52,8 @@ pub struct ServerConfig {
     pub berths: usize,
     /// relay the traffic to the robots' collision avoidance (`fleet::traffic`)
     pub avoidance: bool,
+    /// runs whose lanes come this near lanes being swept wait (`mission::swaths`) [m]
+    pub sweep_clearance_m: f64,
 }
 
 /// The mothership's robots: `r1`…`rN` with the default spec.
@@ -120,6 +122,7 @@ pub async fn run(
     app_config.retention = config.retention;
     app_config.max_concurrent_plans = config.max_concurrent_plans;
     app_config.berths = config.berths as u32;
+    app_config.mission.sweep_clearance_m = config.sweep_clearance_m;
     app_config.http = config.http.clone();
     app_config.environment = config.environment;
     app_config.basemap = config.basemap.clone();

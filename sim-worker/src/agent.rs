@@ -17,6 +17,9 @@ use skimmer_proto::shm::{
 /// A robot going to its parking spot is parked once within this of it [m] (the avoidance may
 /// end its path off the spot: it goes again).
 pub const PARK_WITHIN_M: f64 = 2.0;
+/// A robot that tries again to park goes straight to its spot from within this of it [m]; from
+/// further, by the dock's parking lane (half the lane's 25 m below the spots).
+pub const PARK_STRAIGHT_WITHIN_M: f64 = 12.0;
 
 /// Mission parameters of an agent (the control loops' come with [`RobotParams`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -210,8 +213,8 @@ pub struct SkimmerAgent {
     clock_start_s: f64,
     /// where the current run ends, when the mothership's dock said (else its last waypoint)
     dock: Option<DockOrder>,
-    /// the dock's way to the parking spot, not yet taken (points, how many)
-    park_via: ([[f64; 2]; MAX_PARK_VIA], usize),
+    /// the dock's way to the parking spot (points, how many), and whether it was set out on
+    park_via: ([[f64; 2]; MAX_PARK_VIA], usize, bool),
 }
 
 impl SkimmerAgent {
@@ -263,7 +266,7 @@ impl SkimmerAgent {
             station: [start[0], start[1]],
             clock_start_s: 0.0,
             dock: None,
-            park_via: ([[0.0; 2]; MAX_PARK_VIA], 0),
+            park_via: ([[0.0; 2]; MAX_PARK_VIA], 0, false),
         }
     }
 
@@ -674,14 +677,23 @@ impl SkimmerAgent {
                 self.run = Some(run);
             }
             Plan::GoTo(point) => {
-                // to the parking spot the dock's way, once (a second try goes straight)
-                let (via, n) = self.park_via;
-                let via = &via[..n];
+                // to the parking spot the dock's way; a second try (its path ended off the spot)
+                // goes straight when close, else by the way's last point, on the lane below the
+                // parked robots (straight from half-way along, it ran through their line)
+                let (all, n, set_out) = self.park_via;
+                let [x, y] = self.position();
+                let via = if !set_out {
+                    &all[..n]
+                } else if n > 0 && (point[0] - x).hypot(point[1] - y) > PARK_STRAIGHT_WITHIN_M {
+                    &all[n - 1..n]
+                } else {
+                    &all[..0]
+                };
                 let first = via.first().copied().unwrap_or(point);
                 self.push_side_point(first, self.default_guidance.l_min_m);
                 self.lead_points = self.scratch.len();
                 self.scratch.extend_from_slice(via);
-                self.park_via.1 = 0;
+                self.park_via.2 = true;
                 self.scratch.push(point);
                 self.robot.set_guidance(self.default_guidance);
                 self.robot.set_path(&self.scratch);
@@ -731,12 +743,23 @@ impl SkimmerAgent {
         if let Plan::Hold(p) = self.plan {
             self.keep_station(p);
         }
-        // others keep clear of a robot that sweeps, unloads, waits or keeps station (one on its
-        // way to its parking spot is idle for the missions, but under way like any other)
+        // others keep clear of a robot that sweeps, unloads, waits or keeps station; one on its
+        // way to its parking spot (idle for the missions) or to a point to wait at (waiting for
+        // them) is under way like any other (two robots sailing to their waiting points, each
+        // taking the other for one holding station, kept their courses into each other)
         let mode = self.mode();
+        let sailing_to_hold = match self.plan {
+            Plan::Hold(p) if self.hold_tracking => {
+                let [x, y] = self.position();
+                let r = 2.0 * self.params.hold_radius_m;
+                (p[0] - x).powi(2) + (p[1] - y).powi(2) > r * r
+            }
+            _ => false,
+        };
         self.robot.set_restricted(
             !matches!(mode, RobotMode::Transiting | RobotMode::Returning)
-                && !matches!(self.task, Task::Park(_)),
+                && !matches!(self.task, Task::Park(_))
+                && !sailing_to_hold,
         );
         // on a lane it only slows for others: a shift would leave a strip unswept
         self.robot.set_keep_track(mode == RobotMode::Sweeping);
@@ -758,7 +781,7 @@ impl SkimmerAgent {
                 // a berth is for unloading: clear it for the next robot
                 self.task = match self.dock.take() {
                     Some(d) if d.berth => {
-                        self.park_via = (d.via, d.via_len);
+                        self.park_via = (d.via, d.via_len, false);
                         Task::Park(d.park)
                     }
                     _ => Task::Idle,

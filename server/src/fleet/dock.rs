@@ -22,7 +22,10 @@
 //! apart. Earlier layouts and where their contacts were: fixed points on a line 10 m apart (a
 //! robot called to the berth passed the others at arm's length); an arc 80 m from the berth
 //! (the berth stood empty while each robot crossed the 80 m); a lane west of the berths moving
-//! up (the 50-robot loadtest's robots coming back from the east passed the whole queue).
+//! up (the 50-robot loadtest's robots coming back from the east passed the whole queue). Those
+//! were measured while the headless lockstep did not hold (README); after its fix, two more:
+//! waiting points on water still to be swept ([`WORK_CLEARANCE_M`]) and 12 m apart
+//! ([`WAIT_SPACING_M`]).
 
 use std::collections::VecDeque;
 
@@ -45,8 +48,17 @@ pub const WAIT_FIRST_M: f64 = 20.0;
 pub const PARK_LANE_EAST_M: f64 = 10.0;
 /// The lane to the parking spots is this far south of the last berth [m].
 pub const PARK_LANE_SOUTH_M: f64 = 25.0;
-/// Between two waiting points [m]: a hull length, the safety distance and two hold radii.
-pub const WAIT_SPACING_M: f64 = 12.0;
+/// Between two waiting points [m]: a hull length, the safety distance, and room for each to turn
+/// on the spot as it sets off (12 m, hull length, safety distance and two hold radii, left two
+/// robots' turns touching in the 10-robot mission of `scripts/traffic-mission.sh`).
+pub const WAIT_SPACING_M: f64 = 20.0;
+/// Rings of waiting points round the mothership, [`WAIT_SPACING_M`] apart from [`APPROACH_M`].
+pub const WAIT_RINGS: usize = 6;
+/// A waiting point is this far from water still to sweep [m]: a robot turning at the end of a
+/// lane runs past the region by a turn's width, and a waiting robot keeps station within a few
+/// metres of its point (waiting points inside a region were most of the 10-robot mission's
+/// contacts: robots sweeping ran into robots waiting on their lanes).
+pub const WORK_CLEARANCE_M: f64 = 15.0;
 
 /// Where the dock's points are.
 #[derive(Debug, Clone, PartialEq)]
@@ -104,7 +116,12 @@ impl DockLayout {
     /// mothership: no robot joins it through the others (on a lane west of the berths, robots
     /// coming back from the east passed the whole queue), and a robot called in goes straight
     /// towards the middle, away from the others.
-    pub fn waiting_near(&self, pos: [f64; 2], taken: &[[f64; 2]]) -> [f64; 2] {
+    pub fn waiting_near(
+        &self,
+        pos: [f64; 2],
+        taken: &[[f64; 2]],
+        work_near: &dyn Fn([f64; 2]) -> bool,
+    ) -> [f64; 2] {
         let m = self.mothership;
         let bearing = (pos[1] - m[1]).atan2(pos[0] - m[0]);
         let step = WAIT_SPACING_M / APPROACH_M;
@@ -116,22 +133,25 @@ impl DockLayout {
                 && self.parking.iter().all(|q| d(q) >= 20.0)
         };
         let mut first = None;
-        for ring in 0..4 {
-            let r = APPROACH_M + WAIT_SPACING_M * ring as f64;
-            let step = step * APPROACH_M / r;
-            let n = (std::f64::consts::TAU / step) as i64;
-            for k in 0..=n / 2 {
-                for sign in [1.0, -1.0] {
-                    let a = bearing + sign * k as f64 * step;
-                    let p = [m[0] + r * a.cos(), m[1] + r * a.sin()];
-                    first.get_or_insert(p);
-                    if clear(p) {
-                        return p;
+        // out of the work first; then, with water to sweep all round, anywhere clear
+        for off_work in [true, false] {
+            for ring in 0..WAIT_RINGS {
+                let r = APPROACH_M + WAIT_SPACING_M * ring as f64;
+                let step = step * APPROACH_M / r;
+                let n = (std::f64::consts::TAU / step) as i64;
+                for k in 0..=n / 2 {
+                    for sign in [1.0, -1.0] {
+                        let a = bearing + sign * k as f64 * step;
+                        let p = [m[0] + r * a.cos(), m[1] + r * a.sin()];
+                        first.get_or_insert(p);
+                        if clear(p) && !(off_work && work_near(p)) {
+                            return p;
+                        }
                     }
                 }
             }
         }
-        // a queue that fills four rings: at the bearing (not kept clear)
+        // a queue that fills every ring: at the bearing (not kept clear)
         first.unwrap_or(pos)
     }
 }
@@ -202,13 +222,16 @@ impl Dock {
         &self.layout
     }
 
-    /// Robot `slot` is at `pos` in mode `mode`; orders for robots go to `out`.
+    /// Robot `slot` is at `pos` in mode `mode`; orders for robots go to `out`. `work_near(p)`:
+    /// whether water still to sweep is within [`WORK_CLEARANCE_M`] of `p` (no robot is made to
+    /// wait there).
     pub fn observe(
         &mut self,
         slot: usize,
         mode: RobotMode,
         pos: [f64; 2],
         out: &mut Vec<(usize, DockOrder)>,
+        work_near: &dyn Fn([f64; 2]) -> bool,
     ) {
         let Some(&holds) = self.holds.get(slot) else {
             return;
@@ -221,7 +244,7 @@ impl Dock {
                 if (mode == RobotMode::Returning && near(self.layout.mothership, ASK_M))
                     || mode == RobotMode::Waiting =>
             {
-                self.request(slot, pos, out);
+                self.request(slot, pos, out, work_near);
             }
             Holds::Berth(b) => {
                 let away = matches!(
@@ -260,7 +283,13 @@ impl Dock {
 
     /// A berth for `slot` (at `pos`), else a staging point, else a waiting point at the end of
     /// the queue.
-    fn request(&mut self, slot: usize, pos: [f64; 2], out: &mut Vec<(usize, DockOrder)>) {
+    fn request(
+        &mut self,
+        slot: usize,
+        pos: [f64; 2],
+        out: &mut Vec<(usize, DockOrder)>,
+        work_near: &dyn Fn([f64; 2]) -> bool,
+    ) {
         let free = |b: usize| self.berth_of[b].is_none() && self.staged_of[b].is_none();
         if let Some(b) = (0..self.berth_of.len()).find(|&b| free(b)) {
             self.give(slot, b, out);
@@ -280,7 +309,7 @@ impl Dock {
                 _ => None,
             })
             .collect();
-        let point = self.layout.waiting_near(pos, &taken);
+        let point = self.layout.waiting_near(pos, &taken, work_near);
         self.holds[slot] = Holds::Queued(point);
         self.queue.push_back(slot);
         self.longest_queue = self.longest_queue.max(self.waiting_count());
@@ -387,12 +416,12 @@ mod tests {
         let mut out = Vec::new();
         let staging = d.layout().staging(0);
         // far out: nothing asked yet
-        d.observe(2, Returning, [200.0, 0.0], &mut out);
+        d.observe(2, Returning, [200.0, 0.0], &mut out, &|_| false);
         assert!(out.is_empty());
         // robot 2 comes within 120 m first (north), then 0 and 3 (east)
-        d.observe(2, Returning, [0.0, 70.0], &mut out);
-        d.observe(0, Returning, [70.0, 5.0], &mut out);
-        d.observe(3, Returning, [70.0, 5.0], &mut out);
+        d.observe(2, Returning, [0.0, 70.0], &mut out, &|_| false);
+        d.observe(0, Returning, [70.0, 5.0], &mut out, &|_| false);
+        d.observe(3, Returning, [70.0, 5.0], &mut out, &|_| false);
         assert_eq!(out.len(), 3, "{out:?}");
         assert_eq!(out[0], (2, berth(&d, 0, [20.0, 0.0])));
         assert_eq!(out[1], (0, DockOrder::Wait { point: staging }));
@@ -405,10 +434,10 @@ mod tests {
         out.clear();
         // 2 unloads, then parks: the berth is free once it is 8 m away, and goes to the staged
         // 0; 3 comes in to the staging point
-        d.observe(2, Unloading, d.layout().berths[0], &mut out);
-        d.observe(2, Idle, [-10.0, 0.0], &mut out);
+        d.observe(2, Unloading, d.layout().berths[0], &mut out, &|_| false);
+        d.observe(2, Idle, [-10.0, 0.0], &mut out, &|_| false);
         assert!(out.is_empty());
-        d.observe(2, Idle, [-6.0, 0.0], &mut out);
+        d.observe(2, Idle, [-6.0, 0.0], &mut out, &|_| false);
         assert_eq!(
             out,
             [
@@ -418,15 +447,15 @@ mod tests {
         );
         out.clear();
         // 1 asks now: it waits, behind 3
-        d.observe(1, Returning, [0.0, -75.0], &mut out);
+        d.observe(1, Returning, [0.0, -75.0], &mut out, &|_| false);
         assert!(matches!(out[..], [(1, DockOrder::Wait { .. })]), "{out:?}");
         out.clear();
         // 3 leaves the queue (aborted): 1 comes to the staging point; 0 leaves its berth on a
         // new run: the berth goes to 1
-        d.observe(3, Idle, [100.0, 0.0], &mut out);
+        d.observe(3, Idle, [100.0, 0.0], &mut out, &|_| false);
         assert_eq!(out, [(1, DockOrder::Wait { point: staging })]);
         out.clear();
-        d.observe(0, Transiting, [100.0, 0.0], &mut out);
+        d.observe(0, Transiting, [100.0, 0.0], &mut out, &|_| false);
         assert_eq!(out, [(1, berth(&d, 0, [10.0, 0.0]))]);
         let order: Vec<usize> = d.given.iter().map(|g| g.0).collect();
         assert_eq!(order, [2, 0, 1]);
@@ -441,7 +470,7 @@ mod tests {
         // 60 robots all asking from the north-east: spread round, each far enough from the rest
         let mut taken = Vec::new();
         for _ in 0..60 {
-            let p = l.waiting_near([50.0, 50.0], &taken);
+            let p = l.waiting_near([50.0, 50.0], &taken, &|_| false);
             for q in &taken {
                 assert!(dist(p, *q) >= WAIT_SPACING_M - 1e-9, "{p:?} by {q:?}");
             }
@@ -459,11 +488,27 @@ mod tests {
     }
 
     #[test]
+    fn no_robot_waits_on_water_still_to_sweep() {
+        let l = DockLayout::around([0.0, 0.0], 1, vec![[10.0, 0.0]]);
+        // a region north of the mothership, y 40..140: robots come back from it
+        let work = |p: [f64; 2]| p[1] > 40.0 - WORK_CLEARANCE_M && p[1] < 140.0 + WORK_CLEARANCE_M;
+        let mut taken = Vec::new();
+        for _ in 0..20 {
+            let p = l.waiting_near([0.0, 60.0], &taken, &work);
+            assert!(!work(p), "{p:?} waits on the work");
+            taken.push(p);
+        }
+        // water all round: the rings are used anyway, each point clear of the others
+        let p = l.waiting_near([0.0, 60.0], &[], &|_| true);
+        assert!((p[0].hypot(p[1]) - APPROACH_M).abs() < 1e-9, "{p:?}");
+    }
+
+    #[test]
     fn free_berths_are_given_first_and_a_lost_robot_frees_its_own() {
         let mut d = dock(2);
         let mut out = Vec::new();
         for r in 0..3 {
-            d.observe(r, Returning, [0.0, 10.0], &mut out);
+            d.observe(r, Returning, [0.0, 10.0], &mut out, &|_| false);
         }
         let b = d.layout().berths.clone();
         assert_eq!(b, [[-15.0, 0.0], [-15.0, -10.0]]);
@@ -475,11 +520,11 @@ mod tests {
         assert_eq!(out, [(2, berth(&d, 1, [20.0, 0.0]))]);
         // asking again while holding a berth changes nothing
         out.clear();
-        d.observe(2, Returning, [0.0, 10.0], &mut out);
+        d.observe(2, Returning, [0.0, 10.0], &mut out, &|_| false);
         assert!(out.is_empty());
         // a robot found waiting with nothing held (a restarted mothership) is queued again
         let mut d = dock(1);
-        d.observe(3, Waiting, [0.0, -80.0], &mut out);
+        d.observe(3, Waiting, [0.0, -80.0], &mut out, &|_| false);
         assert!(matches!(out[..], [(3, DockOrder::Berth { .. })]), "{out:?}");
     }
 }

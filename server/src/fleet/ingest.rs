@@ -5,7 +5,7 @@
 //! allocates nothing but the world's track samples (a row per robot per second of sim time,
 //! `world`).
 
-use super::dock::{Dock, DockOrder};
+use super::dock::{Dock, DockOrder, WORK_CLEARANCE_M};
 use super::process::Worker;
 use super::shm::WorkerSpec;
 use super::{CurrentEstimate, FleetBackend, FleetEvent, FleetSnapshot, Health, RobotTelemetry};
@@ -209,7 +209,8 @@ impl Telemetry {
                 let t = self.clock.at(s.sim_time_s, batch.publish_unix_ns);
                 world.separation.observe(slot, t, pose, mission);
                 if let Some(d) = &mut self.dock {
-                    d.observe(slot, m, [s.x, s.y], &mut self.dock_orders);
+                    let work_near = |p: [f64; 2]| world.work_near(p, WORK_CLEARANCE_M);
+                    d.observe(slot, m, [s.x, s.y], &mut self.dock_orders, &work_near);
                 }
                 if m != r.mode {
                     tracing::trace!(

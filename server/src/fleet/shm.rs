@@ -62,9 +62,8 @@ pub const MISSED_WAKE_AFTER: Duration = Duration::from_millis(250);
 pub const ACK_EVERY: u64 = 16;
 /// At time scale 0, how far past the slowest robot's sim time the workers may step [s]: they
 /// stay about together, so that the separation monitor can compare their robots at one instant
-/// (its rings hold 5.12 s of states) and a fast worker does not run minutes ahead. (0.5 s made
-/// the 50-robot headless loadtest wait on the lockstep: 262× real time, 1 s 324×; 2 s ran 447×
-/// but the 10-robot mission of `scripts/traffic-mission.sh` flew twice as long, cause not found.)
+/// (its rings hold 5.12 s of states) and a fast worker does not run minutes ahead. (Figures
+/// for other windows measured before the lockstep was mended, 2026-12-18, are void: README.)
 pub const LOCKSTEP_WINDOW_S: f64 = 1.0;
 
 /// Spacing of the robots' start poses, which are also their parking spots after unloading at a
@@ -477,6 +476,9 @@ impl Fleet<'_> {
                     b = %id(b.robots.1),
                     b_mode = mode(b.robots.1),
                     contact = b.contact,
+                    t_s = self.common_s,
+                    a_at = ?[self.view.robots[b.robots.0 as usize].x, self.view.robots[b.robots.0 as usize].y],
+                    b_at = ?[self.view.robots[b.robots.1 as usize].x, self.view.robots[b.robots.1 as usize].y],
                     x = b.at[0],
                     y = b.at[1],
                     "near miss begun"

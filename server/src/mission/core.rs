@@ -9,7 +9,8 @@
 //!
 //! Dispatch rule: a robot that is up, in mode `idle`, not held by an operator and not flying one of
 //! our runs gets the oldest queued run it may fly, its own planned runs first (then any run of a
-//! mission whose fleet includes it — a lost run's remainder, or another robot's backlog).
+//! mission whose fleet includes it — a lost run's remainder, or another robot's backlog), passing
+//! over runs whose lanes come near lanes another robot has still to sweep (`super::swaths`).
 
 use std::collections::{BTreeMap, HashMap};
 use std::time::{Duration, Instant};
@@ -31,6 +32,9 @@ use crate::world::RunFate;
 pub struct CoreConfig {
     /// time after a dispatch before an idle robot is taken as not flying its run
     pub dispatch_grace: Duration,
+    /// runs whose lanes come this near lanes another robot has still to sweep wait
+    /// (`super::swaths`; 0: never) [m]
+    pub sweep_clearance_m: f64,
 }
 
 /// The current time, handed to the core as a value.

@@ -51,6 +51,9 @@ impl T {
     fn new(n: usize) -> T {
         let config = CoreConfig {
             dispatch_grace: GRACE,
+            // the tests' square is 10 m across: kept apart, its runs would go one at a time
+            // (`runs_near_lanes_still_to_sweep_wait` checks that)
+            sweep_clearance_m: 0.0,
         };
         let t0 = Instant::now();
         T {
@@ -243,6 +246,31 @@ fn dispatch_gives_each_idle_robot_its_own_first_run_then_others_backlog() {
         .copied()
         .unwrap_or_else(|| first_of(&runs, "r1"));
     assert_eq!(sent, vec![("r2".to_string(), want)]);
+}
+
+#[test]
+fn runs_near_lanes_still_to_sweep_wait() {
+    let mut t = T::new(2);
+    t.book.config.sweep_clearance_m = crate::mission::swaths::SWEEP_CLEARANCE_M;
+    let (_, runs) = t.submit(&["r1", "r2"]);
+    // every lane of the 10 m square is within the clearance of every other: one robot at a time
+    let sent = starts(&t.dispatch(&idle(&["r1", "r2"])));
+    assert_eq!(sent, vec![("r1".to_string(), first_of(&runs, "r1"))]);
+    assert!(starts(&t.dispatch(&idle(&["r2"]))).is_empty());
+    // r1 past its last lane (on its way home): its lanes are free, r2 goes
+    let first = first_of(&runs, "r1");
+    let run = &runs.iter().find(|r| r.id == first).unwrap();
+    let last_lane = run.densities.iter().rposition(|d| *d > 0.0).unwrap() as u32;
+    t.event(
+        FleetEvent::WaypointReached {
+            robot_id: "r1".into(),
+            run_id: first,
+            waypoint: last_lane + 1,
+        },
+        &idle(&["r2"]),
+    );
+    let sent = starts(&t.dispatch(&idle(&["r2"])));
+    assert_eq!(sent, vec![("r2".to_string(), first_of(&runs, "r2"))]);
 }
 
 #[test]

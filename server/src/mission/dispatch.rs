@@ -6,9 +6,10 @@ use skimmer_proto::shm::{MAX_RUN_WAYPOINTS, RobotMode};
 
 use super::core::{Book, Effect, Effects, Now, emit};
 use super::model::{MissionStatus, RunStatus};
+use super::swaths::Swath;
 use super::views::MissionEvent;
 use crate::fleet::{FleetCommand, FleetSnapshot, Health, RunDispatch};
-use crate::ids::RunId;
+use crate::ids::{MissionId, RunId};
 
 impl Book {
     /// One sample of the fleet: requeues the run of a robot found idle without it after the
@@ -83,14 +84,30 @@ impl Book {
         }
     }
 
-    /// The queued run robot `robot` should fly next, if any.
+    /// The queued run robot `robot` should fly next, if any: its own first, and none whose lanes
+    /// come near lanes another robot has still to sweep for the same mission
+    /// ([`super::swaths`]).
     fn pick_run(&self, robot: &str) -> Option<RunId> {
+        let clearance = self.config.sweep_clearance_m;
+        let reserved: Vec<(MissionId, Swath)> = self
+            .runs
+            .values()
+            .filter(|r| clearance > 0.0 && r.status.in_flight())
+            .filter_map(|r| Some((r.mission_id, Swath::of(r, r.last_waypoint)?)))
+            .collect();
         self.runs
             .values()
             .filter(|r| r.status == RunStatus::Queued)
             .filter(|r| {
                 self.missions.get(&r.mission_id).is_some_and(|m| {
                     !m.record.status.is_terminal() && m.record.fleet.iter().any(|f| f == robot)
+                })
+            })
+            .filter(|r| {
+                Swath::of(r, 0).is_none_or(|s| {
+                    reserved
+                        .iter()
+                        .all(|(m, b)| *m != r.mission_id || !b.near(&s, clearance))
                 })
             })
             .min_by_key(|r| (r.planned_robot != robot, r.mission_id, r.index, r.id))

@@ -4,6 +4,7 @@
 //! - [`core`]: every decision, as a pure state machine ([`Book`]): inputs in, [`Effect`]s out.
 //! - [`model`]: what a mission and a run are; [`views`]: what the API serves of them.
 //! - [`remainder`]: run densities and a lost run's remainder.
+//! - [`swaths`]: which runs may be swept at once (no two robots on neighbouring lanes).
 //! - this file: [`Missions`], the shell. It is shared by the API handlers (reads, submit, cancel,
 //!   operator commands) and the manager task ([`Missions::run`]), which owns the fleet's lossless
 //!   event stream. It reads the clock and the fleet's snapshot, applies each input to the book
@@ -18,6 +19,7 @@ mod dispatch;
 mod events;
 pub mod model;
 pub mod remainder;
+pub mod swaths;
 pub mod views;
 
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -46,6 +48,9 @@ pub struct MissionConfig {
     pub dispatch_grace: Duration,
     /// most cells of one mission's trash raster (the cell grows past 1 m to stay below)
     pub raster_max_cells: usize,
+    /// runs whose lanes come this near lanes another robot has still to sweep wait
+    /// ([`swaths`]; 0: never) [m]
+    pub sweep_clearance_m: f64,
 }
 
 impl Default for MissionConfig {
@@ -54,6 +59,7 @@ impl Default for MissionConfig {
             sample_hz: 20.0,
             dispatch_grace: Duration::from_secs(3),
             raster_max_cells: 250_000,
+            sweep_clearance_m: swaths::SWEEP_CLEARANCE_M,
         }
     }
 }
@@ -132,6 +138,7 @@ impl Missions {
         let open = store.load_open().await?;
         let core_config = CoreConfig {
             dispatch_grace: config.dispatch_grace,
+            sweep_clearance_m: config.sweep_clearance_m,
         };
         let mut book = Book::new(&fleet.robots, core_config);
         let maps: Vec<_> = open

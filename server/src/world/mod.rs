@@ -545,6 +545,18 @@ impl World {
             .collect()
     }
 
+    /// Whether a lane of a run not yet over (queued or in flight) passes within `r_m` of `p`,
+    /// in the mothership's frame (a mission's lanes are where its trash has drifted to).
+    pub fn work_near(&self, p: [f64; 2], r_m: f64) -> bool {
+        self.runs.values().any(|(mission, wps, densities)| {
+            let d = self.missions.get(mission).map_or([0.0; 2], |m| m.drift_m);
+            let q = [p[0] - d[0], p[1] - d[1]];
+            wps.windows(2)
+                .zip(densities)
+                .any(|(w, &rho)| rho > 0.0 && point_segment_distance(q, w[0], w[1]) < r_m)
+        })
+    }
+
     /// Trash in robot `slot`'s hopper and its capacity [kg].
     pub fn hopper(&self, slot: usize) -> (f64, f64) {
         self.robots
@@ -922,3 +934,15 @@ impl World {
 
 #[cfg(test)]
 mod tests;
+
+/// The distance from `p` to the segment `a → b` [m].
+fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let v = [b[0] - a[0], b[1] - a[1]];
+    let l2 = v[0] * v[0] + v[1] * v[1];
+    let t = if l2 > 0.0 {
+        (((p[0] - a[0]) * v[0] + (p[1] - a[1]) * v[1]) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p[0] - a[0] - t * v[0]).hypot(p[1] - a[1] - t * v[1])
+}

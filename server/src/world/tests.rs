@@ -540,3 +540,17 @@ fn a_robot_goes_on_in_the_frame_of_its_mission_and_a_new_one_starts_from_the_lat
     a.at(&mut w, [-5.0, 1.0], RobotMode::Idle, 0);
     assert!(w.drift_origin("a", RunId(8)).is_some());
 }
+
+#[test]
+fn lanes_of_runs_not_over_are_work_and_a_run_over_is_not() {
+    let mut w = world(&[("r1", 10.0)]);
+    w.add_mission(MS, field());
+    // RUN: a lane along y = 1 from x 0 to 10, then one along y = 3
+    w.register_run(RunId(7), MS, &RUN, &DENS);
+    assert!(w.work_near([5.0, -3.0], 4.5));
+    assert!(!w.work_near([5.0, -3.0], 3.5));
+    // the transit legs (no trash on them) are not work
+    assert!(!w.work_near([-5.0, 1.0], 3.0));
+    w.forget_run(RunId(7));
+    assert!(!w.work_near([5.0, 1.0], 15.0));
+}
