@@ -589,7 +589,11 @@ impl Fleet<'_> {
                     found += 1;
                     let first = self.view.first_slot[wi];
                     for fe in fleet_events(&ev, first, &self.view.robots, &w.spec, &world) {
-                        self.view.wants_round |= fe.asks_a_round();
+                        // and the end of a run's last lane: its lanes are free for another
+                        // robot (`mission::swaths`), which may be waiting for them
+                        self.view.wants_round |= fe.asks_a_round()
+                            || matches!(fe, FleetEvent::WaypointReached { run_id, waypoint, .. }
+                                if world.past_last_lane(run_id, waypoint));
                         emit(&self.backend, fe);
                     }
                 }

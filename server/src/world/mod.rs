@@ -545,6 +545,16 @@ impl World {
             .collect()
     }
 
+    /// Whether waypoint `waypoint` of run `run` ends its last lane (the last segment with trash).
+    pub fn past_last_lane(&self, run: RunId, waypoint: u32) -> bool {
+        self.runs.get(&run).is_some_and(|(_, _, densities)| {
+            densities
+                .iter()
+                .rposition(|d| *d > 0.0)
+                .is_some_and(|k| waypoint as usize == k + 1)
+        })
+    }
+
     /// Whether a lane of a run not yet over (queued or in flight) passes within `r_m` of `p`,
     /// in the mothership's frame (a mission's lanes are where its trash has drifted to).
     pub fn work_near(&self, p: [f64; 2], r_m: f64) -> bool {

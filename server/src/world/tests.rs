@@ -551,6 +551,9 @@ fn lanes_of_runs_not_over_are_work_and_a_run_over_is_not() {
     assert!(!w.work_near([5.0, -3.0], 3.5));
     // the transit legs (no trash on them) are not work
     assert!(!w.work_near([-5.0, 1.0], 3.0));
+    // the last lane (segment 3) ends at waypoint 4
+    assert!(w.past_last_lane(RunId(7), 4));
+    assert!(!w.past_last_lane(RunId(7), 2) && !w.past_last_lane(RunId(7), 3));
     w.forget_run(RunId(7));
     assert!(!w.work_near([5.0, 1.0], 15.0));
 }
