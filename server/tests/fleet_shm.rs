@@ -745,3 +745,65 @@ async fn with_one_berth_robots_unload_one_at_a_time_in_queue_order() {
     }
     backend.stop();
 }
+
+/// Headless, every worker stays within the lockstep's window of the slowest robot: the fleet's
+/// robots share one clock. (Twice it did not hold and nothing failed: `Hold::base` lifted the
+/// limit whenever no round was awaited, and before that a worker the busy machine did not
+/// schedule for 150 ms was left out of the slowest; the robots drifted hundreds of seconds of
+/// sim time apart and a headless mission flew a schedule no time scale gives.)
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn headless_workers_keep_within_the_lockstep_window_of_one_another() {
+    let instance = format!("fl{}", std::process::id());
+    let _fx = Fixture {
+        instance: instance.clone(),
+    };
+    let specs = robots(3);
+    let (handle, backend, _events) = fleet::channels(specs.clone());
+    let cfg =
+        ShmFleetConfig::one_robot_per_worker(&instance, worker_bin(), &specs, [0.0, 0.0], 0.0);
+    let backend = shm::spawn(cfg, backend).unwrap();
+    let mut snap = handle.snapshot.clone();
+    while !snap.borrow().robots.iter().all(|r| r.health == Health::Up) {
+        tokio::time::timeout(Duration::from_secs(20), snap.changed())
+            .await
+            .unwrap()
+            .unwrap();
+    }
+    // two of the three fly runs (the third idles), for 3 s of wall time
+    for i in 0..2 {
+        handle
+            .send(FleetCommand::StartRun {
+                robot_id: format!("r{}", i + 1),
+                run: run(31 + i as u64, 20.0 + 20.0 * i as f64),
+            })
+            .unwrap();
+    }
+    let t0 = Instant::now();
+    let (mut widest, mut samples) = (0.0_f64, 0);
+    let mut first = None;
+    let mut last = 0.0;
+    while t0.elapsed() < Duration::from_secs(3) {
+        tokio::time::sleep(Duration::from_millis(10)).await;
+        let s = snap.borrow();
+        let times: Vec<f64> = s.robots.iter().map(|r| r.sim_time_s).collect();
+        let lo = times.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = times.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        widest = widest.max(hi - lo);
+        samples += 1;
+        first.get_or_insert(lo);
+        last = lo;
+    }
+    backend.stop();
+    let advanced = last - first.unwrap_or(0.0);
+    eprintln!(
+        "FIGURE lockstep: widest spread of the robots' sim times {widest:.3} s over {samples} \
+         samples, the slowest advanced {advanced:.0} s of sim time in 3 s"
+    );
+    // the window, and a state batch's span for the slowest's newest state
+    assert!(
+        widest <= shm::LOCKSTEP_WINDOW_S + 0.1,
+        "the robots' clocks {widest} s apart"
+    );
+    // and the lockstep let them on: headless is many times real time even in a debug build
+    assert!(advanced > 30.0, "the fleet's clock went on {advanced} s");
+}
