@@ -290,7 +290,8 @@ impl FleetEvent {
     /// Whether the mission manager acts on it at once (dispatch, requeue, send home): headless,
     /// the robots then wait for its round (`rounds`). A waypoint reached or a near miss does
     /// not (each run has hundreds of waypoints: a round for each cost headless runs 7× their
-    /// speed).
+    /// speed), except the one that ends a run's last lane, which the fleet thread checks against
+    /// the world (`World::past_last_lane`).
     pub fn asks_a_round(&self) -> bool {
         matches!(
             self,

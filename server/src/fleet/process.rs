@@ -35,6 +35,9 @@ pub(super) struct Worker {
     pub sim_time_limit_s: f64,
     /// the newest sim time its robots reported (0: none since its start) [s]
     pub newest_sim_s: f64,
+    /// the sim time its robots' clocks were started at, when we started it (`None`: a
+    /// re-attached worker) [s]
+    pub clock_start_s: Option<f64>,
     /// deadline misses, from its last batch
     pub deadline_misses: u64,
     /// control steps, from its last batch
@@ -70,6 +73,7 @@ impl Worker {
             last_heartbeat: now.checked_sub(heartbeat_period).unwrap_or(now),
             sim_time_limit_s: 0.0,
             newest_sim_s: 0.0,
+            clock_start_s: None,
             deadline_misses: 0,
             steps: 0,
             bad_mode_logged: false,
@@ -108,6 +112,7 @@ impl Worker {
             Ok(c) => {
                 self.child = Some(c);
                 self.sea = Some(*sea);
+                self.clock_start_s = Some(clock_s);
             }
             Err(e) => tracing::error!(worker = %self.spec.worker_id, "restart failed: {e}"),
         }
@@ -116,6 +121,17 @@ impl Worker {
         self.acked_seq = 0;
         self.sim_time_limit_s = 0.0;
         self.newest_sim_s = 0.0;
+    }
+
+    /// Time scale 0: a worker we started that has sent no state yet, within its start's grace: the
+    /// sim time its robots start at, which the others wait at (they would run ahead of it
+    /// while it starts: 12 s of sim time in the first 50 ms of wall time, `fleet_shm`'s lockstep
+    /// test).
+    pub fn starting_at(&self, now: Instant) -> Option<f64> {
+        (self.live.last_state.is_none()
+            && now.saturating_duration_since(self.live.started) < super::supervisor::START_GRACE)
+            .then_some(self.clock_start_s)
+            .flatten()
     }
 
     /// Time scale 0: its robots have stepped to the sim-time limit it was given and wait for the

@@ -275,6 +275,7 @@ fn open_workers(
         };
         let mut w = Worker::new(spec.clone(), child, Instant::now(), heartbeat_period);
         w.sea = w.child.is_some().then_some(*sea);
+        w.clock_start_s = w.child.is_some().then_some(0.0);
         workers.push(w);
     }
     Ok((ports, workers))
@@ -520,7 +521,7 @@ impl Fleet<'_> {
         //    (`super::rounds`)
         let headless = self.config.time_scale == 0.0;
         self.lockstep_base_s = if headless {
-            self.hold.base(&self.backend.rounds, self.common_s, now)
+            self.headless_base(now)
         } else {
             self.common_s
         };
@@ -536,7 +537,7 @@ impl Fleet<'_> {
                 while !rounds.is_answered(n) && Instant::now() < until {
                     std::thread::sleep(Duration::from_micros(50));
                 }
-                self.lockstep_base_s = self.hold.base(rounds, self.common_s, now);
+                self.lockstep_base_s = self.headless_base(now);
                 self.forward_commands(ports);
             }
             self.release_lockstep(ports);
@@ -613,6 +614,21 @@ impl Fleet<'_> {
             send_heartbeat(w, p, self.lockstep_base_s);
         }
         found
+    }
+
+    /// Time scale 0: where the lockstep's limit goes from: the common instant, held by a round
+    /// awaited, and by a worker still starting at its robots' start time.
+    fn headless_base(&mut self, now: Instant) -> Option<f64> {
+        let base = self.hold.base(&self.backend.rounds, self.common_s, now);
+        let starting = self
+            .workers
+            .iter()
+            .filter_map(|w| w.starting_at(now))
+            .min_by(f64::total_cmp);
+        match (base, starting) {
+            (Some(b), Some(s)) => Some(b.min(s)),
+            (b, s) => b.or(s),
+        }
     }
 
     /// Time scale 0: a heartbeat to each worker whose sim-time limit the slowest robot has
