@@ -58,6 +58,20 @@ impl Drop for Fixture {
     }
 }
 
+/// Waits until every robot of the snapshot is up (has reported a state), each change within
+/// `per_change`.
+async fn wait_all_up(
+    snap: &mut tokio::sync::watch::Receiver<std::sync::Arc<fleet::FleetSnapshot>>,
+    per_change: Duration,
+) {
+    while !snap.borrow().robots.iter().all(|r| r.health == Health::Up) {
+        tokio::time::timeout(per_change, snap.changed())
+            .await
+            .unwrap()
+            .unwrap();
+    }
+}
+
 async fn next_event(
     rx: &mut tokio::sync::mpsc::UnboundedReceiver<FleetEvent>,
     deadline: Instant,
@@ -129,12 +143,7 @@ async fn runs_finish_and_a_killed_worker_is_detected_and_restarted() {
     }
     // wait until both have reported a state (health up)
     let mut snap = handle.snapshot.clone();
-    while !snap.borrow().robots.iter().all(|r| r.health == Health::Up) {
-        tokio::time::timeout(Duration::from_secs(10), snap.changed())
-            .await
-            .unwrap()
-            .unwrap();
-    }
+    wait_all_up(&mut snap, Duration::from_secs(10)).await;
 
     handle
         .send(FleetCommand::StartRun {
@@ -640,12 +649,7 @@ async fn with_one_berth_robots_unload_one_at_a_time_in_queue_order() {
     let backend = shm::spawn(cfg, backend).unwrap();
     let deadline = Instant::now() + Duration::from_secs(150);
     let mut snap = handle.snapshot.clone();
-    while !snap.borrow().robots.iter().all(|r| r.health == Health::Up) {
-        tokio::time::timeout(Duration::from_secs(20), snap.changed())
-            .await
-            .unwrap()
-            .unwrap();
-    }
+    wait_all_up(&mut snap, Duration::from_secs(20)).await;
     // the runs, each sent again until its robot is seen on it: the fleet does not promise
     // delivery (the mission core requeues a run whose robot idles without it; in two runs of
     // the whole suite one StartRun of three was never acted on, and the cause is not known)
@@ -763,12 +767,7 @@ async fn headless_workers_keep_within_the_lockstep_window_of_one_another() {
         ShmFleetConfig::one_robot_per_worker(&instance, worker_bin(), &specs, [0.0, 0.0], 0.0);
     let backend = shm::spawn(cfg, backend).unwrap();
     let mut snap = handle.snapshot.clone();
-    while !snap.borrow().robots.iter().all(|r| r.health == Health::Up) {
-        tokio::time::timeout(Duration::from_secs(20), snap.changed())
-            .await
-            .unwrap()
-            .unwrap();
-    }
+    wait_all_up(&mut snap, Duration::from_secs(20)).await;
     // two of the three fly runs (the third idles), for 3 s of wall time
     for i in 0..2 {
         handle

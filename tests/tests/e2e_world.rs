@@ -138,3 +138,14 @@ async fn the_same_mission_gives_the_same_figures_headless_at_time_scale_20_and_t
         "{left} vs {r0}"
     );
 }
+
+/// `examples/missions/two-region-3-robots.json`, which README's figures of this mission are flown
+/// with (`scripts/traffic-mission.sh`), is this test's mission.
+#[test]
+fn the_example_mission_file_is_this_test_s_mission() {
+    let file: Value = serde_json::from_str(include_str!(
+        "../../examples/missions/two-region-3-robots.json"
+    ))
+    .unwrap();
+    assert_eq!(file, mission());
+}

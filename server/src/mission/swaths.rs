@@ -16,6 +16,7 @@
 use skimmer_proto::traffic::{DEFAULT_SAFETY_DISTANCE_M, HULL_RADIUS_M};
 
 use super::model::RunRecord;
+use crate::plan::geometry::{orient, seg_dist};
 
 /// Two runs' sweep lanes closer than this are not swept at once [m]: two hull radii (any
 /// headings, in the turns at the lanes' ends) and the safety distance, plus 1 m for the path
@@ -65,30 +66,18 @@ impl Swath {
     }
 }
 
-/// The shortest distance between segments `a0 → a1` and `b0 → b1` [m].
+/// The shortest distance between segments `a0 → a1` and `b0 → b1` [m]: 0 when they cross, else
+/// the least of each end's distance to the other segment.
 fn segment_distance(a0: [f64; 2], a1: [f64; 2], b0: [f64; 2], b1: [f64; 2]) -> f64 {
-    let cross = |o: [f64; 2], p: [f64; 2], q: [f64; 2]| {
-        (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
-    };
-    let (d1, d2) = (cross(a0, a1, b0), cross(a0, a1, b1));
-    let (d3, d4) = (cross(b0, b1, a0), cross(b0, b1, a1));
-    if d1 * d2 < 0.0 && d3 * d4 < 0.0 {
+    let crosses = orient(a0, a1, b0) * orient(a0, a1, b1) < 0.0
+        && orient(b0, b1, a0) * orient(b0, b1, a1) < 0.0;
+    if crosses {
         return 0.0;
     }
-    let to_segment = |p: [f64; 2], s0: [f64; 2], s1: [f64; 2]| {
-        let v = [s1[0] - s0[0], s1[1] - s0[1]];
-        let l2 = v[0] * v[0] + v[1] * v[1];
-        let t = if l2 > 0.0 {
-            (((p[0] - s0[0]) * v[0] + (p[1] - s0[1]) * v[1]) / l2).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        (p[0] - s0[0] - t * v[0]).hypot(p[1] - s0[1] - t * v[1])
-    };
-    to_segment(a0, b0, b1)
-        .min(to_segment(a1, b0, b1))
-        .min(to_segment(b0, a0, a1))
-        .min(to_segment(b1, a0, a1))
+    seg_dist(a0, b0, b1)
+        .min(seg_dist(a1, b0, b1))
+        .min(seg_dist(b0, a0, a1))
+        .min(seg_dist(b1, a0, a1))
 }
 
 #[cfg(test)]

@@ -38,7 +38,7 @@ use skimmer_proto::shm::{RobotMode, RobotState};
 
 pub use self::field::TrashField;
 use crate::ids::{MissionId, RunId};
-use crate::plan::geometry::nearest_on_segment;
+use crate::plan::geometry::{nearest_on_segment, seg_dist};
 use crate::store::TrackRow;
 
 /// Default sim time between two track samples of a robot [s] (4 m at 2 m/s; a sample is also
@@ -563,7 +563,7 @@ impl World {
             let q = [p[0] - d[0], p[1] - d[1]];
             wps.windows(2)
                 .zip(densities)
-                .any(|(w, &rho)| rho > 0.0 && point_segment_distance(q, w[0], w[1]) < r_m)
+                .any(|(w, &rho)| rho > 0.0 && seg_dist(q, w[0], w[1]) < r_m)
         })
     }
 
@@ -944,15 +944,3 @@ impl World {
 
 #[cfg(test)]
 mod tests;
-
-/// The distance from `p` to the segment `a → b` [m].
-fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-    let v = [b[0] - a[0], b[1] - a[1]];
-    let l2 = v[0] * v[0] + v[1] * v[1];
-    let t = if l2 > 0.0 {
-        (((p[0] - a[0]) * v[0] + (p[1] - a[1]) * v[1]) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p[0] - a[0] - t * v[0]).hypot(p[1] - a[1] - t * v[1])
-}
