@@ -21,6 +21,10 @@ pub const PARK_WITHIN_M: f64 = 2.0;
 /// further, by the dock's parking lane (half the lane's 25 m below the spots).
 pub const PARK_STRAIGHT_WITHIN_M: f64 = 12.0;
 
+/// Within this of its berth a robot coming in keeps to its path, slowing for others only [m]:
+/// the way in from the berth's staging point (20 m) and a little.
+pub const BERTH_LANE_M: f64 = 25.0;
+
 /// Mission parameters of an agent (the control loops' come with [`RobotParams`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AgentParams {
@@ -761,8 +765,19 @@ impl SkimmerAgent {
                 && !matches!(self.task, Task::Park(_))
                 && !sailing_to_hold,
         );
-        // on a lane it only slows for others: a shift would leave a strip unswept
-        self.robot.set_keep_track(mode == RobotMode::Sweeping);
+        // on a lane it only slows for others: a shift would leave a strip unswept; so on the
+        // dock's own lanes, out of the berth to the parking spot and the last stretch into the
+        // berth: shifted there, a robot leaving the berth ran its lane 12 m over, was then past
+        // the lane's corner and circled back through the robots parked (50-robot loadtest), and
+        // one coming in ended its path a shift off the berth
+        let into_berth = matches!(self.task, Task::Home | Task::Run)
+            && self.dock.is_some_and(|d| {
+                let [x, y] = self.position();
+                d.berth && (d.point[0] - x).hypot(d.point[1] - y) < BERTH_LANE_M
+            });
+        self.robot.set_keep_track(
+            mode == RobotMode::Sweeping || matches!(self.task, Task::Park(_)) || into_berth,
+        );
         let rec = self.robot.step();
         self.steps += 1;
         self.account(&rec);
@@ -1002,6 +1017,7 @@ pub fn example_zigzag_run(c: &mut Command, robot_index: u32, run_id: u64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::guidance::avoid::Neighbour;
 
     const DT: f64 = crate::robot::CONTROL_PERIOD_S;
 
@@ -1082,6 +1098,88 @@ mod tests {
         // unloading lasts unload_time_s
         let reach5 = ev.iter().find(|e| e.waypoint == 5).unwrap().sim_time_s;
         assert!((fin.sim_time_s - reach5 - 10.0).abs() < 2.0 * DT);
+    }
+
+    #[test]
+    fn out_of_the_berth_it_keeps_to_the_dock_s_way_with_robots_about() {
+        // the run ends at a berth 15 m west of the mothership; unloaded, the robot goes by the
+        // dock's way (east, south, east, north) to its parking spot, with the robot that parked
+        // before it on the lane ahead and one parked by the way: shifted for those, a robot ran
+        // its lane 10 m over and circled back through the parked ones (50-robot loadtest)
+        let mut a = agent();
+        let mut ev = Vec::new();
+        // a run that comes back from the north, so that the robot lies at the berth heading
+        // south with the staging point on its starboard side
+        let mut run = zigzag();
+        run.set_path(
+            &[[0.0, 0.0], [-5.0, 22.0], [-4.0, 22.0], [0.0, 0.0]],
+            &[0.0; 4],
+        )
+        .unwrap();
+        a.command(&run, &mut |e| ev.push(e)).unwrap();
+        let berth = [-15.0, 0.0];
+        let way = [
+            berth,
+            [-5.0, 0.0],
+            [-5.0, -25.0],
+            [40.0, -25.0],
+            [40.0, 0.0],
+        ];
+        let mut dock = Box::<Command>::default();
+        dock.kind = CommandKind::Dock as u32;
+        dock.first_waypoint = 1;
+        dock.set_path(&way, &[0.0; 5]).unwrap();
+        a.command(&dock, &mut |e| ev.push(e)).unwrap();
+        // the robot that parked before it, on the lane ahead, and one parked by the way
+        let mut ahead = Neighbour {
+            key: 2,
+            x: -4.0,
+            y: -25.0,
+            vx_mps: 2.0,
+            ..Neighbour::default()
+        };
+        let parked_by = Neighbour {
+            key: 3,
+            x: 10.4,
+            y: -1.5,
+            theta: std::f64::consts::FRAC_PI_2,
+            restricted: true,
+            ..Neighbour::default()
+        };
+        let mut worst_m = 0.0f64;
+        let mut parked = false;
+        for k in 0..(400.0 / DT) as usize {
+            a.update_link(Some(0.0), &mut |e| ev.push(e));
+            let parking = matches!(a.task, Task::Park(_));
+            if parking && k % 10 == 0 {
+                ahead.t_s = a.time_s();
+                ahead.x += ahead.vx_mps * 10.0 * DT;
+                let mut p = parked_by;
+                p.t_s = a.time_s();
+                a.set_traffic(&[ahead, p]);
+            }
+            a.step(&mut |e| ev.push(e));
+            if parking {
+                let p = a.position();
+                let off = way
+                    .windows(2)
+                    .map(|w| {
+                        let q = nearest_on_segment(p, w[0], w[1]);
+                        (p[0] - q[0]).hypot(p[1] - q[1])
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                worst_m = worst_m.max(off);
+            }
+            if parking && matches!(a.task, Task::Idle) {
+                parked = true;
+                break;
+            }
+        }
+        assert!(parked, "never parked");
+        let [x, y] = a.position();
+        assert!((x - 40.0).hypot(y) <= PARK_WITHIN_M, "parked at ({x}, {y})");
+        // corners cut by the pursuit's look-ahead, nothing like a shift
+        assert!(worst_m < 3.0, "{worst_m:.2} m off the dock's way");
     }
 
     #[test]

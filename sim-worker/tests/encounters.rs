@@ -7,7 +7,7 @@
 //! (`ENCOUNTER` lines).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use skimmer_proto::traffic::{DEFAULT_SAFETY_DISTANCE_M, HullPose, hull_distance_m};
+use skimmer_proto::traffic::{DEFAULT_SAFETY_DISTANCE_M, HULL_RADIUS_M, HullPose, hull_distance_m};
 use skimmer_sim::guidance::avoid::{MAX_NEIGHBOURS, Neighbour};
 use skimmer_sim::vessel::VesselState;
 use skimmer_sim::{Mode, Robot, RobotParams};
@@ -106,7 +106,13 @@ fn sail(boats: &[Boat], fixed: &[Neighbour], avoid: bool) -> Outcome {
             for b in &robots[i + 1..] {
                 min_gap_m = min_gap_m.min(hull_distance_m(&hull(a), &hull(b)));
             }
-            for n in fixed {
+            let s = a.state();
+            // hulls more than their two half-lengths and the gap so far apart cannot matter
+            let within = 2.0 * HULL_RADIUS_M + min_gap_m.min(RELAY_RANGE_M);
+            for n in fixed
+                .iter()
+                .filter(|n| (n.x - s.x).abs().max((n.y - s.y).abs()) < within)
+            {
                 let d = hull_distance_m(&hull(a), &pose(n.x, n.y, n.theta));
                 min_gap_m = min_gap_m.min(d);
             }
@@ -271,4 +277,67 @@ fn every_crossing_angle_and_timing_keeps_the_gap() {
         }
     }
     println!("ENCOUNTER sweep of 24 crossings: min gap {worst:.2} m");
+}
+
+/// Robots holding station `spacing_m` apart on a 5 × 5 grid, each on its own heading.
+fn field(spacing_m: f64) -> Vec<Neighbour> {
+    let mut field = Vec::new();
+    for i in -2i32..=2 {
+        for j in -2i32..=2 {
+            field.push(Neighbour {
+                key: 100 + field.len() as u32,
+                t_s: 0.0,
+                x: f64::from(i) * spacing_m,
+                y: f64::from(j) * spacing_m,
+                theta: f64::from(i * 7 + j * 3).sin() * PI,
+                vx_mps: 0.0,
+                vy_mps: 0.0,
+                restricted: true,
+            });
+        }
+    }
+    field
+}
+
+/// The closest a robot came to the field, over 24 courses across it (6 headings, 4 offsets
+/// across the grid), each ending at its goal; with and without the avoidance [m].
+fn cross_field(spacing_m: f64) -> (f64, f64) {
+    let field = field(spacing_m);
+    let l = 3.0 * spacing_m + 40.0;
+    let (mut with_m, mut without_m) = (f64::INFINITY, f64::INFINITY);
+    for a in (0..6).map(|i| 0.05 + 0.26 * f64::from(i)) {
+        for off in (0..4).map(|i| spacing_m * f64::from(i) / 4.0) {
+            let (c, s) = (a.cos(), a.sin());
+            let start = [-l * c - off * s, -l * s + off * c, a];
+            let b = boat(start, [l * c - off * s, l * s + off * c]);
+            let out = sail(std::slice::from_ref(&b), &field, true);
+            let goal = b.path[0];
+            let off_goal = (out.end[0][0] - goal[0]).hypot(out.end[0][1] - goal[1]);
+            assert!(
+                out.finished_s[0].is_some() && off_goal <= AT_GOAL_M,
+                "course {a:.2} rad, {off} m over: ended {off_goal:.1} m off its goal"
+            );
+            with_m = with_m.min(out.min_gap_m);
+            without_m = without_m.min(sail(&[b], &field, false).min_gap_m);
+        }
+    }
+    (with_m, without_m)
+}
+
+#[test]
+fn crossing_a_field_of_robots_holding_station() {
+    // the mothership's queue: robots waiting 40 m apart (the server's `fleet::dock::
+    // WAIT_SPACING_M`), crossed by one on its way in. `FIELD_M=20` (or 30) sails the field that
+    // far apart instead, prints its figure and fails: 0.00 m at 20 m, 1.61 m at 30 m, 5.02 m at
+    // 40 m (release build)
+    let spacing_m = std::env::var("FIELD_M").map_or(40.0, |v| v.parse().expect("FIELD_M: metres"));
+    let (with_m, without_m) = cross_field(spacing_m);
+    println!(
+        "ENCOUNTER field {spacing_m} m apart: min gap {with_m:.2} m (without avoidance {without_m:.2} m)"
+    );
+    assert!(with_m >= DEFAULT_SAFETY_DISTANCE_M, "{with_m:.3} m");
+    assert!(
+        without_m < DEFAULT_SAFETY_DISTANCE_M,
+        "no test: {without_m:.3} m"
+    );
 }

@@ -29,6 +29,8 @@
 
 use std::collections::VecDeque;
 
+use crate::plan::geometry::{dist, seg_dist, seg_seg_dist};
+
 use skimmer_proto::shm::RobotMode;
 
 /// Between two berths, and two waiting points [m].
@@ -36,10 +38,11 @@ pub const BERTH_SPACING_M: f64 = 10.0;
 /// Waiting points are this far from the mothership [m].
 pub const APPROACH_M: f64 = 80.0;
 /// A robot coming back asks for a berth when it is this close to the mothership [m]: 40 m
-/// outside the waiting points, so that one sent to a point beside a taken one comes in from
-/// outside, past its neighbour at about the points' spacing (asked on the circle, it went
-/// along it, through its neighbour: the 50-robot loadtest's contacts).
-pub const ASK_M: f64 = APPROACH_M + 40.0;
+/// outside the outermost waiting points, so that one sent to a point beside a taken one comes in
+/// from outside, past its neighbour at about the points' spacing (asked on the circle, it went
+/// along it, through its neighbour: the 50-robot loadtest's contacts; asked inside the outer
+/// rings, robots coming back ran into those waiting there, and were sent back out through them).
+pub const ASK_M: f64 = APPROACH_M + WAIT_SPACING_M * (WAIT_RINGS - 1) as f64 + 40.0;
 /// A berth is free again once the robot that unloaded there is this far from it [m].
 pub const RELEASE_M: f64 = 8.0;
 /// A berth's staging point, where the next robot for it waits, is this far west of it [m].
@@ -48,10 +51,17 @@ pub const WAIT_FIRST_M: f64 = 20.0;
 pub const PARK_LANE_EAST_M: f64 = 10.0;
 /// The lane to the parking spots is this far south of the last berth [m].
 pub const PARK_LANE_SOUTH_M: f64 = 25.0;
-/// Between two waiting points [m]: a hull length, the safety distance, and room for each to turn
-/// on the spot as it sets off (12 m, hull length, safety distance and two hold radii, left two
-/// robots' turns touching in the 10-robot mission of `scripts/traffic-mission.sh`).
-pub const WAIT_SPACING_M: f64 = 20.0;
+/// Between two waiting points, and two rings of them [m]: room for the collision avoidance to
+/// take a robot through the queue. A robot crossing a field of robots holding station came
+/// within 0.00 m of one when they were 20 m apart, 1.61 m at 30 m, 5.02 m at 40 m (`sim-worker`
+/// test `encounters` `crossing_a_field_of_robots_holding_station`, `FIELD_M=20`); at 20 m the
+/// 50-robot loadtest's robots coming back ran into the queue. (12 m, before: two robots' turns
+/// touched as they set off.)
+pub const WAIT_SPACING_M: f64 = 40.0;
+/// A robot's way to its waiting point, and from it when called in, keeps this far from the
+/// dock's lanes and from the robots waiting [m]: two hulls end on (6 m) and the safety distance
+/// (2 m), and 2 m for the robot's station keeping and the pure pursuit's corner cutting.
+pub const WAY_CLEARANCE_M: f64 = 10.0;
 /// Rings of waiting points round the mothership, [`WAIT_SPACING_M`] apart from [`APPROACH_M`].
 pub const WAIT_RINGS: usize = 6;
 /// A waiting point is this far from water still to sweep [m]: a robot turning at the end of a
@@ -109,13 +119,48 @@ impl DockLayout {
         [[x, berth[1]], [x, lane_y], [spot[0], lane_y]]
     }
 
+    /// The dock's own lanes [m]: each staging point to its berth (the first
+    /// `berths.len()`), each berth's way out to the parking lane ([`Self::park_via`]), the lane
+    /// to the farthest parking spot, and each spot's last leg up from the lane.
+    fn lanes(&self) -> Vec<([f64; 2], [f64; 2])> {
+        let mut lanes: Vec<_> = (0..self.berths.len())
+            .map(|b| (self.staging(b), self.berths[b]))
+            .collect();
+        let mut lane_x = (f64::INFINITY, f64::NEG_INFINITY);
+        let mut lane_y = self.mothership[1];
+        for (b, &berth) in self.berths.iter().enumerate() {
+            let via = self.park_via(b, berth);
+            lanes.push((berth, via[0]));
+            lanes.push((via[0], via[1]));
+            lane_x.0 = lane_x.0.min(via[1][0]);
+            lane_y = via[1][1];
+        }
+        for s in &self.parking {
+            lanes.push(([s[0], lane_y], *s));
+            lane_x = (lane_x.0.min(s[0]), lane_x.1.max(s[0]));
+        }
+        if lane_x.0 < lane_x.1 {
+            lanes.push(([lane_x.0, lane_y], [lane_x.1, lane_y]));
+        }
+        lanes
+    }
+
     /// A waiting point for a robot that asked at `pos`: on the circle [`APPROACH_M`] around
-    /// the mothership, at the robot's bearing or the nearest [`WAIT_SPACING_M`] steps round
-    /// it that is that far from every point in `taken` and 20 m from the berths, their staging
-    /// points and the parking spots. The queue waits where it came from, spread round the
-    /// mothership: no robot joins it through the others (on a lane west of the berths, robots
-    /// coming back from the east passed the whole queue), and a robot called in goes straight
-    /// towards the middle, away from the others.
+    /// the mothership (or a ring further out), at the robot's bearing or the nearest
+    /// [`WAIT_SPACING_M`] steps round it that is that far from every point in `taken` and 20 m
+    /// from the berths, their staging points and the parking spots; and whose ways keep
+    /// [`WAY_CLEARANCE_M`] clear. What stays in the way while robots wait must be clear: the
+    /// way there from `pos` and the way from it to the nearest staging point (where it is
+    /// called in) off the dock's lanes ([`Self::lanes`]: 50 robots coming back from the
+    /// north-east, sent round to the south, crossed the parking line and its lane), and the point
+    /// off the ways of the robots queued before it (called in before it; its own way may pass
+    /// their points, empty by then, so the queue stacks outward along its ways). What it passes
+    /// once, on its way there, should be: the robots waiting. The queue waits where it came from,
+    /// spread round the mothership: no robot joins it through the others (on a lane west of the
+    /// berths, robots coming back from the east passed the whole queue). Points off water still
+    /// to sweep (`work_near`) come first; among them the first whose ways are clear, else the
+    /// clearest: off the ways of those queued before it first, then off the lanes, then passing
+    /// the waiting robots widest; then, with water to sweep all round, the same anywhere.
     pub fn waiting_near(
         &self,
         pos: [f64; 2],
@@ -132,9 +177,37 @@ impl DockLayout {
                 && (0..self.berths.len()).all(|b| d(&self.staging(b)) >= 20.0)
                 && self.parking.iter().all(|q| d(q) >= 20.0)
         };
+        let lanes = self.lanes();
+        let staging_lanes = self.berths.len();
+        let called_to = |p: [f64; 2]| {
+            (0..self.berths.len())
+                .map(|b| self.staging(b))
+                .min_by(|a, b| dist(p, *a).total_cmp(&dist(p, *b)))
+                .unwrap_or(m)
+        };
+        // how clear `p` and its ways are [m], in order of what matters most: `p` off the ways
+        // of the robots queued before it (called in before it, they would run into it); its
+        // ways there and on to the staging point off the dock's lanes; the way there off the
+        // robots waiting (passed once, under way). The queue is called in its order: `p`'s own
+        // way on passes the points of robots called before it, gone by then (so the queue
+        // stacks out along its ways).
+        let min = |it: &mut dyn Iterator<Item = f64>| it.fold(f64::INFINITY, f64::min);
+        let ways_clearance = |p: [f64; 2]| {
+            let out = called_to(p);
+            let on_way = min(&mut taken.iter().map(|&q| seg_dist(p, q, called_to(q))));
+            let lanes_in = lanes.iter().map(|l| seg_seg_dist(pos, p, l.0, l.1));
+            let lanes_out = lanes[staging_lanes..]
+                .iter()
+                .map(|l| seg_seg_dist(p, out, l.0, l.1));
+            let across = min(&mut lanes_in.chain(lanes_out));
+            let passes = min(&mut taken.iter().map(|&q| seg_dist(q, pos, p)));
+            [on_way, across, passes]
+        };
         let mut first = None;
-        // out of the work first; then, with water to sweep all round, anywhere clear
+        // out of the work first; then, with water to sweep all round, anywhere; in each, the
+        // first point clear in every way, else the clearest in the order above
         for off_work in [true, false] {
+            let mut best: Option<([f64; 3], [f64; 2])> = None;
             for ring in 0..WAIT_RINGS {
                 let r = APPROACH_M + WAIT_SPACING_M * ring as f64;
                 let step = step * APPROACH_M / r;
@@ -144,11 +217,30 @@ impl DockLayout {
                         let a = bearing + sign * k as f64 * step;
                         let p = [m[0] + r * a.cos(), m[1] + r * a.sin()];
                         first.get_or_insert(p);
-                        if clear(p) && !(off_work && work_near(p)) {
+                        if !clear(p) || (off_work && work_near(p)) {
+                            continue;
+                        }
+                        let c = ways_clearance(p).map(|d| d.min(WAY_CLEARANCE_M));
+                        if c.iter().all(|&d| d >= WAY_CLEARANCE_M) {
                             return p;
+                        }
+                        if best.is_none_or(|(b, _)| c > b) {
+                            best = Some((c, p));
                         }
                     }
                 }
+            }
+            if let Some(([on_way, across, passes], p)) = best {
+                tracing::debug!(
+                    ?pos,
+                    ?p,
+                    on_way,
+                    across,
+                    passes,
+                    queued = taken.len(),
+                    "no waiting point with clear ways"
+                );
+                return p;
             }
         }
         // a queue that fills every ring: at the bearing (not kept clear)
@@ -416,12 +508,12 @@ mod tests {
         let mut out = Vec::new();
         let staging = d.layout().staging(0);
         // far out: nothing asked yet
-        d.observe(2, Returning, [200.0, 0.0], &mut out, &|_| false);
+        d.observe(2, Returning, [ASK_M + 10.0, 0.0], &mut out, &|_| false);
         assert!(out.is_empty());
-        // robot 2 comes within 120 m first (north), then 0 and 3 (east)
+        // robot 2 comes within ASK_M first (north), then 0 and 3 (north-west)
         d.observe(2, Returning, [0.0, 70.0], &mut out, &|_| false);
-        d.observe(0, Returning, [70.0, 5.0], &mut out, &|_| false);
-        d.observe(3, Returning, [70.0, 5.0], &mut out, &|_| false);
+        d.observe(0, Returning, [-70.0, 5.0], &mut out, &|_| false);
+        d.observe(3, Returning, [-70.0, 5.0], &mut out, &|_| false);
         assert_eq!(out.len(), 3, "{out:?}");
         assert_eq!(out[0], (2, berth(&d, 0, [20.0, 0.0])));
         assert_eq!(out[1], (0, DockOrder::Wait { point: staging }));
@@ -430,7 +522,7 @@ mod tests {
             panic!("{out:?}")
         };
         let k = APPROACH_M / 70.0f64.hypot(5.0);
-        assert!((w3[0] - 70.0 * k).hypot(w3[1] - 5.0 * k) < 1e-9, "{w3:?}");
+        assert!((w3[0] + 70.0 * k).hypot(w3[1] - 5.0 * k) < 1e-9, "{w3:?}");
         out.clear();
         // 2 unloads, then parks: the berth is free once it is 8 m away, and goes to the staged
         // 0; 3 comes in to the staging point
@@ -501,6 +593,56 @@ mod tests {
         // water all round: the rings are used anyway, each point clear of the others
         let p = l.waiting_near([0.0, 60.0], &[], &|_| true);
         assert!((p[0].hypot(p[1]) - APPROACH_M).abs() < 1e-9, "{p:?}");
+    }
+
+    #[test]
+    fn the_ways_to_and_from_a_waiting_point_pass_nobody() {
+        // the 50-robot loadtest's dock: 50 parking spots east, the work north of y = 10 m
+        let parking: Vec<[f64; 2]> = (0..50).map(|i| [10.0 * (i + 1) as f64, 0.0]).collect();
+        let l = DockLayout::around([0.0, 0.0], 1, parking);
+        let work = |p: [f64; 2]| p[1] > 10.0 - WORK_CLEARANCE_M;
+        let lanes = l.lanes();
+        let staging = l.staging(0);
+        let mut taken: Vec<[f64; 2]> = Vec::new();
+        // robots coming back from the north-east, north and north-west
+        for k in 0..12 {
+            let a = [0.9f64, 1.6, 2.3][k % 3];
+            let pos = [ASK_M * a.cos(), ASK_M * a.sin()];
+            let p = l.waiting_near(pos, &taken, &work);
+            assert!(!work(p), "{p:?}");
+            // the ways never cross the dock's lanes (the parking line among them)
+            for (a, b) in &lanes {
+                let d = seg_seg_dist(pos, p, *a, *b);
+                assert!(
+                    d >= WAY_CLEARANCE_M,
+                    "robot {k}: {pos:?} → {p:?} by {a:?}–{b:?}"
+                );
+            }
+            for (a, b) in &lanes[1..] {
+                let d = seg_seg_dist(p, staging, *a, *b);
+                assert!(
+                    d >= WAY_CLEARANCE_M,
+                    "robot {k}: {p:?} called, by {a:?}–{b:?}"
+                );
+            }
+            // no robot waits on the way of one called in before it
+            for &q in &taken {
+                assert!(
+                    seg_dist(p, q, staging) >= WAY_CLEARANCE_M,
+                    "robot {k} {p:?} on {q:?}"
+                );
+            }
+            // and, while there is room, the way there passes no robot waiting
+            let passes = taken.iter().map(|&q| seg_dist(q, pos, p));
+            let closest = passes.fold(f64::INFINITY, f64::min);
+            if k < 6 {
+                assert!(
+                    closest >= WAY_CLEARANCE_M,
+                    "robot {k}: {pos:?} → {p:?}: {closest} m"
+                );
+            }
+            taken.push(p);
+        }
     }
 
     #[test]

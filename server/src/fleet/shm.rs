@@ -648,6 +648,8 @@ impl Fleet<'_> {
     fn send_dock_orders(&mut self, ports: &[ServerPorts]) {
         for (slot, order) in std::mem::take(&mut self.view.dock_orders) {
             let s = self.view.slots[slot];
+            let r = &self.view.robots[slot];
+            tracing::debug!(robot = %r.robot_id, t_s = self.common_s, at = ?[r.x, r.y], ?order, "dock order");
             let w = &mut self.workers[s.worker];
             if let Err(e) = send_dock(w, &ports[s.worker], s.index, &order) {
                 tracing::warn!(robot = %self.view.robots[slot].robot_id, "dock order not sent: {e}");

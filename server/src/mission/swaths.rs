@@ -16,7 +16,7 @@
 use skimmer_proto::traffic::{DEFAULT_SAFETY_DISTANCE_M, HULL_RADIUS_M};
 
 use super::model::RunRecord;
-use crate::plan::geometry::{orient, seg_dist};
+use crate::plan::geometry::seg_seg_dist;
 
 /// Two runs' sweep lanes closer than this are not swept at once [m]: two hull radii (any
 /// headings, in the turns at the lanes' ends) and the safety distance, plus 1 m for the path
@@ -61,23 +61,9 @@ impl Swath {
                 other
                     .segments
                     .iter()
-                    .any(|b| segment_distance(a[0], a[1], b[0], b[1]) < d_m)
+                    .any(|b| seg_seg_dist(a[0], a[1], b[0], b[1]) < d_m)
             })
     }
-}
-
-/// The shortest distance between segments `a0 → a1` and `b0 → b1` [m]: 0 when they cross, else
-/// the least of each end's distance to the other segment.
-fn segment_distance(a0: [f64; 2], a1: [f64; 2], b0: [f64; 2], b1: [f64; 2]) -> f64 {
-    let crosses = orient(a0, a1, b0) * orient(a0, a1, b1) < 0.0
-        && orient(b0, b1, a0) * orient(b0, b1, a1) < 0.0;
-    if crosses {
-        return 0.0;
-    }
-    seg_dist(a0, b0, b1)
-        .min(seg_dist(a1, b0, b1))
-        .min(seg_dist(b0, a0, a1))
-        .min(seg_dist(b1, a0, a1))
 }
 
 #[cfg(test)]
@@ -134,15 +120,5 @@ mod tests {
         assert!(!rest.near(&west, SWEEP_CLEARANCE_M));
         // on its way home: nothing to reserve
         assert_eq!(Swath::of(&run, 4), None);
-    }
-
-    #[test]
-    fn segment_distances() {
-        let d = segment_distance([0.0, 0.0], [10.0, 0.0], [5.0, -1.0], [5.0, 1.0]);
-        assert_eq!(d, 0.0, "crossing");
-        let d = segment_distance([0.0, 0.0], [10.0, 0.0], [12.0, 3.0], [20.0, 3.0]);
-        assert!((d - 13f64.sqrt()).abs() < 1e-12, "{d}");
-        let d = segment_distance([0.0, 0.0], [10.0, 0.0], [3.0, 4.0], [7.0, 4.0]);
-        assert!((d - 4.0).abs() < 1e-12, "{d}");
     }
 }

@@ -32,6 +32,20 @@ pub fn seg_dist(p: P, a: P, b: P) -> f64 {
     dist(p, nearest_on_segment(p, a, b))
 }
 
+/// The shortest distance between segments `a0 → a1` and `b0 → b1` [m]: 0 when they cross, else
+/// the least of each end's distance to the other segment.
+pub fn seg_seg_dist(a0: [f64; 2], a1: [f64; 2], b0: [f64; 2], b1: [f64; 2]) -> f64 {
+    let crosses = orient(a0, a1, b0) * orient(a0, a1, b1) < 0.0
+        && orient(b0, b1, a0) * orient(b0, b1, a1) < 0.0;
+    if crosses {
+        return 0.0;
+    }
+    seg_dist(a0, b0, b1)
+        .min(seg_dist(a1, b0, b1))
+        .min(seg_dist(b0, a0, a1))
+        .min(seg_dist(b1, a0, a1))
+}
+
 /// Squared distance from `p` to the segment `a`–`b` [m²] (no square root, for hot loops).
 #[inline]
 pub fn seg_dist2(p: P, a: P, b: P) -> f64 {
@@ -407,6 +421,16 @@ pub fn is_monotone(ring: &[P], phi: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn segment_distances() {
+        let d = seg_seg_dist([0.0, 0.0], [10.0, 0.0], [5.0, -1.0], [5.0, 1.0]);
+        assert_eq!(d, 0.0, "crossing");
+        let d = seg_seg_dist([0.0, 0.0], [10.0, 0.0], [12.0, 3.0], [20.0, 3.0]);
+        assert!((d - 13f64.sqrt()).abs() < 1e-12, "{d}");
+        let d = seg_seg_dist([0.0, 0.0], [10.0, 0.0], [3.0, 4.0], [7.0, 4.0]);
+        assert!((d - 4.0).abs() < 1e-12, "{d}");
+    }
 
     #[test]
     fn bowtie_is_self_intersecting() {
