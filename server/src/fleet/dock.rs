@@ -16,8 +16,7 @@
 //! orders ([`skimmer_proto::shm::CommandKind::Dock`]).
 //!
 //! Geometry (`DockLayout::around`): berths on a line 15 m west of the mothership, going south,
-//! [`BERTH_SPACING_M`] apart (10 m is more than two hull radii plus the safety distance, 8.3 m,
-//! so two robots at neighbouring berths are clear of each other whatever their headings); each
+//! [`BERTH_SPACING_M`] apart (room for a robot to set off from one past the robot at the next); each
 //! berth's staging point west of it; waiting points round the mothership, [`WAIT_SPACING_M`]
 //! apart. Earlier layouts and where their contacts were: fixed points on a line 10 m apart (a
 //! robot called to the berth passed the others at arm's length); an arc 80 m from the berth
@@ -33,8 +32,10 @@ use crate::plan::geometry::{dist, seg_dist, seg_seg_dist};
 
 use skimmer_proto::shm::RobotMode;
 
-/// Between two berths, and two waiting points [m].
-pub const BERTH_SPACING_M: f64 = 10.0;
+/// Between two berths [m]: two hull lengths and more (10 m, two hull radii and the safety
+/// distance, left a robot setting off from one berth touching the robot at the next: 4 contacts
+/// in the 10-robot mission with 2 berths, 0 and 1 at 20 m).
+pub const BERTH_SPACING_M: f64 = 20.0;
 /// Waiting points are this far from the mothership [m].
 pub const APPROACH_M: f64 = 80.0;
 /// A robot coming back asks for a berth when it is this close to the mothership [m]: 40 m
@@ -653,7 +654,7 @@ mod tests {
             d.observe(r, Returning, [0.0, 10.0], &mut out, &|_| false);
         }
         let b = d.layout().berths.clone();
-        assert_eq!(b, [[-15.0, 0.0], [-15.0, -10.0]]);
+        assert_eq!(b, [[-15.0, 0.0], [-15.0, -20.0]]);
         assert!(matches!(out[0].1, DockOrder::Berth { point, .. } if point == b[0]));
         assert!(matches!(out[1].1, DockOrder::Berth { point, .. } if point == b[1]));
         assert!(matches!(out[2].1, DockOrder::Wait { .. }));
