@@ -22,9 +22,11 @@
 //! robot called to the berth passed the others at arm's length); an arc 80 m from the berth
 //! (the berth stood empty while each robot crossed the 80 m); a lane west of the berths moving
 //! up (the 50-robot loadtest's robots coming back from the east passed the whole queue). Those
-//! were measured while the headless lockstep did not hold (README); after its fix, two more:
-//! waiting points on water still to be swept ([`WORK_CLEARANCE_M`]) and 12 m apart
-//! ([`WAIT_SPACING_M`]).
+//! were measured while the headless lockstep did not hold (README); after its fix, more:
+//! waiting points on water still to be swept ([`WORK_CLEARANCE_M`]); 12 m and 20 m apart
+//! ([`WAIT_SPACING_M`]); asked for inside the outer rings ([`ASK_M`]); whose ways crossed the
+//! parking line or the way in of a robot queued before ([`WAY_CLEARANCE_M`]); berths 10 m apart
+//! ([`BERTH_SPACING_M`]).
 
 use std::collections::VecDeque;
 
