@@ -622,6 +622,11 @@ async fn the_sea_state_is_read_by_anyone_and_changed_only_with_the_token() {
             "invalid_body",
             "wind.speed_mps",
         ),
+        // an array of the fields, which serde's structs would take (schemathesis: `[]` set
+        // the calm sea)
+        (json!([]), "invalid_body", "expected an object"),
+        (json!({"current": [0.5, 90]}), "invalid_body", "current"),
+        (json!({"wind": []}), "invalid_body", "wind"),
     ] {
         let (s, e) = put(&t, Some(TOKEN), &body).await;
         assert_eq!((s, &e["error"]["code"]), (422, &json!(code)), "{body}: {e}");

@@ -258,6 +258,20 @@ pub async fn read_body(req: Request) -> Result<Bytes, ApiError> {
     })
 }
 
+/// The path of the first array found where the API's bodies have an object: the body itself,
+/// and the environment's `current` and `wind` (the other bodies' nested objects are checked by
+/// their own deserializers, `api::missions`).
+fn array_for_object(v: &serde_json::Value, path: &str) -> Option<String> {
+    match v {
+        serde_json::Value::Array(_) => Some(path.to_owned()),
+        serde_json::Value::Object(m) if path.is_empty() => ["current", "wind"]
+            .iter()
+            .find(|k| m.get(**k).is_some_and(serde_json::Value::is_array))
+            .map(|k| (*k).to_owned()),
+        _ => None,
+    }
+}
+
 /// Parses JSON strictly, classifying errors.
 pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     let de = &mut serde_json::Deserializer::from_slice(bytes);
@@ -294,6 +308,20 @@ where
         let bytes = read_body(req).await?;
         if bytes.iter().all(|b| b.is_ascii_whitespace()) {
             return Err(ApiError::bad_request("the body is empty; JSON expected"));
+        }
+        let v: serde_json::Value = parse_json(&bytes)?;
+        // every body is an object: serde's derived structs also take an array of their fields
+        // in order, which the OpenAPI document does not allow (schemathesis found `PUT
+        // /environment` with `[]` answered 200)
+        if let Some(path) = array_for_object(&v, "") {
+            return Err(ApiError::new(
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "invalid_body",
+                format!(
+                    "{}: expected an object, not an array",
+                    if path.is_empty() { "." } else { &path }
+                ),
+            ));
         }
         parse_json(&bytes).map(ApiJson)
     }
