@@ -773,7 +773,8 @@ impl SkimmerAgent {
         let into_berth = matches!(self.task, Task::Home | Task::Run)
             && self.dock.is_some_and(|d| {
                 let [x, y] = self.position();
-                d.berth && (d.point[0] - x).hypot(d.point[1] - y) < BERTH_LANE_M
+                let (dx, dy) = (d.point[0] - x, d.point[1] - y);
+                d.berth && dx * dx + dy * dy < BERTH_LANE_M * BERTH_LANE_M
             });
         self.robot.set_keep_track(
             mode == RobotMode::Sweeping || matches!(self.task, Task::Park(_)) || into_berth,

@@ -7,7 +7,7 @@ use skimmer_proto::sea::Environment;
 
 use super::AppState;
 use super::auth::WriteAuth;
-use super::error::{ApiError, ApiJson, ErrorBody};
+use super::error::{ApiError, ApiJson, ErrorBody, deserialize_json, not_an_object};
 
 /// The sea state the robots sail in now: the one of the mothership's command line (`--current`,
 /// `--tide`, `--wind`, `--gusts`, `--wind-seed`, `--leeway`; still water without them) until a
@@ -41,8 +41,16 @@ pub async fn get(State(state): State<AppState>) -> Json<Environment> {
 pub async fn put(
     State(state): State<AppState>,
     _auth: WriteAuth,
-    ApiJson(env): ApiJson<Environment>,
+    ApiJson(body): ApiJson<serde_json::Value>,
 ) -> Result<Json<Environment>, ApiError> {
+    // `current` and `wind` are objects: serde's derived structs also take an array of their
+    // fields in order, which the OpenAPI document does not allow
+    for part in ["current", "wind"] {
+        if body.get(part).is_some_and(serde_json::Value::is_array) {
+            return Err(not_an_object(part, "an array"));
+        }
+    }
+    let env: Environment = deserialize_json(body)?;
     state.fleet.set_environment(env)?;
     tracing::info!(sea = ?env, "sea state set");
     Ok(Json(env))

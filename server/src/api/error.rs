@@ -258,23 +258,39 @@ pub async fn read_body(req: Request) -> Result<Bytes, ApiError> {
     })
 }
 
-/// The path of the first array found where the API's bodies have an object: the body itself,
-/// and the environment's `current` and `wind` (the other bodies' nested objects are checked by
-/// their own deserializers, `api::missions`).
-fn array_for_object(v: &serde_json::Value, path: &str) -> Option<String> {
+/// What a JSON value is, for an error saying what was expected instead.
+pub(crate) fn json_kind(v: &serde_json::Value) -> &'static str {
     match v {
-        serde_json::Value::Array(_) => Some(path.to_owned()),
-        serde_json::Value::Object(m) if path.is_empty() => ["current", "wind"]
-            .iter()
-            .find(|k| m.get(**k).is_some_and(serde_json::Value::is_array))
-            .map(|k| (*k).to_owned()),
-        _ => None,
+        serde_json::Value::Object(_) => "an object",
+        serde_json::Value::Array(_) => "an array",
+        serde_json::Value::String(_) => "a string",
+        serde_json::Value::Number(_) => "a number",
+        serde_json::Value::Bool(_) => "a boolean",
+        serde_json::Value::Null => "null",
     }
+}
+
+/// 422 `invalid_body`: `path` is `kind`, not an object.
+pub(crate) fn not_an_object(path: &str, kind: &str) -> ApiError {
+    ApiError::new(
+        StatusCode::UNPROCESSABLE_ENTITY,
+        "invalid_body",
+        format!("{path}: expected an object, not {kind}"),
+    )
 }
 
 /// Parses JSON strictly, classifying errors.
 pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
-    let de = &mut serde_json::Deserializer::from_slice(bytes);
+    deserialize_json(&mut serde_json::Deserializer::from_slice(bytes))
+}
+
+/// `T` from a JSON deserializer (text or an already parsed `serde_json::Value`), the errors
+/// classified: a wrong type or an unknown field is a 422 naming its path, malformed text a 400.
+pub fn deserialize_json<'de, D, T>(de: D) -> Result<T, ApiError>
+where
+    D: serde::Deserializer<'de, Error = serde_json::Error>,
+    T: DeserializeOwned,
+{
     let v: T = serde_path_to_error::deserialize(de).map_err(|e| {
         let path = e.path().to_string();
         let inner = e.into_inner();
@@ -309,19 +325,13 @@ where
         if bytes.iter().all(|b| b.is_ascii_whitespace()) {
             return Err(ApiError::bad_request("the body is empty; JSON expected"));
         }
-        let v: serde_json::Value = parse_json(&bytes)?;
         // every body is an object: serde's derived structs also take an array of their fields
         // in order, which the OpenAPI document does not allow (schemathesis found `PUT
-        // /environment` with `[]` answered 200)
-        if let Some(path) = array_for_object(&v, "") {
-            return Err(ApiError::new(
-                StatusCode::UNPROCESSABLE_ENTITY,
-                "invalid_body",
-                format!(
-                    "{}: expected an object, not an array",
-                    if path.is_empty() { "." } else { &path }
-                ),
-            ));
+        // /environment` with `[]` answered 200); text that does not open one is parsed only to
+        // say what it is
+        if bytes.iter().find(|b| !b.is_ascii_whitespace()) != Some(&b'{') {
+            let v: serde_json::Value = parse_json(&bytes)?;
+            return Err(not_an_object(".", json_kind(&v)));
         }
         parse_json(&bytes).map(ApiJson)
     }

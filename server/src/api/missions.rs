@@ -39,13 +39,7 @@ where
     use serde::de::Error;
     let v = serde_json::Value::deserialize(d)?;
     if !v.is_object() {
-        let kind = match v {
-            serde_json::Value::Array(_) => "an array",
-            serde_json::Value::String(_) => "a string",
-            serde_json::Value::Number(_) => "a number",
-            serde_json::Value::Bool(_) => "a boolean",
-            _ => "null",
-        };
+        let kind = super::error::json_kind(&v);
         return Err(D::Error::custom(format!("expected an object, not {kind}")));
     }
     T::deserialize(v).map_err(D::Error::custom)

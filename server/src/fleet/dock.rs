@@ -174,11 +174,10 @@ impl DockLayout {
         let bearing = (pos[1] - m[1]).atan2(pos[0] - m[0]);
         let step = WAIT_SPACING_M / APPROACH_M;
         let clear = |p: [f64; 2]| {
-            let d = |q: &[f64; 2]| (p[0] - q[0]).hypot(p[1] - q[1]);
-            taken.iter().all(|q| d(q) >= WAIT_SPACING_M)
-                && self.berths.iter().all(|q| d(q) >= 20.0)
-                && (0..self.berths.len()).all(|b| d(&self.staging(b)) >= 20.0)
-                && self.parking.iter().all(|q| d(q) >= 20.0)
+            taken.iter().all(|&q| dist(p, q) >= WAIT_SPACING_M)
+                && self.berths.iter().all(|&q| dist(p, q) >= 20.0)
+                && (0..self.berths.len()).all(|b| dist(p, self.staging(b)) >= 20.0)
+                && self.parking.iter().all(|&q| dist(p, q) >= 20.0)
         };
         let lanes = self.lanes();
         let staging_lanes = self.berths.len();
