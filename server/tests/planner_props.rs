@@ -140,6 +140,75 @@ fn kind() -> impl Strategy<Value = Kind> {
     ]
 }
 
+/// The planner's promises on one random scene: runs fit the smallest hold and start and end at
+/// the mothership, mass is conserved, lanes stay near the trash, the raster coverage is at least
+/// 0.995 and within 0.01 of the reported one, and planning repeats exactly.
+fn check_plan(seed: u64, kinds: &[Kind], w: f64, cap: f64) -> Result<(), TestCaseError> {
+    let (map, fleet) = scene(seed, kinds, w, cap);
+    let plan = plan_map(&map, &fleet, PlannerParams::default()).unwrap();
+    // capacity: the layout uses the smallest hold, so each run fits every robot
+    for run in plan.robots.iter().flat_map(|r| r.runs.iter()) {
+        prop_assert!(
+            run.trash_kg <= cap * (1.0 + 1e-9),
+            "run {} kg > {cap}",
+            run.trash_kg
+        );
+        prop_assert_eq!(run.waypoints.first(), Some(&map.mothership));
+        prop_assert_eq!(run.waypoints.last(), Some(&map.mothership));
+    }
+    // mass: Σ runs = Σ area × density
+    let t = &plan.totals;
+    prop_assert!((t.planned_trash_kg - t.trash_kg).abs() <= 1e-9 * t.trash_kg.max(1.0));
+    // lanes inside the polygon grown by half a swath and the lane extension past its edge
+    // (sampled every 0.2 m)
+    let ext = PlannerParams::default().lane_extension_m();
+    let ls = lanes(&plan);
+    for (a, b) in &ls {
+        let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+        let n = (len / 0.2).ceil() as usize + 1;
+        for k in 0..=n {
+            let f = k as f64 / n as f64;
+            let p = [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])];
+            let d = map
+                .regions
+                .iter()
+                .map(|r| dist_to_area(p, r))
+                .fold(f64::INFINITY, f64::min);
+            prop_assert!(
+                d <= 0.5 * w + ext + 1e-6,
+                "lane point {p:?} is {d} m from the trash"
+            );
+        }
+    }
+    // coverage of the trash area on a 0.5 m raster
+    let cov = raster_coverage(&map, &ls, w);
+    prop_assert!(cov >= 0.995, "coverage {cov}");
+    prop_assert!(
+        (cov - t.covered_fraction).abs() < 0.01,
+        "raster {cov} vs reported {}",
+        t.covered_fraction
+    );
+    // determinism
+    let again = plan_map(&map, &fleet, PlannerParams::default()).unwrap();
+    prop_assert_eq!(
+        serde_json::to_string(&plan).unwrap(),
+        serde_json::to_string(&again).unwrap()
+    );
+    Ok(())
+}
+
+/// Cases CI found: a hole's trimmed sliver that another lane sweeps was reported unswept
+/// (raster 1 vs reported 0.9882 and 0.9897).
+#[test]
+fn a_sliver_another_lane_sweeps_is_reported_covered() {
+    for (seed, w) in [
+        (8862946330260577520u64, 3.68),
+        (11175136759954332562, 3.655406681507732),
+    ] {
+        check_plan(seed, &[Kind::WithHole], w, 5.0).unwrap();
+    }
+}
+
 proptest! {
     // ~0.1 s a case in a debug build: the whole file stays within a few seconds on 2 cores
     #![proptest_config(ProptestConfig { cases: 40, ..ProptestConfig::default() })]
@@ -151,38 +220,7 @@ proptest! {
         w in 1.0..4.0f64,
         cap in 5.0..300.0f64,
     ) {
-        let (map, fleet) = scene(seed, &kinds, w, cap);
-        let plan = plan_map(&map, &fleet, PlannerParams::default()).unwrap();
-        // capacity: the layout uses the smallest hold, so each run fits every robot
-        for run in plan.robots.iter().flat_map(|r| r.runs.iter()) {
-            prop_assert!(run.trash_kg <= cap * (1.0 + 1e-9), "run {} kg > {cap}", run.trash_kg);
-            prop_assert_eq!(run.waypoints.first(), Some(&map.mothership));
-            prop_assert_eq!(run.waypoints.last(), Some(&map.mothership));
-        }
-        // mass: Σ runs = Σ area × density
-        let t = &plan.totals;
-        prop_assert!((t.planned_trash_kg - t.trash_kg).abs() <= 1e-9 * t.trash_kg.max(1.0));
-        // lanes inside the polygon grown by half a swath and the lane extension past its edge
-        // (sampled every 0.2 m)
-        let ext = PlannerParams::default().lane_extension_m();
-        let ls = lanes(&plan);
-        for (a, b) in &ls {
-            let len = (b[0] - a[0]).hypot(b[1] - a[1]);
-            let n = (len / 0.2).ceil() as usize + 1;
-            for k in 0..=n {
-                let f = k as f64 / n as f64;
-                let p = [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])];
-                let d = map.regions.iter().map(|r| dist_to_area(p, r)).fold(f64::INFINITY, f64::min);
-                prop_assert!(d <= 0.5 * w + ext + 1e-6, "lane point {p:?} is {d} m from the trash");
-            }
-        }
-        // coverage of the trash area on a 0.5 m raster
-        let cov = raster_coverage(&map, &ls, w);
-        prop_assert!(cov >= 0.995, "coverage {cov}");
-        prop_assert!((cov - t.covered_fraction).abs() < 0.01, "raster {cov} vs reported {}", t.covered_fraction);
-        // determinism
-        let again = plan_map(&map, &fleet, PlannerParams::default()).unwrap();
-        prop_assert_eq!(serde_json::to_string(&plan).unwrap(), serde_json::to_string(&again).unwrap());
+        check_plan(seed, &kinds, w, cap)?;
     }
 }
 

@@ -8,9 +8,13 @@
 //! the band and its crossings of the band's edges. Hence every point of the cell is within `w/2` of
 //! its lane (coverage 100 % by construction), and every lane point is within `w/2` of the cell
 //! (the extent is that of a connected set). A lane that would run over a neighbouring hole is
-//! trimmed at the hole; only that trimmed sliver can stay unswept, and it is measured.
+//! trimmed at the hole; only that trimmed sliver can stay unswept. It is sampled, and a sample
+//! counts as unswept only when no lane of the plan (another cell's, say) passes within `w/2` of it
+//! ([`unswept_m2`]).
 
-use super::geometry::{P, extent_y, from_frame, hull_widths, in_ring, is_monotone, to_frame};
+use super::geometry::{
+    P, extent_y, from_frame, hull_widths, in_ring, is_monotone, seg_dist, to_frame,
+};
 
 /// Lane direction [rad] for a cell: fewest lanes among monotone directions, then `preferred`
 /// (the region's direction), then the smallest width.
@@ -52,8 +56,9 @@ pub fn lane_count(width_m: f64, w: f64) -> usize {
 pub struct CellLanes {
     /// lanes in band order, each `[start, end]` in world coordinates [m]
     pub lanes: Vec<[P; 2]>,
-    /// cell area farther than `w/2` from every lane (only where hole trimming cut a lane) [m²]
-    pub uncovered_m2: f64,
+    /// samples (world point [m], area [m²]) of the cell farther than `w/2` from its own lanes
+    /// (only where hole trimming cut a lane); another cell's lane may still sweep them
+    pub unswept: Vec<(P, f64)>,
 }
 
 fn crossings(ring: &[P], y: f64, out: &mut Vec<f64>) {
@@ -109,7 +114,7 @@ pub fn cell_lanes(ring: &[P], phi: f64, w: f64, holes: &[&[P]]) -> CellLanes {
             if c0 <= c1 {
                 (lo, hi) = trim_at_holes(&hs, &h_span, y, [c0, c1], [lo, hi], &mut xs);
             }
-            out.uncovered_m2 += trimmed_uncovered(&r, y, w, [elo, ehi], [lo, hi]);
+            trimmed_unswept(&r, y, w, [elo, ehi], [lo, hi], phi, &mut out.unswept);
         }
         out.lanes
             .push([from_frame([lo, y], phi), from_frame([hi, y], phi)]);
@@ -202,19 +207,26 @@ fn trim_at_holes(
     (lo, hi)
 }
 
-/// Area of the cell's band around lane `y` within the trimmed-off x ranges that is farther than
-/// `w/2` from the trimmed lane, sampled on a grid of about `w/10` [m²].
-fn trimmed_uncovered(r: &[P], y: f64, w: f64, extent: [f64; 2], lane: [f64; 2]) -> f64 {
+/// Samples of the cell's band around lane `y` within the trimmed-off x ranges that are farther
+/// than `w/2` from the trimmed lane, on a grid of about `w/10` [m], pushed to `out` as (world
+/// point [m], area [m²]).
+fn trimmed_unswept(
+    r: &[P],
+    y: f64,
+    w: f64,
+    extent: [f64; 2],
+    lane: [f64; 2],
+    phi: f64,
+    out: &mut Vec<(P, f64)>,
+) {
     const NY: usize = 10;
     let sy = w / NY as f64;
-    let mut area = 0.0;
     for (a, b) in [(extent[0], lane[0]), (lane[1], extent[1])] {
         if b - a <= 1e-9 {
             continue;
         }
         let nx = ((b - a) / sy).ceil() as usize;
         let sx = (b - a) / nx as f64;
-        let mut count = 0usize;
         for i in 0..nx {
             let x = a + (i as f64 + 0.5) * sx;
             let dx = if x < lane[0] {
@@ -225,13 +237,55 @@ fn trimmed_uncovered(r: &[P], y: f64, w: f64, extent: [f64; 2], lane: [f64; 2]) 
             for j in 0..NY {
                 let py = y - 0.5 * w + (j as f64 + 0.5) * sy;
                 if dx.hypot(py - y) > 0.5 * w && in_ring([x, py], r) {
-                    count += 1;
+                    out.push((from_frame([x, py], phi), sx * sy));
                 }
             }
         }
-        area += count as f64 * sx * sy;
     }
-    area
+}
+
+/// The area [m²] of the `samples` (point [m], area [m²]) farther than `w/2` [m] from every one of
+/// `lanes` (world, as swept: with their extensions). Lanes are bucketed on a grid of `2w` cells, so
+/// each sample looks at the few lanes near it.
+pub fn unswept_m2(samples: &[(P, f64)], lanes: &[[P; 2]], w: f64) -> f64 {
+    use std::collections::HashMap;
+    if samples.is_empty() {
+        return 0.0;
+    }
+    let cell_m = 2.0 * w;
+    let key = |v: f64| (v / cell_m).floor() as i64;
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (p, _) in samples {
+        (x0, x1, y0, y1) = (x0.min(p[0]), x1.max(p[0]), y0.min(p[1]), y1.max(p[1]));
+    }
+    let half = 0.5 * w;
+    let mut grid: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
+    for (i, l) in lanes.iter().enumerate() {
+        // the lane's box grown by w/2, clipped to the samples' box: a long lane far from every
+        // sample costs nothing
+        let lx0 = l[0][0].min(l[1][0]).max(x0 - half) - half;
+        let lx1 = l[0][0].max(l[1][0]).min(x1 + half) + half;
+        let ly0 = l[0][1].min(l[1][1]).max(y0 - half) - half;
+        let ly1 = l[0][1].max(l[1][1]).min(y1 + half) + half;
+        if lx0 > lx1 || ly0 > ly1 {
+            continue;
+        }
+        for gx in key(lx0)..=key(lx1) {
+            for gy in key(ly0)..=key(ly1) {
+                grid.entry((gx, gy)).or_default().push(i);
+            }
+        }
+    }
+    samples
+        .iter()
+        .filter(|(p, _)| {
+            grid.get(&(key(p[0]), key(p[1]))).is_none_or(|ls| {
+                ls.iter()
+                    .all(|&i| seg_dist(*p, lanes[i][0], lanes[i][1]) > half)
+            })
+        })
+        .map(|(_, a)| a)
+        .sum()
 }
 
 #[cfg(test)]

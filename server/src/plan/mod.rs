@@ -234,21 +234,22 @@ fn lay_out_cells(regions: &[validate::CleanRegion], w: f64) -> Result<Layout, Pl
 
 /// Lays the lanes of every cell at spacing `w` [m], each run on `extension_m` past both its ends,
 /// and spreads the cell's trash over them in proportion to their lengths (evenly if all are
-/// points). Returns the cells and the area the hole trimming left unswept [m²].
+/// points). Returns the cells and the area the hole trimming left farther than `w/2` from every
+/// lane [m²].
 fn sweep_cells(
     regions: &[validate::CleanRegion],
     cells: &[(usize, decompose::Cell, f64)],
     w: f64,
     extension_m: f64,
 ) -> (Vec<SweepCell>, f64) {
-    let mut uncovered_m2 = 0.0;
+    let mut unswept = Vec::new();
     let sweep_cells: Vec<SweepCell> = cells
         .iter()
         .map(|(ri, c, phi)| {
             let reg = &regions[*ri];
             let holes: Vec<&[geometry::P]> = reg.holes.iter().map(|h| h.as_slice()).collect();
             let mut cl = lanes::cell_lanes(&c.ring, *phi, w, &holes);
-            uncovered_m2 += cl.uncovered_m2;
+            unswept.append(&mut cl.unswept);
             let (ux, uy) = (phi.cos(), phi.sin());
             for l in &mut cl.lanes {
                 // along the lane's own direction (its ends may be in either order)
@@ -280,7 +281,11 @@ fn sweep_cells(
             }
         })
         .collect();
-    (sweep_cells, uncovered_m2)
+    let all_lanes: Vec<[geometry::P; 2]> = sweep_cells
+        .iter()
+        .flat_map(|c| c.lanes.iter().copied())
+        .collect();
+    (sweep_cells, lanes::unswept_m2(&unswept, &all_lanes, w))
 }
 
 /// The chosen split of the tour: its makespan [s], its runs and their assignment.
