@@ -91,6 +91,13 @@ pub struct ServeArgs {
     #[arg(long, value_name = "M", default_value_t = skimmer_server_sweep_clearance(),
           value_parser = parse_clearance)]
     pub sweep_clearance_m: f64,
+    /// no robot is sent out on a run while another robot setting out or under way is this near
+    /// it, nor while it is itself under way this near the mothership: robots leaving
+    /// neighbouring parking spots, and the dock, go one after another (README "Robots that
+    /// share the water"); 0: sent regardless [m]
+    #[arg(long, value_name = "M", default_value_t = crate::mission::dispatch::DEPARTURE_CLEARANCE_M,
+          value_parser = parse_clearance)]
+    pub departure_clearance_m: f64,
     /// an extra argument for every worker, e.g. --worker-arg=--link-return-after-s=60 (repeatable;
     /// not the sea state's flags, which the mothership passes itself)
     #[arg(long = "worker-arg", allow_hyphen_values = true)]
@@ -343,6 +350,7 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         berths: usize::from(args.berths),
         avoidance: args.avoidance,
         sweep_clearance_m: args.sweep_clearance_m,
+        departure_clearance_m: args.departure_clearance_m,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

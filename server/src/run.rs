@@ -54,6 +54,9 @@ pub struct ServerConfig {
     pub avoidance: bool,
     /// runs whose lanes come this near lanes being swept wait (`mission::swaths`) [m]
     pub sweep_clearance_m: f64,
+    /// no robot is sent out while one setting out or under way is this near it
+    /// (`mission::dispatch`) [m]
+    pub departure_clearance_m: f64,
 }
 
 /// The mothership's robots: `r1`…`rN` with the default spec.
@@ -123,6 +126,7 @@ pub async fn run(
     app_config.max_concurrent_plans = config.max_concurrent_plans;
     app_config.berths = config.berths as u32;
     app_config.mission.sweep_clearance_m = config.sweep_clearance_m;
+    app_config.mission.departure_clearance_m = config.departure_clearance_m;
     app_config.http = config.http.clone();
     app_config.environment = config.environment;
     app_config.basemap = config.basemap.clone();

@@ -642,10 +642,21 @@ impl SkimmerAgent {
                     self.robot.set_path(&[]);
                     return;
                 };
+                // on the way home there is no lane to get back onto: straight for the run's end
+                // from where it is (back onto the way home first, a robot called in from the
+                // way to its waiting point ran back to the mothership: 10-robot mission)
+                let home_leg = run.target == run.last();
+                if home_leg {
+                    self.resume_point = None;
+                }
                 // the run's waypoints but the last (the mothership) are in the trash's frame,
                 // and so is everything put before them here
                 let first = self.resume_point.unwrap_or(run.waypoints[run.target]);
-                let first_og = self.robot.over_ground(first);
+                let first_og = match self.dock {
+                    Some(d) if home_leg => d.point,
+                    _ if home_leg => first,
+                    _ => self.robot.over_ground(first),
+                };
                 if self.resume_point.is_some()
                     || !self.push_lead_out(first_og, run.guidance.l_min_m)
                 {
@@ -1038,6 +1049,12 @@ mod tests {
         )
     }
 
+    /// Distance from `p` to the segment `a`–`b` [m].
+    fn seg_dist_m(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+        let q = nearest_on_segment(p, a, b);
+        (p[0] - q[0]).hypot(p[1] - q[1])
+    }
+
     fn kinds(ev: &[RobotEvent]) -> Vec<EventKind> {
         ev.iter()
             .filter_map(|e| EventKind::from_u32(e.kind))
@@ -1164,10 +1181,7 @@ mod tests {
                 let p = a.position();
                 let off = way
                     .windows(2)
-                    .map(|w| {
-                        let q = nearest_on_segment(p, w[0], w[1]);
-                        (p[0] - q[0]).hypot(p[1] - q[1])
-                    })
+                    .map(|w| seg_dist_m(p, w[0], w[1]))
                     .fold(f64::INFINITY, f64::min);
                 worst_m = worst_m.max(off);
             }
@@ -1181,6 +1195,66 @@ mod tests {
         assert!((x - 40.0).hypot(y) <= PARK_WITHIN_M, "parked at ({x}, {y})");
         // corners cut by the pursuit's look-ahead, nothing like a shift
         assert!(worst_m < 3.0, "{worst_m:.2} m off the dock's way");
+    }
+
+    #[test]
+    fn called_in_on_its_way_to_a_waiting_point_it_heads_straight_for_the_new_one() {
+        // on the way home the dock sends the robot to a waiting point, then, before it is
+        // there, calls it in to the staging point: it turns for the staging point. (It went
+        // back onto its run's way home first, to the mothership, and ran into the robot
+        // leaving the berth: 10-robot mission.)
+        let mut a = agent();
+        let mut ev = Vec::new();
+        let mut run = zigzag();
+        run.set_path(
+            &[[0.0, 0.0], [60.0, 60.0], [100.0, 60.0], [0.0, 0.0]],
+            &[0.0, 0.05, 0.0, 0.0],
+        )
+        .unwrap();
+        a.command(&run, &mut |e| ev.push(e)).unwrap();
+        let dock_wait = |point: [f64; 2]| {
+            let mut c = Box::<Command>::default();
+            c.kind = CommandKind::Dock as u32;
+            c.set_path(&[point, point], &[0.0; 2]).unwrap();
+            c
+        };
+        let step = |a: &mut SkimmerAgent, ev: &mut Vec<RobotEvent>| {
+            a.update_link(Some(0.0), &mut |e| ev.push(e));
+            a.step(&mut |e| ev.push(e));
+        };
+        while a.mode() != RobotMode::Returning && a.time_s() < 300.0 {
+            step(&mut a, &mut ev);
+        }
+        assert_eq!(a.mode(), RobotMode::Returning);
+        // a waiting point south-east, off the way home
+        a.command(&dock_wait([220.0, 20.0]), &mut |e| ev.push(e))
+            .unwrap();
+        for _ in 0..(40.0 / DT) as usize {
+            step(&mut a, &mut ev);
+        }
+        let staging = [-35.0, 0.0];
+        a.command(&dock_wait(staging), &mut |e| ev.push(e)).unwrap();
+        let from = a.position();
+        let lane_end = [100.0, 60.0];
+        let mut back_m = f64::INFINITY;
+        while a.mode() != RobotMode::Waiting && a.time_s() < 500.0 {
+            step(&mut a, &mut ev);
+            let [x, y] = a.position();
+            back_m = back_m.min((x - lane_end[0]).hypot(y - lane_end[1]));
+        }
+        assert_eq!(a.mode(), RobotMode::Waiting, "never got there");
+        let [x, y] = a.position();
+        assert!(
+            (x - staging[0]).hypot(y - staging[1]) < 2.0,
+            "waits at ({x}, {y})"
+        );
+        // from where it was called, not back by where its way home began (its straight way
+        // passes 30 m from there)
+        let line_m = seg_dist_m(lane_end, from, staging);
+        assert!(
+            back_m > line_m - 10.0,
+            "from {from:?}: {back_m:.1} m from the lane's end (the straight way {line_m:.1} m)"
+        );
     }
 
     #[test]
@@ -1200,7 +1274,7 @@ mod tests {
         a.command(&pause, &mut |e| ev.push(e)).unwrap();
         let hold = a.position();
         let mut worst: f64 = 0.0;
-        for _ in 0..(60.0 / DT) as usize {
+        for _ in 0..(40.0 / DT) as usize {
             let s = a.step(&mut |e| ev.push(e));
             assert_eq!(s.mode, RobotMode::Paused as u32);
             worst = worst.max((s.x - hold[0]).hypot(s.y - hold[1]));

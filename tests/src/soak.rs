@@ -39,6 +39,10 @@ pub struct SoakConfig {
     /// side of each mission's square map [m] (default: about 5 min of work for the fleet)
     #[arg(long)]
     pub map_side_m: Option<f64>,
+    /// the mothership's unloading berths (`mothership --berths`): with one, a fleet on a small
+    /// map spends most of its time in the dock's queue
+    #[arg(long, default_value_t = 1)]
+    pub berths: usize,
     /// WebSocket clients, each connecting for 5 s, leaving for 1 s, and again
     #[arg(long, default_value_t = 3)]
     pub clients: usize,
@@ -159,6 +163,7 @@ pub async fn run(cfg: &SoakConfig, mut on_sample: impl FnMut(&Sample)) -> Result
         robots: cfg.robots,
         robots_per_worker: per,
         time_scale: cfg.time_scale,
+        extra: vec!["--berths".into(), cfg.berths.to_string()],
         ..Options::default()
     })?;
     m.wait_robots_up(Duration::from_secs(180)).await?;

@@ -22,8 +22,13 @@ async fn a_short_soak_keeps_memory_and_descriptors_flat() {
         "3",
         "--sample-s",
         "10",
+        // four berths, so that missions end within the 3 minutes: with one, twelve robots on
+        // the 60 m map spend most of the mission in the dock's queue (1065 s of sim time
+        // headless for one mission), and two missions at once ran past the window (0 done)
         "--map-side-m",
         "60",
+        "--berths",
+        "4",
         "--clients",
         "2",
     ]);

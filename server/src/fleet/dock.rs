@@ -26,7 +26,8 @@
 //! waiting points on water still to be swept ([`WORK_CLEARANCE_M`]); 12 m and 20 m apart
 //! ([`WAIT_SPACING_M`]); asked for inside the outer rings ([`ASK_M`]); whose ways crossed the
 //! parking line or the way in of a robot queued before ([`WAY_CLEARANCE_M`]); berths 10 m apart
-//! ([`BERTH_SPACING_M`]).
+//! ([`BERTH_SPACING_M`]); points beside the parking lane, and ways past the berths
+//! ([`CORE_CLEARANCE_M`]).
 
 use std::collections::VecDeque;
 
@@ -46,8 +47,11 @@ pub const APPROACH_M: f64 = 80.0;
 /// along it, through its neighbour: the 50-robot loadtest's contacts; asked inside the outer
 /// rings, robots coming back ran into those waiting there, and were sent back out through them).
 pub const ASK_M: f64 = APPROACH_M + WAIT_SPACING_M * (WAIT_RINGS - 1) as f64 + 40.0;
-/// A berth is free again once the robot that unloaded there is this far from it [m].
-pub const RELEASE_M: f64 = 8.0;
+/// A berth is free again once the robot that unloaded there is this far from it [m]: the next
+/// one comes in from the staging point, 20 m off, in about 10 s, while the one leaving may be
+/// turning for its next run. (At 8 m, a robot came into the berth 6.6 m from the one leaving:
+/// 50-robot loadtest.)
+pub const RELEASE_M: f64 = 15.0;
 /// A berth's staging point, where the next robot for it waits, is this far west of it [m].
 pub const WAIT_FIRST_M: f64 = 20.0;
 /// A robot that has unloaded leaves its berth this far east before it turns south [m].
@@ -65,6 +69,11 @@ pub const WAIT_SPACING_M: f64 = 40.0;
 /// dock's lanes and from the robots waiting [m]: two hulls end on (6 m) and the safety distance
 /// (2 m), and 2 m for the robot's station keeping and the pure pursuit's corner cutting.
 pub const WAY_CLEARANCE_M: f64 = 10.0;
+/// A robot's way to its waiting point keeps this far from the berths and their staging points
+/// [m]: the water where robots come in, unload and set off (sent from the east to a point in
+/// the west, a robot crossed 13 m from the staging point, was called in on the way, and wandered
+/// among the robots at the berth: 50-robot loadtest).
+pub const CORE_CLEARANCE_M: f64 = 40.0;
 /// Rings of waiting points round the mothership, [`WAIT_SPACING_M`] apart from [`APPROACH_M`].
 pub const WAIT_RINGS: usize = 6;
 /// A waiting point is this far from water still to sweep [m]: a robot turning at the end of a
@@ -151,9 +160,11 @@ impl DockLayout {
     /// A waiting point for a robot that asked at `pos`: on the circle [`APPROACH_M`] around
     /// the mothership (or a ring further out), at the robot's bearing or the nearest
     /// [`WAIT_SPACING_M`] steps round it that is that far from every point in `taken` and 20 m
-    /// from the berths, their staging points and the parking spots; and whose ways keep
-    /// [`WAY_CLEARANCE_M`] clear. What stays in the way while robots wait must be clear: the
-    /// way there from `pos` and the way from it to the nearest staging point (where it is
+    /// from the berths, their staging points and the dock's lanes (the parking spots among
+    /// them: a point 5 m off the parking lane had a robot going to park brush the one waiting
+    /// there); and whose ways keep [`WAY_CLEARANCE_M`] clear, and the way there
+    /// [`CORE_CLEARANCE_M`] from the berths. What stays in the way while robots wait must be
+    /// clear: the way there from `pos` and the way from it to the nearest staging point (where it is
     /// called in) off the dock's lanes ([`Self::lanes`]: 50 robots coming back from the
     /// north-east, sent round to the south, crossed the parking line and its lane), and the point
     /// off the ways of the robots queued before it (called in before it; its own way may pass
@@ -173,13 +184,18 @@ impl DockLayout {
         let m = self.mothership;
         let bearing = (pos[1] - m[1]).atan2(pos[0] - m[0]);
         let step = WAIT_SPACING_M / APPROACH_M;
+        let lanes = self.lanes();
         let clear = |p: [f64; 2]| {
             taken.iter().all(|&q| dist(p, q) >= WAIT_SPACING_M)
                 && self.berths.iter().all(|&q| dist(p, q) >= 20.0)
                 && (0..self.berths.len()).all(|b| dist(p, self.staging(b)) >= 20.0)
-                && self.parking.iter().all(|&q| dist(p, q) >= 20.0)
+                && lanes.iter().all(|l| seg_dist(p, l.0, l.1) >= 20.0)
         };
-        let lanes = self.lanes();
+        // the berths and their staging points, which the way to a waiting point keeps
+        // `CORE_CLEARANCE_M` from
+        let core: Vec<[f64; 2]> = (0..self.berths.len())
+            .flat_map(|b| [self.berths[b], self.staging(b)])
+            .collect();
         let staging_lanes = self.berths.len();
         let called_to = |p: [f64; 2]| {
             (0..self.berths.len())
@@ -201,9 +217,25 @@ impl DockLayout {
             let lanes_out = lanes[staging_lanes..]
                 .iter()
                 .map(|l| seg_seg_dist(p, out, l.0, l.1));
-            let across = min(&mut lanes_in.chain(lanes_out));
+            // past the berths at `CORE_CLEARANCE_M` counts as past a lane at `WAY_CLEARANCE_M`
+            let by_core = core
+                .iter()
+                .map(|&q| seg_dist(q, pos, p) - (CORE_CLEARANCE_M - WAY_CLEARANCE_M));
+            let across = min(&mut lanes_in.chain(lanes_out).chain(by_core));
             let passes = min(&mut taken.iter().map(|&q| seg_dist(q, pos, p)));
             [on_way, across, passes]
+        };
+        // whether water still to sweep lies along `a`–`b` short of the last
+        // `CORE_CLEARANCE_M` to the staging point `b` (the dock's own water): `work_near` every
+        // `WORK_CLEARANCE_M` (its radius) from `a` on, so that nothing between is missed by much
+        let work_on_way = |a: [f64; 2], b: [f64; 2]| {
+            let d = dist(a, b);
+            let l = d - CORE_CLEARANCE_M;
+            let n = (l / WORK_CLEARANCE_M).ceil() as usize;
+            (1..=n).any(|i| {
+                let f = (i as f64 * WORK_CLEARANCE_M).min(l) / d;
+                work_near([a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])])
+            })
         };
         let mut first = None;
         // out of the work first; then, with water to sweep all round, anywhere; in each, the
@@ -223,10 +255,17 @@ impl DockLayout {
                             continue;
                         }
                         let c = ways_clearance(p).map(|d| d.min(WAY_CLEARANCE_M));
-                        if c.iter().all(|&d| d >= WAY_CLEARANCE_M) {
+                        let ways_clear = c.iter().all(|&d| d >= WAY_CLEARANCE_M);
+                        let better = ways_clear || best.is_none_or(|(b, _)| c > b);
+                        // sampled last, for the few points that would be taken: the way in
+                        // from it when called crosses no water still to sweep
+                        if better && off_work && work_on_way(p, called_to(p)) {
+                            continue;
+                        }
+                        if ways_clear {
                             return p;
                         }
-                        if best.is_none_or(|(b, _)| c > b) {
+                        if better {
                             best = Some((c, p));
                         }
                     }
@@ -277,8 +316,8 @@ enum Holds {
     Queued([f64; 2]),
     /// berth `b`'s staging point: the next at `b`
     Staged(usize),
-    /// berth `b`
-    Berth(usize),
+    /// berth `b`; whether it has unloaded there yet
+    Berth(usize, bool),
 }
 
 /// The dock's state (module docs).
@@ -340,11 +379,21 @@ impl Dock {
             {
                 self.request(slot, pos, out, work_near);
             }
-            Holds::Berth(b) => {
-                let away = matches!(
-                    mode,
-                    RobotMode::Idle | RobotMode::Transiting | RobotMode::Sweeping
-                ) && !near(self.layout.berths[b], RELEASE_M);
+            Holds::Berth(b, unloaded) => {
+                // on the way in it may be far off; once it has unloaded, it frees the berth
+                // when it is off (on a new run sweeping lanes within 15 m of the berth, it held
+                // the berth all its run, and came back with it: the soak's map lies by the
+                // dock), or back from another run
+                let off = !near(self.layout.berths[b], RELEASE_M);
+                let away = match mode {
+                    RobotMode::Unloading => {
+                        self.holds[slot] = Holds::Berth(b, true);
+                        false
+                    }
+                    RobotMode::Returning => unloaded,
+                    RobotMode::Idle | RobotMode::Transiting | RobotMode::Sweeping => off,
+                    _ => unloaded && off,
+                };
                 if away {
                     self.release(slot, out);
                 }
@@ -424,7 +473,7 @@ impl Dock {
 
     fn give(&mut self, slot: usize, b: usize, out: &mut Vec<(usize, DockOrder)>) {
         self.berth_of[b] = Some(slot);
-        self.holds[slot] = Holds::Berth(b);
+        self.holds[slot] = Holds::Berth(b, false);
         self.given.push((slot, b));
         let park = self
             .layout
@@ -456,7 +505,7 @@ impl Dock {
     /// of the queue.
     fn release(&mut self, slot: usize, out: &mut Vec<(usize, DockOrder)>) {
         match self.holds.get(slot).copied() {
-            Some(Holds::Berth(b)) => {
+            Some(Holds::Berth(b, _)) => {
                 self.berth_of[b] = None;
                 self.holds[slot] = Holds::Nothing;
                 // the robot staged for it, else the head of the queue, else one staged for
@@ -526,12 +575,12 @@ mod tests {
         let k = APPROACH_M / 70.0f64.hypot(5.0);
         assert!((w3[0] + 70.0 * k).hypot(w3[1] - 5.0 * k) < 1e-9, "{w3:?}");
         out.clear();
-        // 2 unloads, then parks: the berth is free once it is 8 m away, and goes to the staged
+        // 2 unloads, then parks: the berth is free once it is 15 m away, and goes to the staged
         // 0; 3 comes in to the staging point
         d.observe(2, Unloading, d.layout().berths[0], &mut out, &|_| false);
-        d.observe(2, Idle, [-10.0, 0.0], &mut out, &|_| false);
+        d.observe(2, Idle, [-5.0, -8.0], &mut out, &|_| false);
         assert!(out.is_empty());
-        d.observe(2, Idle, [-6.0, 0.0], &mut out, &|_| false);
+        d.observe(2, Idle, [-5.0, -12.0], &mut out, &|_| false);
         assert_eq!(
             out,
             [
@@ -582,14 +631,29 @@ mod tests {
     }
 
     #[test]
-    fn no_robot_waits_on_water_still_to_sweep() {
+    fn no_robot_waits_on_water_still_to_sweep_or_behind_it() {
         let l = DockLayout::around([0.0, 0.0], 1, vec![[10.0, 0.0]]);
-        // a region north of the mothership, y 40..140: robots come back from it
-        let work = |p: [f64; 2]| p[1] > 40.0 - WORK_CLEARANCE_M && p[1] < 140.0 + WORK_CLEARANCE_M;
+        // a region north of the mothership, y 40..100: robots come back from it
+        let work = |p: [f64; 2]| p[1] > 40.0 - WORK_CLEARANCE_M && p[1] < 100.0 + WORK_CLEARANCE_M;
+        let staging = l.staging(0);
         let mut taken = Vec::new();
-        for _ in 0..20 {
+        for k in 0..20 {
             let p = l.waiting_near([0.0, 60.0], &taken, &work);
             assert!(!work(p), "{p:?} waits on the work");
+            // nor beyond it: called in from a point north of the region, a robot ran down the
+            // lanes' ends past the robots sweeping (10-robot mission)
+            for i in 0..=100 {
+                let f = f64::from(i) / 100.0;
+                let q = [
+                    p[0] + f * (staging[0] - p[0]),
+                    p[1] + f * (staging[1] - p[1]),
+                ];
+                let far = dist(q, staging) > CORE_CLEARANCE_M;
+                assert!(
+                    !far || !work(q),
+                    "robot {k} at {p:?}: its way in crosses the work at {q:?}"
+                );
+            }
             taken.push(p);
         }
         // water all round: the rings are used anyway, each point clear of the others
@@ -597,12 +661,21 @@ mod tests {
         assert!((p[0].hypot(p[1]) - APPROACH_M).abs() < 1e-9, "{p:?}");
     }
 
+    /// The 50-robot loadtest's dock: one berth, 50 parking spots east.
+    fn loadtest_layout() -> DockLayout {
+        let parking = (0..50).map(|i| [10.0 * (i + 1) as f64, 0.0]).collect();
+        DockLayout::around([0.0, 0.0], 1, parking)
+    }
+
+    /// The 50-robot loadtest's work: everything north of y = 10 m.
+    fn loadtest_work(p: [f64; 2]) -> bool {
+        p[1] > 10.0 - WORK_CLEARANCE_M
+    }
+
     #[test]
     fn the_ways_to_and_from_a_waiting_point_pass_nobody() {
         // the 50-robot loadtest's dock: 50 parking spots east, the work north of y = 10 m
-        let parking: Vec<[f64; 2]> = (0..50).map(|i| [10.0 * (i + 1) as f64, 0.0]).collect();
-        let l = DockLayout::around([0.0, 0.0], 1, parking);
-        let work = |p: [f64; 2]| p[1] > 10.0 - WORK_CLEARANCE_M;
+        let (l, work) = (loadtest_layout(), loadtest_work);
         let lanes = l.lanes();
         let staging = l.staging(0);
         let mut taken: Vec<[f64; 2]> = Vec::new();
@@ -645,6 +718,65 @@ mod tests {
             }
             taken.push(p);
         }
+    }
+
+    #[test]
+    fn robots_coming_back_from_the_east_wait_clear_of_the_dock_and_its_lanes() {
+        // the 50-robot loadtest's dock and work (north of y = 10 m); 40 robots come back from
+        // east-north-east, over the parking line: none waits by a lane (one waited 5 m off the
+        // parking lane), and none is sent across the berths to wait (one sent west passed 13 m
+        // from the staging point)
+        let (l, work) = (loadtest_layout(), loadtest_work);
+        let lanes = l.lanes();
+        let core = [l.berths[0], l.staging(0)];
+        let mut taken: Vec<[f64; 2]> = Vec::new();
+        let pos = [312.0, 67.0];
+        for k in 0..40 {
+            let p = l.waiting_near(pos, &taken, &work);
+            for (a, b) in &lanes {
+                assert!(
+                    seg_dist(p, *a, *b) >= 20.0,
+                    "robot {k} at {p:?} by {a:?}–{b:?}"
+                );
+            }
+            // the first 30: past them, the clearest points left send the way in by the berths
+            // (30 robots queued from one side: the 50-robot loadtest queues fewer)
+            for q in core.iter().filter(|_| k < 30) {
+                let d = seg_dist(*q, pos, p);
+                assert!(
+                    d >= CORE_CLEARANCE_M,
+                    "robot {k}: to {p:?}, {d:.1} m from {q:?}"
+                );
+            }
+            taken.push(p);
+        }
+    }
+
+    #[test]
+    fn a_robot_back_from_a_run_by_the_berth_has_freed_it() {
+        // robot 0 unloads, then takes a run whose lanes pass within 15 m of the berth, and
+        // comes back: it frees the berth (it held it all its run, and the queue stood still:
+        // the soak's map by the dock), robot 1, waiting at the staging point, gets it
+        let mut d = dock(1);
+        let mut out = Vec::new();
+        let b0 = d.layout().berths[0];
+        d.observe(0, Returning, [0.0, 70.0], &mut out, &|_| false);
+        d.observe(1, Returning, [-70.0, 5.0], &mut out, &|_| false);
+        assert!(matches!(out[1], (1, DockOrder::Wait { .. })), "{out:?}");
+        out.clear();
+        d.observe(0, Unloading, b0, &mut out, &|_| false);
+        d.observe(0, Transiting, [b0[0], 5.0], &mut out, &|_| false);
+        d.observe(0, Sweeping, [b0[0], 12.0], &mut out, &|_| false);
+        assert!(out.is_empty(), "{out:?}");
+        d.observe(0, Returning, [b0[0] + 5.0, 10.0], &mut out, &|_| false);
+        assert_eq!(out[0], (1, berth(&d, 0, [10.0, 0.0])));
+        // on its way in robot 1 holds the berth however far it is
+        out.clear();
+        d.observe(1, Returning, [-70.0, 5.0], &mut out, &|_| false);
+        assert!(
+            matches!(out[..], [] | [(0, DockOrder::Wait { .. })]),
+            "{out:?}"
+        );
     }
 
     #[test]

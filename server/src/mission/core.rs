@@ -10,7 +10,10 @@
 //! Dispatch rule: a robot that is up, in mode `idle`, not held by an operator and not flying one of
 //! our runs gets the oldest queued run it may fly, its own planned runs first (then any run of a
 //! mission whose fleet includes it — a lost run's remainder, or another robot's backlog), passing
-//! over runs whose lanes come near lanes another robot has still to sweep (`super::swaths`).
+//! over runs whose lanes come near lanes another robot has still to sweep (`super::swaths`);
+//! and none while another robot setting out or under way is within the departure clearance of
+//! it, or while it is itself under way that near the mothership (`super::dispatch`): robots
+//! leave their parking spots, and the dock, one after another.
 
 use std::collections::{BTreeMap, HashMap};
 use std::time::{Duration, Instant};
@@ -35,6 +38,9 @@ pub struct CoreConfig {
     /// runs whose lanes come this near lanes another robot has still to sweep wait
     /// (`super::swaths`; 0: never) [m]
     pub sweep_clearance_m: f64,
+    /// an idle robot is not sent out while a robot setting out or under way is this near it
+    /// (`super::dispatch`; 0: never held) [m]
+    pub departure_clearance_m: f64,
 }
 
 /// The current time, handed to the core as a value.

@@ -54,6 +54,9 @@ impl T {
             // the tests' square is 10 m across: kept apart, its runs would go one at a time
             // (`runs_near_lanes_still_to_sweep_wait` checks that)
             sweep_clearance_m: 0.0,
+            // the tests' robots are all at the origin: `robots_near_one_setting_out_wait`
+            // checks the rule
+            departure_clearance_m: 0.0,
         };
         let t0 = Instant::now();
         T {
@@ -271,6 +274,56 @@ fn runs_near_lanes_still_to_sweep_wait() {
     );
     let sent = starts(&t.dispatch(&idle(&["r2"])));
     assert_eq!(sent, vec![("r2".to_string(), first_of(&runs, "r2"))]);
+}
+
+#[test]
+fn robots_near_one_setting_out_wait() {
+    let mut t = T::new(4);
+    t.book.config.departure_clearance_m = crate::mission::dispatch::DEPARTURE_CLEARANCE_M;
+    let (_, runs) = t.submit(&["r1", "r2", "r3", "r4"]);
+    // parked 10 m apart on a line (r4 40 m from r1): in one round r1 and r4 set out, r2 and r3
+    // (within 30 m of r1) wait
+    let at = |i: u32| [10.0 * f64::from(i), 0.0];
+    let parked = |ids: &[u32]| {
+        snap(
+            ids.iter()
+                .map(|&i| bot(&format!("r{i}"), RobotMode::Idle, at(i)))
+                .collect(),
+        )
+    };
+    let mut s = parked(&[1, 2, 3, 4]);
+    let sent = starts(&t.dispatch(&s));
+    let sent_to: Vec<&str> = sent.iter().map(|(r, _)| r.as_str()).collect();
+    assert_eq!(sent_to, ["r1", "r4"]);
+    // r1 and r4 took their runs but have not moved yet: still nobody else goes
+    assert!(starts(&t.dispatch(&s)).is_empty());
+    // r1 transiting 25 m out, r4 still idle on its spot: r2 (27 m from r1) waits, r3 too (by r4)
+    s.robots[0] = bot("r1", RobotMode::Transiting, [10.0, 25.0]);
+    assert!(starts(&t.dispatch(&s)).is_empty());
+    // r4 away, r1 farther: r2 goes, r3 (10 m from r2, sent this round) waits
+    s.robots[0] = bot("r1", RobotMode::Transiting, [10.0, 60.0]);
+    s.robots[3] = bot("r4", RobotMode::Transiting, [40.0, 60.0]);
+    let sent = starts(&t.dispatch(&s));
+    assert_eq!(sent, vec![("r2".to_string(), first_of(&runs, "r2"))]);
+    // a robot moving near it holds one back as well, whatever its mode (one going to park)
+    s.robots[1] = bot("r2", RobotMode::Transiting, [20.0, 60.0]);
+    let mut drifting_by = bot("r9", RobotMode::Idle, [30.0, 12.0]);
+    drifting_by.v_x = 0.5;
+    s.robots.push(drifting_by);
+    assert!(starts(&t.dispatch(&s)).is_empty());
+    s.robots.pop();
+    // one sweeping (restricted: kept clear of by the avoidance) does not
+    let mut sweeping_by = bot("r9", RobotMode::Sweeping, [30.0, 12.0]);
+    sweeping_by.v_x = 2.0;
+    s.robots.push(sweeping_by);
+    // r3 under way itself, near the mothership (on its way out of the berth): it waits until
+    // it is clear of the dock, or at rest
+    s.robots[2] = bot("r3", RobotMode::Idle, [-10.0, -20.0]);
+    s.robots[2].v_y = -1.0;
+    assert!(starts(&t.dispatch(&s)).is_empty());
+    s.robots[2].v_y = 0.0;
+    let sent = starts(&t.dispatch(&s));
+    assert_eq!(sent, vec![("r3".to_string(), first_of(&runs, "r3"))]);
 }
 
 #[test]

@@ -11,6 +11,20 @@ use super::views::MissionEvent;
 use crate::fleet::{FleetCommand, FleetSnapshot, Health, RunDispatch};
 use crate::ids::{MissionId, RunId};
 
+/// A robot faster than this through the water counts as under way for the departure rule
+/// [m/s] (a robot holding station or drifting at rest moves slower).
+pub const UNDER_WAY_MPS: f64 = 0.3;
+
+/// Default departure clearance: no robot is sent out while another robot setting out or under
+/// way is this near it [m]: three parking spots either side (`fleet::shm::START_SPACING_M`),
+/// and 15 s at cruise speed for the one ahead to get clear.
+pub const DEPARTURE_CLEARANCE_M: f64 = 30.0;
+
+/// Whether `rt` moves faster than [`UNDER_WAY_MPS`].
+fn under_way(rt: &crate::fleet::RobotTelemetry) -> bool {
+    rt.v_x.hypot(rt.v_y) >= UNDER_WAY_MPS
+}
+
 impl Book {
     /// One sample of the fleet: requeues the run of a robot found idle without it after the
     /// dispatch grace.
@@ -54,9 +68,21 @@ impl Book {
         }
     }
 
-    /// Sends queued runs to idle robots (the dispatch rule of the module docs).
+    /// Sends queued runs to idle robots (the dispatch rule of the module docs), none while a
+    /// robot setting out or under way is within the departure clearance of it, or while it is
+    /// itself under way that near the mothership.
     pub fn dispatch(&mut self, snap: &FleetSnapshot, now: Now, fx: &mut Effects) {
         let mut events = Vec::new();
+        let clearance = self.config.departure_clearance_m;
+        let mut setting_out: Vec<(&str, [f64; 2])> = if clearance > 0.0 {
+            snap.robots
+                .iter()
+                .filter(|rt| rt.health == Health::Up && self.setting_out(rt))
+                .map(|rt| (rt.robot_id.as_str(), [rt.x, rt.y]))
+                .collect()
+        } else {
+            Vec::new()
+        };
         for rt in &snap.robots {
             if rt.health != Health::Up || rt.mode != RobotMode::Idle {
                 continue;
@@ -67,9 +93,18 @@ impl Book {
             if entry.busy.is_some() || entry.held {
                 continue;
             }
+            let near = |(id, p): &(&str, [f64; 2])| {
+                *id != rt.robot_id && (p[0] - rt.x).hypot(p[1] - rt.y) < clearance
+            };
+            if setting_out.iter().any(near) || self.leaving_a_dock(rt, clearance) {
+                continue;
+            }
             let Some(run_id) = self.pick_run(&rt.robot_id) else {
                 continue;
             };
+            if clearance > 0.0 {
+                setting_out.push((rt.robot_id.as_str(), [rt.x, rt.y]));
+            }
             self.send_run(
                 run_id,
                 &rt.robot_id,
@@ -82,6 +117,41 @@ impl Book {
         for e in events {
             emit(fx, now, e);
         }
+    }
+
+    /// Whether a robot is under way on the water or about to be (sent a run it has not yet
+    /// started): one at rest near it waits before it is sent out (two robots leaving
+    /// neighbouring parking spots in one step, each on a course across the other's bow, met
+    /// before either could see the other as under way: 50-robot loadtest). Only robots free
+    /// to manoeuvre count (idle, transiting, returning), moving faster than [`UNDER_WAY_MPS`]
+    /// or sent a run: the others (sweeping, unloading, waiting) are kept clear of by the
+    /// robot's avoidance, and counting them starved the robots parked by a region being
+    /// swept (the soak's 60 m map by the start line: no mission done in 3 minutes).
+    fn setting_out(&self, rt: &crate::fleet::RobotTelemetry) -> bool {
+        let free = matches!(
+            rt.mode,
+            RobotMode::Idle | RobotMode::Transiting | RobotMode::Returning
+        );
+        let sent = self
+            .robots
+            .get(&rt.robot_id)
+            .is_some_and(|e| e.busy.is_some());
+        free && (sent || under_way(rt))
+    }
+
+    /// Whether a robot is under way within `clearance_m` of the mothership of a mission it
+    /// flies for: on its way out of the berth, it is sent on once clear of the dock (sent on
+    /// from the dock's lane, a robot cut across the lane of the one that unloaded after it:
+    /// 50-robot loadtest). A robot parked there, at rest, is sent.
+    fn leaving_a_dock(&self, rt: &crate::fleet::RobotTelemetry, clearance_m: f64) -> bool {
+        clearance_m > 0.0
+            && under_way(rt)
+            && self.missions.values().any(|m| {
+                let o = m.record.request.map.mothership;
+                !m.record.status.is_terminal()
+                    && m.record.fleet.contains(&rt.robot_id)
+                    && (o[0] - rt.x).hypot(o[1] - rt.y) < clearance_m
+            })
     }
 
     /// The queued run robot `robot` should fly next, if any: its own first, and none whose lanes

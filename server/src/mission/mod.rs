@@ -15,7 +15,7 @@
 //!   open missions into the book (lock order: book, then world; the fleet takes only the world).
 
 pub mod core;
-mod dispatch;
+pub mod dispatch;
 mod events;
 pub mod model;
 pub mod remainder;
@@ -51,6 +51,9 @@ pub struct MissionConfig {
     /// runs whose lanes come this near lanes another robot has still to sweep wait
     /// ([`swaths`]; 0: never) [m]
     pub sweep_clearance_m: f64,
+    /// an idle robot is not sent out while a robot setting out or under way is this near it
+    /// ([`dispatch`]; 0: never held) [m]
+    pub departure_clearance_m: f64,
 }
 
 impl Default for MissionConfig {
@@ -60,6 +63,7 @@ impl Default for MissionConfig {
             dispatch_grace: Duration::from_secs(3),
             raster_max_cells: 250_000,
             sweep_clearance_m: swaths::SWEEP_CLEARANCE_M,
+            departure_clearance_m: dispatch::DEPARTURE_CLEARANCE_M,
         }
     }
 }
@@ -139,6 +143,7 @@ impl Missions {
         let core_config = CoreConfig {
             dispatch_grace: config.dispatch_grace,
             sweep_clearance_m: config.sweep_clearance_m,
+            departure_clearance_m: config.departure_clearance_m,
         };
         let mut book = Book::new(&fleet.robots, core_config);
         let maps: Vec<_> = open
