@@ -197,10 +197,14 @@ impl RobotMode {
     }
 }
 
+/// How many points of its path a robot's intent holds ([`RobotState::intent_m`]): the one it
+/// steers for and two more, enough for a sweeper's lane end, the turn and the next lane.
+pub const INTENT_POINTS: usize = 3;
+
 /// One robot's state after one control step.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("skimmer::RobotState.v3")]
+#[type_name("skimmer::RobotState.v4")]
 pub struct RobotState {
     /// index of the robot in its worker (0 for a one-robot worker)
     pub robot_index: u32,
@@ -249,8 +253,8 @@ pub struct RobotState {
     /// unloads begun since the worker started (the world empties the hopper when it sees this
     /// grow, even across a gap in the stream)
     pub unloads: u32,
-    /// explicit padding (keeps the layout free of implicit holes)
-    pub _reserved: u32,
+    /// 1: `intent_m` holds where the robot is headed (it is tracking a path)
+    pub has_intent: u32,
     /// how far the frame of the run's trash has drifted, east [m]: a point of the run's
     /// waypoints (but the mothership's) is now at `(x + drift_x_m, y + drift_y_m)`
     pub drift_x_m: f64,
@@ -260,6 +264,10 @@ pub struct RobotState {
     pub current_est_x_mps: f64,
     /// likewise, north [m/s]
     pub current_est_y_mps: f64,
+    /// the robot's intent, over ground (east, north) [m]: the point it steers for (its target
+    /// waypoint, shifted as its collision avoidance shifts it) and the waypoints after it, the
+    /// last repeated at the path's end (its neighbours' avoidance predicts it along them)
+    pub intent_m: [[f64; 2]; INTENT_POINTS],
 }
 
 /// The header of a state batch: one worker's robots after one control step. The batch itself is
@@ -530,7 +538,7 @@ pub struct TrafficHeader {
 /// One robot near a robot of the worker, as the mothership last heard it.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("skimmer::NeighbourState.v1")]
+#[type_name("skimmer::NeighbourState.v2")]
 pub struct NeighbourState {
     /// the worker's robot this is for (its index in the worker)
     pub robot_index: u32,
@@ -551,8 +559,10 @@ pub struct NeighbourState {
     /// 1: restricted in its ability to manoeuvre (sweeping, unloading, waiting, holding
     /// station, idle): others keep clear of it
     pub restricted: u32,
-    /// padding
-    pub _pad: u32,
+    /// 1: `intent_m` holds where it is headed ([`RobotState::intent_m`])
+    pub has_intent: u32,
+    /// where it is headed, over ground (east, north) [m]
+    pub intent_m: [[f64; 2]; INTENT_POINTS],
 }
 
 /// Wall clock in ns since the Unix epoch (0 if the clock is before it).

@@ -125,6 +125,43 @@ fn benches(c: &mut Criterion) {
             black_box(rec)
         })
     });
+    // the same 8 under way across the path at 1 m/s, sweeping lanes north to south, each telling
+    // its intent (its lane's end, the turn and the next lane): predicted in four legs each
+    let sweeping: Vec<Neighbour> = traffic
+        .iter()
+        .map(|n| {
+            let end = [n.x, n.y - 30.0];
+            Neighbour {
+                vy_mps: -1.0,
+                theta: -std::f64::consts::FRAC_PI_2,
+                intent: Some([end, [end[0] + 2.0, end[1]], [end[0] + 2.0, end[1] + 60.0]]),
+                ..*n
+            }
+        })
+        .collect();
+    let held: Vec<Neighbour> = sweeping
+        .iter()
+        .map(|n| Neighbour { intent: None, ..*n })
+        .collect();
+    for (name, told) in [
+        ("robot_step, 8 neighbours under way, with intent", &sweeping),
+        (
+            "robot_step, 8 neighbours under way, held at their velocity",
+            &held,
+        ),
+    ] {
+        let mut r = fresh_traffic();
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                r.set_traffic(black_box(told));
+                let rec = r.step();
+                if rec.mode == Mode::Finished {
+                    r = fresh_traffic();
+                }
+                black_box(rec)
+            })
+        });
+    }
     let p = VesselParams::default();
     let s = VesselState {
         x: 1.0,

@@ -11,7 +11,8 @@ use crate::guidance::{Algorithm, GuidanceParams};
 use crate::robot::{Mode, Robot, RobotParams};
 use crate::vessel::VesselState;
 use skimmer_proto::shm::{
-    Command, CommandKind, EventKind, MAX_RUN_WAYPOINTS, RobotEvent, RobotMode, RobotState,
+    Command, CommandKind, EventKind, INTENT_POINTS, MAX_RUN_WAYPOINTS, RobotEvent, RobotMode,
+    RobotState,
 };
 
 /// A robot going to its parking spot is parked once within this of it [m] (the avoidance may
@@ -590,23 +591,27 @@ impl SkimmerAgent {
         }
     }
 
-    /// Prepends a point to the robot's left when `first` lies behind it: pure pursuit cannot
-    /// turn round for a point dead astern (ω_ref ∝ its lateral offset, which is then zero).
+    /// Prepends a point beside the robot when `first` lies behind it: pure pursuit cannot turn
+    /// round for a point dead astern (ω_ref ∝ its lateral offset, which is then zero). The point
+    /// is on the side `first` lies, so that it comes round the short way; dead astern, to
+    /// starboard (always to port, a robot at its run's end turned round across the robot on the
+    /// next lane to port, waiting to pass astern of it: a contact of the 10-robot mission).
     fn push_side_point(&mut self, first: [f64; 2], l_min_m: f64) {
         let s = *self.robot.state();
         let (sin, cos) = s.theta.sin_cos();
         let (dx, dy) = (first[0] - s.x, first[1] - s.y);
         let ahead = cos * dx + sin * dy;
         if ahead < 0.0 && dx * dx + dy * dy > l_min_m * l_min_m {
-            let r = (2.0 * l_min_m).max(3.0);
+            let to_port = cos * dy - sin * dx > 0.0;
+            let r = (2.0 * l_min_m).max(3.0) * if to_port { 1.0 } else { -1.0 };
             self.scratch.push([s.x - sin * r, s.y + cos * r]);
         }
     }
 
     /// From rest (a parking spot, a berth), with the first point not ahead: first
     /// [`LEAD_OUT_M`] straight ahead, clear of the robots parked abreast, then (when the point
-    /// lies behind that) a point to the left as [`Self::push_side_point`]. Returns whether it
-    /// did.
+    /// lies behind that) a point to the left, as [`Self::push_side_point`] does for a point astern
+    /// to port. Returns whether it did.
     fn push_lead_out(&mut self, first: [f64; 2], l_min_m: f64) -> bool {
         let s = *self.robot.state();
         let (sin, cos) = s.theta.sin_cos();
@@ -902,6 +907,7 @@ impl SkimmerAgent {
 
     fn state(&self, rec: &crate::StepRecord) -> RobotState {
         let s = self.robot.state();
+        let intent = self.robot.intent();
         let (waypoint_index, waypoint_count) = self
             .run
             .as_ref()
@@ -930,11 +936,12 @@ impl SkimmerAgent {
             waypoint_index,
             waypoint_count,
             unloads: self.unloads,
-            _reserved: 0,
+            has_intent: u32::from(intent.is_some()),
             drift_x_m: self.robot.drift()[0],
             drift_y_m: self.robot.drift()[1],
             current_est_x_mps: self.robot.current_estimate()[0],
             current_est_y_mps: self.robot.current_estimate()[1],
+            intent_m: intent.unwrap_or([[s.x, s.y]; INTENT_POINTS]),
         }
     }
 }
@@ -1076,6 +1083,29 @@ mod tests {
             }
         }
         modes
+    }
+
+    #[test]
+    fn for_a_point_astern_it_comes_round_the_short_way_and_to_starboard_when_dead_astern() {
+        // heading east at the origin: the side point is 3 m abeam, on the side the point lies
+        for (first, side_y) in [
+            ([-50.0, 5.0], 3.0),
+            ([-50.0, -5.0], -3.0),
+            ([-50.0, 0.0], -3.0),
+        ] {
+            let mut a = agent();
+            a.push_side_point(first, 1.0);
+            assert_eq!(a.scratch.len(), 1, "{first:?}");
+            let p = a.scratch[0];
+            assert!(
+                p[0].abs() < 1e-12 && (p[1] - side_y).abs() < 1e-12,
+                "{first:?}: {p:?}"
+            );
+        }
+        // ahead: none
+        let mut a = agent();
+        a.push_side_point([50.0, -5.0], 1.0);
+        assert!(a.scratch.is_empty());
     }
 
     #[test]

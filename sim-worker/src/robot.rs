@@ -5,7 +5,9 @@
 //! [`Robot::set_traffic`] into a fixed array.
 
 use crate::control::{SpeedControlParams, SpeedController};
-use crate::guidance::avoid::{self, AvoidParams, Avoidance, MAX_NEIGHBOURS, Neighbour, OwnShip};
+use crate::guidance::avoid::{
+    self, AvoidParams, Avoidance, INTENT_POINTS, MAX_NEIGHBOURS, Neighbour, OwnShip,
+};
 use crate::guidance::{GuidanceOutput, GuidanceParams, PurePursuit};
 use crate::vessel::environment::{Environment, Gusts};
 use crate::vessel::{BodyForces, VesselParams, VesselState, integrator::rk4_step_with_trig};
@@ -613,6 +615,36 @@ impl Robot {
             vx_mps: s.v_x * cos - s.v_y * sin + c[0],
             vy_mps: s.v_x * sin + s.v_y * cos + c[1],
             restricted,
+            intent: self.intent(),
         }
+    }
+
+    /// Where the robot is headed, over ground: the point it steers for (its target waypoint,
+    /// shifted as its avoidance shifts the segment) and the waypoints after it (the last
+    /// repeated at the path's end); `None` unless it is tracking a path. Its neighbours predict
+    /// it along them.
+    pub fn intent(&self) -> Option<[[f64; 2]; INTENT_POINTS]> {
+        if self.mode != Mode::Tracking {
+            return None;
+        }
+        let (a, b) = self.segment_over_ground();
+        let offset = self.avoid.offset_m();
+        let mut points = [b; INTENT_POINTS];
+        if offset != 0.0 {
+            points[0] = avoid::shift(a, b, offset).1;
+        }
+        for (i, k) in (self.target + 1..self.path.len())
+            .take(INTENT_POINTS - 1)
+            .enumerate()
+        {
+            let p = self.path[k];
+            let p = if k < self.drifting {
+                self.over_ground(p)
+            } else {
+                p
+            };
+            points[i + 1..].fill(p);
+        }
+        Some(points)
     }
 }

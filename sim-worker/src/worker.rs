@@ -515,6 +515,7 @@ impl Traffic {
                         vx_mps: e.vx_mps,
                         vy_mps: e.vy_mps,
                         restricted: e.restricted != 0,
+                        intent: (e.has_intent != 0).then_some(e.intent_m),
                     };
                     n += 1;
                 }

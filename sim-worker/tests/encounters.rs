@@ -220,6 +220,7 @@ fn a_robot_holding_station_on_the_path_is_kept_clear_of() {
         vx_mps: 0.0,
         vy_mps: 0.0,
         restricted: true,
+        intent: None,
     };
     let boats = [boat([0.0, 0.0, 0.0], [80.0, 0.0])];
     encounter("holding station on the path", &boats, &[holding]);
@@ -293,6 +294,7 @@ fn field(spacing_m: f64) -> Vec<Neighbour> {
                 vx_mps: 0.0,
                 vy_mps: 0.0,
                 restricted: true,
+                intent: None,
             });
         }
     }

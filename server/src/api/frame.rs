@@ -493,6 +493,7 @@ mod tests {
                         north_mps: -0.07 * f,
                     },
                     drift_m: [5.5 * f, -2.25 * f],
+                    intent: None,
                 }
             })
             .collect()

@@ -332,6 +332,7 @@ fn update(
         receive_unix_ns,
         current_estimate,
         drift_m,
+        intent,
     } = r;
     *health = Health::Up;
     *mode = m;
@@ -362,6 +363,7 @@ fn update(
         north_mps: s.current_est_y_mps,
     };
     *drift_m = [s.drift_x_m, s.drift_y_m];
+    *intent = (s.has_intent != 0).then_some(s.intent_m);
 }
 
 /// Copies `src` into `dst`, reusing `dst`'s id buffers (a derived `clone_from` would allocate

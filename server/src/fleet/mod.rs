@@ -103,6 +103,11 @@ pub struct RobotTelemetry {
     /// how far the frame of its run's trash has drifted [m]: (x, y) less this is where it is
     /// among its run's waypoints (all but the mothership drift with the trash)
     pub drift_m: [f64; 2],
+    /// where it is headed over ground: the point it steers for and the waypoints after
+    /// (`RobotState::intent_m`; its neighbours' avoidance predicts it along them:
+    /// `fleet::traffic`); `None` off a path. Not served
+    #[serde(skip)]
+    pub intent: Option<[[f64; 2]; skimmer_proto::shm::INTENT_POINTS]>,
 }
 
 /// A robot's estimate of the surface current. Only the components are kept (a state is written

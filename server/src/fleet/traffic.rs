@@ -1,7 +1,7 @@
 //! The traffic relay: every [`RELAY_PERIOD_S`] of the fleet's clock, each worker is told, for
 //! each of its robots, the [`MAX_NEIGHBOURS`] nearest robots within [`NEIGHBOUR_RANGE_M`] as the
-//! mothership last heard them (position, heading, velocity over ground, and whether they are
-//! restricted in their ability to manoeuvre), so that the robot's collision avoidance
+//! mothership last heard them (position, heading, velocity over ground, where they are headed,
+//! and whether they are restricted in their ability to manoeuvre), so that the robot's collision avoidance
 //! (`skimmer_sim::guidance::avoid`) can keep clear of robots of other workers as of its own.
 //!
 //! The states are as old as the stream makes them (a few ms in real time); each carries its age
@@ -10,7 +10,7 @@
 
 use super::ingest::{FleetClock, Slot};
 use super::{Health, RobotTelemetry};
-use skimmer_proto::shm::{NeighbourState, RobotMode, ServerPorts, TrafficHeader};
+use skimmer_proto::shm::{INTENT_POINTS, NeighbourState, RobotMode, ServerPorts, TrafficHeader};
 
 /// Fleet-clock time between two traffic batches [s] (20 Hz, as the network rate).
 pub const RELAY_PERIOD_S: f64 = 0.05;
@@ -136,7 +136,8 @@ impl Relay {
                         vx_mps: v[0],
                         vy_mps: v[1],
                         restricted: u32::from(restricted(o.mode)),
-                        _pad: 0,
+                        has_intent: u32::from(o.intent.is_some()),
+                        intent_m: o.intent.unwrap_or([[o.x, o.y]; INTENT_POINTS]),
                     });
                 }
             }

@@ -349,6 +349,7 @@ async fn run(
                 receive_unix_ns: 0,
                 current_estimate,
                 drift_m: [0.0; 2],
+                intent: None,
             })
             .collect();
         drop(world);

@@ -4,7 +4,10 @@
 //!
 //! **Seeing.** The robot is told, at about 20 Hz, the recent states of the robots near it
 //! ([`Neighbour`]; the [`MAX_NEIGHBOURS`] nearest are kept). Every control step each one is
-//! extrapolated to the robot's own time and held at its velocity. The robot itself is predicted
+//! extrapolated to the robot's own time at its velocity, then predicted along its intent: the
+//! point it steers for and the two waypoints after it, in straight legs at its speed over ground,
+//! then on along the last (a sweeper's lane end, its turn and its next lane); one that shows no
+//! intent, or moves slower than `stationary_mps`, is held at its velocity. The robot itself is predicted
 //! on its path at the guidance's cruise speed, from abreast of where it is; under a manoeuvre, as
 //! two straight legs: sideways onto the shifted path (at the rate the shift is ramped, plus a
 //! look-ahead distance for the pursuit to settle), then along it. Each leg's closest point of
@@ -51,8 +54,10 @@
 //! down to 0.2 of the guidance's at 0.5 per second, stationary below 0.2 m/s, samples
 //! extrapolated up to 1 s.
 //!
-//! **Limits.** Neighbours beyond the [`MAX_NEIGHBOURS`] nearest are not seen. Velocities are held
-//! constant (a neighbour's turn shows only as its samples change), the robot's own manoeuvre is
+//! **Limits.** Neighbours beyond the [`MAX_NEIGHBOURS`] nearest are not seen. A neighbour's
+//! intent is straight legs at its present speed: the arcs of its turns, its accelerations and the
+//! shifts its own avoidance makes later are not in it (one without intent is held at its
+//! velocity; its turn shows only as its samples change), the robot's own manoeuvre is
 //! a two-leg sketch of what the pure pursuit does, the path is taken as straight beyond the
 //! segment being followed, and the current is not added to the robot's own velocity. A
 //! neighbour that breaks the rules is met by Rule 17 only, late: a head-on one that holds its
@@ -71,6 +76,9 @@ use std::f64::consts::FRAC_1_SQRT_2;
 
 /// How many neighbours a robot keeps track of (the nearest, when told of more).
 pub const MAX_NEIGHBOURS: usize = 8;
+
+/// How many of its path's points a neighbour's intent holds (as the mothership relays it).
+pub use skimmer_proto::shm::INTENT_POINTS;
 
 /// Steps of path offset on each side: the candidates are `max_offset_m · i / OFFSET_STEPS`.
 const OFFSET_STEPS: usize = 8;
@@ -115,6 +123,11 @@ pub struct Neighbour {
     /// sweeping, unloading or holding station: restricted in its ability to manoeuvre, others
     /// keep clear of it (COLREGs Rule 18 analogue)
     pub restricted: bool,
+    /// its intent, over ground: the point it steers for (its target waypoint, shifted as its own
+    /// avoidance shifts it) and the [`INTENT_POINTS`]` − 1` waypoints after (the last repeated
+    /// at the path's end); `None` without a path. It is predicted along them, not held at its
+    /// velocity: a sweeper's turn at its lane's end onto the next lane is on its path
+    pub intent: Option<[[f64; 2]; INTENT_POINTS]>,
 }
 
 impl Neighbour {
@@ -129,6 +142,7 @@ impl Neighbour {
             self.vy_mps,
         ]
         .iter()
+        .chain(self.intent.iter().flatten().flatten())
         .all(|v| v.is_finite())
     }
 }
@@ -294,6 +308,13 @@ pub struct OwnShip {
     pub keep_track: bool,
 }
 
+/// One straight leg of a neighbour's predicted motion.
+#[derive(Debug, Clone, Copy, Default)]
+struct Leg {
+    v: [f64; 2],
+    axis: [f64; 2],
+}
+
 /// A manoeuvre: the path shifted by `offset` steps to starboard (negative: to port), and a
 /// speed step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -312,9 +333,11 @@ const ON_PATH: Manoeuvre = Manoeuvre {
 struct Seen {
     /// from the robot to it [m]
     r: [f64; 2],
-    v: [f64; 2],
-    /// hull axis (cos θ, sin θ)
-    axis: [f64; 2],
+    /// its predicted motion: velocity [m/s] and hull axis (a unit vector) on each leg, leg `k`
+    /// until `until_s[k]` after now (the last held); held at its velocity when it shows no
+    /// intent
+    legs: [Leg; INTENT_POINTS + 1],
+    until_s: [f64; INTENT_POINTS],
     /// the clearance it must be passed with [m]
     clear_m: f64,
     /// counts in full (an encounter the robot acts in), or only where a manoeuvre brings it
@@ -435,10 +458,16 @@ impl Avoidance {
                 n.y + v[1] * age - own.position[1],
             ];
             let (s, c) = n.theta.sin_cos();
+            let (legs, until_s) = predicted_legs(
+                n,
+                [n.x + v[0] * age, n.y + v[1] * age],
+                [c, s],
+                p.stationary_mps,
+            );
             let mut nb = Seen {
                 r,
-                v,
-                axis: [c, s],
+                legs,
+                until_s,
                 clear_m,
                 acting: false,
                 path_shortfall_m: 0.0,
@@ -448,7 +477,7 @@ impl Avoidance {
                 nb.clear_m += p.release_margin_m;
             }
             let (shortfall, t_cpa) = self.shortfall_m(own, &nb, ON_PATH);
-            let gap_now = gap_m(r, nb.axis);
+            let gap_now = gap_m(r, nb.legs[0].axis);
             let situation = match open {
                 Some(i) if shortfall == 0.0 && gap_now >= nb.clear_m => {
                     // past, and clear: closed
@@ -600,27 +629,23 @@ impl Avoidance {
         let now = (own.position[0] - own.path_point[0]) * starboard[0]
             + (own.position[1] - own.path_point[1]) * starboard[1];
         let sideways = self.step_m * f64::from(m.offset) - now;
-        let mut worst = (0.0, 0.0);
-        let mut r = nb.r;
-        let mut t0 = 0.0;
+        let lane_v = [speed * dir[0], speed * dir[1]];
+        // the robot's legs: (until [s], velocity [m/s]); the first is empty when on its lane
+        let mut legs = [(0.0, lane_v), (horizon_s, lane_v)];
         if sideways.abs() > ON_LANE_M && speed > 0.0 {
             let rate = self.params.offset_rate_mps.min(speed * FRAC_1_SQRT_2);
             let t = sideways.abs() / rate + own.lookahead_m / speed;
             let across = sideways / t;
             let along = (speed * speed - across * across).sqrt();
-            let v = [
-                along * dir[0] + across * starboard[0],
-                along * dir[1] + across * starboard[1],
-            ];
-            t0 = t.min(horizon_s);
-            worst = closest(nb, r, v, t0);
-            r = [r[0] + (nb.v[0] - v[0]) * t0, r[1] + (nb.v[1] - v[1]) * t0];
+            legs[0] = (
+                t.min(horizon_s),
+                [
+                    along * dir[0] + across * starboard[0],
+                    along * dir[1] + across * starboard[1],
+                ],
+            );
         }
-        let lane = closest(nb, r, [speed * dir[0], speed * dir[1]], horizon_s - t0);
-        if lane.0 > worst.0 {
-            worst = (lane.0, t0 + lane.1);
-        }
-        worst
+        closest_on(nb, &legs, horizon_s)
     }
 
     /// Moves what is applied towards the target at the parameters' rates.
@@ -638,19 +663,93 @@ impl Avoidance {
     }
 }
 
-/// The closest approach of `nb`, `r` from a robot moving at `v`, within `horizon_s`: (how far
-/// the gap then falls short of `nb.clear_m` [m], 0 when it does not or the range is not
-/// closing; its time [s]).
-fn closest(nb: &Seen, r: [f64; 2], v: [f64; 2], horizon_s: f64) -> (f64, f64) {
-    let w = [nb.v[0] - v[0], nb.v[1] - v[1]];
+/// The closest approach of `nb` to a robot sailing `own` (legs: until [s], velocity [m/s]; the
+/// last to `horizon_s`), both moving in straight legs: (how far the gap then falls short of
+/// `nb.clear_m` [m], 0 when it never does; its time [s]).
+fn closest_on(nb: &Seen, own: &[(f64, [f64; 2]); 2], horizon_s: f64) -> (f64, f64) {
+    let mut worst = (0.0, 0.0);
+    let (mut t, mut r) = (0.0, nb.r);
+    let (mut i, mut j) = (0, 0);
+    while t < horizon_s {
+        let own_end = if i == 0 { own[0].0 } else { horizon_s };
+        let nb_end = nb.until_s.get(j).copied().unwrap_or(f64::INFINITY);
+        let end = own_end.min(nb_end).min(horizon_s);
+        let leg = nb.legs[j];
+        let w = [leg.v[0] - own[i].1[0], leg.v[1] - own[i].1[1]];
+        let c = closest_leg(nb.clear_m, leg.axis, r, w, end - t);
+        if c.0 > worst.0 {
+            worst = (c.0, t + c.1);
+        }
+        r = [r[0] + w[0] * (end - t), r[1] + w[1] * (end - t)];
+        t = end;
+        if end >= own_end && i == 0 {
+            i = 1;
+        }
+        if end >= nb_end && j < INTENT_POINTS {
+            j += 1;
+        }
+    }
+    worst
+}
+
+/// The closest approach within `duration_s` of a neighbour `r` from the robot whose relative
+/// velocity is `w`, hull along `axis`: (how far the gap then falls short of `clear_m` [m], 0 when
+/// it does not or the range is not closing; its time [s]).
+#[inline]
+fn closest_leg(
+    clear_m: f64,
+    axis: [f64; 2],
+    r: [f64; 2],
+    w: [f64; 2],
+    duration_s: f64,
+) -> (f64, f64) {
     let ww = w[0] * w[0] + w[1] * w[1];
     let closing = -(r[0] * w[0] + r[1] * w[1]);
-    if ww <= 1e-12 || closing <= 0.0 || horizon_s <= 0.0 {
+    if ww <= 1e-12 || closing <= 0.0 || duration_s <= 0.0 {
         return (0.0, 0.0);
     }
-    let t = (closing / ww).min(horizon_s);
+    let t = (closing / ww).min(duration_s);
     let rc = [r[0] + w[0] * t, r[1] + w[1] * t];
-    ((nb.clear_m - gap_m(rc, nb.axis)).max(0.0), t)
+    ((clear_m - gap_m(rc, axis)).max(0.0), t)
+}
+
+/// The legs a neighbour now at `at` (extrapolated to the robot's time) with hull `axis` is
+/// predicted on, and when each ends [s from now]: along its intent (to the point it steers for,
+/// on through the points after, then on along the last leg) at its speed over ground; held at
+/// its velocity when it shows none or moves slower than `stationary_mps`.
+fn predicted_legs(
+    n: &Neighbour,
+    at: [f64; 2],
+    axis: [f64; 2],
+    stationary_mps: f64,
+) -> ([Leg; INTENT_POINTS + 1], [f64; INTENT_POINTS]) {
+    let v = [n.vx_mps, n.vy_mps];
+    let held = Leg { v, axis };
+    let speed = v[0].hypot(v[1]);
+    let mut legs = [held; INTENT_POINTS + 1];
+    let mut until_s = [f64::INFINITY; INTENT_POINTS];
+    let Some(points) = n.intent.filter(|_| speed >= stationary_mps) else {
+        return (legs, until_s);
+    };
+    let (mut from, mut t, mut last) = (at, 0.0, held);
+    for (k, &to) in points.iter().enumerate() {
+        let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
+        let d = dx.hypot(dy);
+        if d >= 1e-6 {
+            let u = [dx / d, dy / d];
+            last = Leg {
+                v: [speed * u[0], speed * u[1]],
+                // the first leg keeps the hull's own axis: it is where the hull is now
+                axis: if k == 0 { axis } else { u },
+            };
+            t += d / speed;
+        }
+        legs[k] = last;
+        until_s[k] = t;
+        from = to;
+    }
+    legs[INTENT_POINTS] = last;
+    (legs, until_s)
 }
 
 /// The point of the segment `a` → `b`'s line abreast of `position`, and the segment's
@@ -785,6 +884,7 @@ mod tests {
             vx_mps: speed * c,
             vy_mps: speed * s,
             restricted: false,
+            intent: None,
         }
     }
 
@@ -805,8 +905,8 @@ mod tests {
     fn seen(r: [f64; 2], v: [f64; 2], axis: [f64; 2]) -> Seen {
         Seen {
             r,
-            v,
-            axis,
+            legs: [Leg { v, axis }; INTENT_POINTS + 1],
+            until_s: [f64::INFINITY; INTENT_POINTS],
             clear_m: 3.0,
             acting: true,
             path_shortfall_m: 0.0,
@@ -884,17 +984,57 @@ mod tests {
         // 20 m ahead coming at 2 m/s, 6 m to port of the line, the robot at rest: closest after
         // 10 s, abreast 6 m off: a gap of 6 − 1 − R, that much short of the 3 m clearance
         let nb = seen([20.0, 6.0], [-2.0, 0.0], [-1.0, 0.0]);
-        let (short, t) = closest(&nb, nb.r, [0.0, 0.0], 20.0);
+        let still = |h: f64| [(0.0, [0.0; 2]), (h, [0.0; 2])];
+        let (short, t) = closest_on(&nb, &still(20.0), 20.0);
         let want = 3.0 - (6.0 - 1.0 - R);
         assert!(
             (t - 10.0).abs() < 1e-12 && (short - want).abs() < 1e-12,
             "{t} {short}"
         );
         // beyond the horizon: judged where it is at the horizon (12 m ahead: clear)
-        assert_eq!(closest(&nb, nb.r, [0.0, 0.0], 4.0), (0.0, 4.0));
+        assert_eq!(closest_on(&nb, &still(4.0), 4.0), (0.0, 0.0));
         // opening: no conflict
         let away = seen([4.0, 0.0], [2.0, 0.0], [1.0, 0.0]);
-        assert_eq!(closest(&away, away.r, [0.0, 0.0], 20.0), (0.0, 0.0));
+        assert_eq!(closest_on(&away, &still(20.0), 20.0), (0.0, 0.0));
+    }
+
+    #[test]
+    fn a_neighbour_is_predicted_along_its_intent() {
+        // a sweeper 20 m east going away east at 1 m/s, whose lane ends 10 m on, whose next lane
+        // starts 4 m north and runs back west; the robot waits at rest 4 m north of where the
+        // sweeper is now, abreast the next lane. Held at its velocity, the sweeper only opens
+        // the range; along its intent it comes back down the next lane, at the robot
+        let mut n = moving(20.0, -4.0, 0.0, 1.0);
+        let o = own(0.0, 0.0, 0.0);
+        let at = [n.x, n.y];
+        let clear = |nb: &Neighbour| {
+            let (legs, until_s) = predicted_legs(nb, at, [1.0, 0.0], 0.2);
+            let s = Seen {
+                r: [at[0] - o.position[0], at[1] - o.position[1]],
+                legs,
+                until_s,
+                clear_m: 3.0,
+                acting: true,
+                path_shortfall_m: 0.0,
+            };
+            closest_on(&s, &[(0.0, [0.0; 2]), (60.0, [0.0; 2])], 60.0)
+        };
+        assert_eq!(clear(&n), (0.0, 0.0));
+        n.intent = Some([[30.0, -4.0], [30.0, 0.0], [-40.0, 0.0]]);
+        let (legs, until_s) = predicted_legs(&n, at, [1.0, 0.0], 0.2);
+        assert_eq!(until_s, [10.0, 14.0, 84.0]);
+        assert!((legs[1].v[1] - 1.0).abs() < 1e-12 && legs[1].v[0].abs() < 1e-12);
+        assert_eq!(legs[3].v, [-1.0, 0.0]);
+        // it reaches the robot 30 s from now, after its lane's end (10 s) and the turn (4 s)
+        let (short, t) = clear(&n);
+        assert!(short > 0.0 && (t - 44.0).abs() < 8.0, "{short} at {t} s");
+        // slower than stationary: held
+        let mut slow = n;
+        (slow.vx_mps, slow.vy_mps) = (0.1, 0.0);
+        assert_eq!(
+            predicted_legs(&slow, at, [1.0, 0.0], 0.2).1,
+            [f64::INFINITY; 3]
+        );
     }
 
     #[test]
