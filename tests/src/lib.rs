@@ -6,6 +6,7 @@
 //! shared-memory files.
 
 pub mod loadtest;
+pub mod relay;
 pub mod soak;
 
 /// The runtime of the `loadtest` and `soak` commands: two worker threads (the machine has two
