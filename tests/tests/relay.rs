@@ -26,6 +26,15 @@ async fn closed(s: &mut TcpStream, within: Duration) -> bool {
     matches!(timeout(within, s.read(&mut b)).await, Ok(Ok(0) | Err(_)))
 }
 
+/// An echo server behind a relay and a connection through it that has echoed once.
+async fn connected() -> (Relay, TcpStream, tokio::task::JoinHandle<()>) {
+    let (echo, task) = echo_server().await.unwrap();
+    let relay = Relay::start(echo).await.unwrap();
+    let mut s = TcpStream::connect(relay.addr()).await.unwrap();
+    assert!(round_trip(&mut s, b"a", BOUND).await.is_some());
+    (relay, s, task)
+}
+
 #[tokio::test]
 async fn bytes_pass_unchanged_and_delay_adds_to_each_direction() {
     let (echo, _e) = echo_server().await.unwrap();
@@ -46,10 +55,7 @@ async fn bytes_pass_unchanged_and_delay_adds_to_each_direction() {
 
 #[tokio::test]
 async fn a_cut_drops_connections_and_refuses_new_ones_until_it_ends() {
-    let (echo, _e) = echo_server().await.unwrap();
-    let relay = Relay::start(echo).await.unwrap();
-    let mut s = TcpStream::connect(relay.addr()).await.unwrap();
-    assert!(round_trip(&mut s, b"a", BOUND).await.is_some());
+    let (relay, mut s, _e) = connected().await;
     relay.set(Faults {
         cut: true,
         ..Faults::default()
@@ -70,10 +76,7 @@ async fn a_cut_drops_connections_and_refuses_new_ones_until_it_ends() {
 
 #[tokio::test]
 async fn a_stall_holds_the_bytes_on_an_open_connection_until_it_ends() {
-    let (echo, _e) = echo_server().await.unwrap();
-    let relay = Relay::start(echo).await.unwrap();
-    let mut s = TcpStream::connect(relay.addr()).await.unwrap();
-    assert!(round_trip(&mut s, b"a", BOUND).await.is_some());
+    let (relay, mut s, _e) = connected().await;
     relay.set(Faults {
         stall: true,
         ..Faults::default()
