@@ -75,6 +75,8 @@ async fn accept(listener: TcpListener, upstream: SocketAddr, faults: watch::Rece
     let mut conns = tokio::task::JoinSet::new();
     loop {
         let Ok((down, _)) = listener.accept().await else {
+            // out of descriptors, say: try again shortly rather than spin
+            tokio::time::sleep(Duration::from_millis(10)).await;
             continue;
         };
         if faults.borrow().cut {

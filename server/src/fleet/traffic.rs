@@ -1,8 +1,9 @@
 //! The traffic relay: every [`RELAY_PERIOD_S`] of the fleet's clock, each worker is told, for
 //! each of its robots, the [`MAX_NEIGHBOURS`] nearest robots within [`NEIGHBOUR_RANGE_M`] as the
 //! mothership last heard them (position, heading, velocity over ground, where they are headed,
-//! and whether they are restricted in their ability to manoeuvre), so that the robot's collision avoidance
-//! (`skimmer_sim::guidance::avoid`) can keep clear of robots of other workers as of its own.
+//! and whether they are restricted in their ability to manoeuvre), so that the robot's collision
+//! avoidance (`skimmer_sim::guidance::avoid`) can keep clear of robots of other workers as of its
+//! own.
 //!
 //! The states are as old as the stream makes them (a few ms in real time); each carries its age
 //! on the receiving robot's clock, and the robot extrapolates it to its own time. Near robots are

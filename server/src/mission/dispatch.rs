@@ -10,6 +10,7 @@ use super::swaths::Swath;
 use super::views::MissionEvent;
 use crate::fleet::{FleetCommand, FleetSnapshot, Health, RunDispatch};
 use crate::ids::{MissionId, RunId};
+use crate::plan::geometry::dist;
 
 /// A robot faster than this through the water counts as under way for the departure rule
 /// [m/s] (a robot holding station or drifting at rest moves slower).
@@ -94,7 +95,7 @@ impl Book {
                 continue;
             }
             let near = |(id, p): &(&str, [f64; 2])| {
-                *id != rt.robot_id && (p[0] - rt.x).hypot(p[1] - rt.y) < clearance
+                *id != rt.robot_id && dist(*p, [rt.x, rt.y]) < clearance
             };
             if setting_out.iter().any(near) || self.leaving_a_dock(rt, clearance) {
                 continue;
@@ -150,7 +151,7 @@ impl Book {
                 let o = m.record.request.map.mothership;
                 !m.record.status.is_terminal()
                     && m.record.fleet.contains(&rt.robot_id)
-                    && (o[0] - rt.x).hypot(o[1] - rt.y) < clearance_m
+                    && dist(o, [rt.x, rt.y]) < clearance_m
             })
     }
 

@@ -13,7 +13,7 @@
 //! ([`unswept_m2`]).
 
 use super::geometry::{
-    P, extent_y, from_frame, hull_widths, in_ring, is_monotone, seg_dist, to_frame,
+    P, extent_y, from_frame, hull_widths, in_ring, is_monotone, seg_dist2, to_frame,
 };
 
 /// Lane direction [rad] for a cell: fewest lanes among monotone directions, then `preferred`
@@ -281,7 +281,7 @@ pub fn unswept_m2(samples: &[(P, f64)], lanes: &[[P; 2]], w: f64) -> f64 {
         .filter(|(p, _)| {
             grid.get(&(key(p[0]), key(p[1]))).is_none_or(|ls| {
                 ls.iter()
-                    .all(|&i| seg_dist(*p, lanes[i][0], lanes[i][1]) > half)
+                    .all(|&i| seg_dist2(*p, lanes[i][0], lanes[i][1]) > half * half)
             })
         })
         .map(|(_, a)| a)

@@ -452,18 +452,10 @@ impl Avoidance {
         let mut acting = false;
         for n in traffic.iter().take(MAX_NEIGHBOURS) {
             let age = (own.t_s - n.t_s).clamp(0.0, p.max_extrapolation_s);
-            let v = [n.vx_mps, n.vy_mps];
-            let r = [
-                n.x + v[0] * age - own.position[0],
-                n.y + v[1] * age - own.position[1],
-            ];
+            let at = [n.x + n.vx_mps * age, n.y + n.vy_mps * age];
+            let r = [at[0] - own.position[0], at[1] - own.position[1]];
             let (s, c) = n.theta.sin_cos();
-            let (legs, until_s) = predicted_legs(
-                n,
-                [n.x + v[0] * age, n.y + v[1] * age],
-                [c, s],
-                p.stationary_mps,
-            );
+            let (legs, until_s) = predicted_legs(n, at, [c, s], p.stationary_mps);
             let mut nb = Seen {
                 r,
                 legs,
@@ -630,14 +622,14 @@ impl Avoidance {
             + (own.position[1] - own.path_point[1]) * starboard[1];
         let sideways = self.step_m * f64::from(m.offset) - now;
         let lane_v = [speed * dir[0], speed * dir[1]];
-        // the robot's legs: (until [s], velocity [m/s]); the first is empty when on its lane
-        let mut legs = [(0.0, lane_v), (horizon_s, lane_v)];
+        // the approach to the shifted path: (until [s], velocity [m/s]); none when on it
+        let mut approach = (0.0, lane_v);
         if sideways.abs() > ON_LANE_M && speed > 0.0 {
             let rate = self.params.offset_rate_mps.min(speed * FRAC_1_SQRT_2);
             let t = sideways.abs() / rate + own.lookahead_m / speed;
             let across = sideways / t;
             let along = (speed * speed - across * across).sqrt();
-            legs[0] = (
+            approach = (
                 t.min(horizon_s),
                 [
                     along * dir[0] + across * starboard[0],
@@ -645,7 +637,7 @@ impl Avoidance {
                 ],
             );
         }
-        closest_on(nb, &legs, horizon_s)
+        closest_on(nb, approach, lane_v, horizon_s)
     }
 
     /// Moves what is applied towards the target at the parameters' rates.
@@ -663,28 +655,35 @@ impl Avoidance {
     }
 }
 
-/// The closest approach of `nb` to a robot sailing `own` (legs: until [s], velocity [m/s]; the
-/// last to `horizon_s`), both moving in straight legs: (how far the gap then falls short of
-/// `nb.clear_m` [m], 0 when it never does; its time [s]).
-fn closest_on(nb: &Seen, own: &[(f64, [f64; 2]); 2], horizon_s: f64) -> (f64, f64) {
+/// The closest approach of `nb` to a robot that sails at `first_v` [m/s] until `switch_s` [s],
+/// then at `lane_v` to `horizon_s`, both moving in straight legs: (how far the gap then falls
+/// short of `nb.clear_m` [m], 0 when it never does; its time [s]).
+fn closest_on(
+    nb: &Seen,
+    (switch_s, first_v): (f64, [f64; 2]),
+    lane_v: [f64; 2],
+    horizon_s: f64,
+) -> (f64, f64) {
     let mut worst = (0.0, 0.0);
     let (mut t, mut r) = (0.0, nb.r);
-    let (mut i, mut j) = (0, 0);
+    let (mut on_lane, mut j) = (false, 0);
     while t < horizon_s {
-        let own_end = if i == 0 { own[0].0 } else { horizon_s };
+        let (own_end, own_v) = if on_lane {
+            (horizon_s, lane_v)
+        } else {
+            (switch_s, first_v)
+        };
         let nb_end = nb.until_s.get(j).copied().unwrap_or(f64::INFINITY);
         let end = own_end.min(nb_end).min(horizon_s);
         let leg = nb.legs[j];
-        let w = [leg.v[0] - own[i].1[0], leg.v[1] - own[i].1[1]];
+        let w = [leg.v[0] - own_v[0], leg.v[1] - own_v[1]];
         let c = closest_leg(nb.clear_m, leg.axis, r, w, end - t);
         if c.0 > worst.0 {
             worst = (c.0, t + c.1);
         }
         r = [r[0] + w[0] * (end - t), r[1] + w[1] * (end - t)];
         t = end;
-        if end >= own_end && i == 0 {
-            i = 1;
-        }
+        on_lane |= end >= own_end;
         if end >= nb_end && j < INTENT_POINTS {
             j += 1;
         }
@@ -984,18 +983,21 @@ mod tests {
         // 20 m ahead coming at 2 m/s, 6 m to port of the line, the robot at rest: closest after
         // 10 s, abreast 6 m off: a gap of 6 − 1 − R, that much short of the 3 m clearance
         let nb = seen([20.0, 6.0], [-2.0, 0.0], [-1.0, 0.0]);
-        let still = |h: f64| [(0.0, [0.0; 2]), (h, [0.0; 2])];
-        let (short, t) = closest_on(&nb, &still(20.0), 20.0);
+        let still = |h: f64| closest_on(&nb, (0.0, [0.0; 2]), [0.0; 2], h);
+        let (short, t) = still(20.0);
         let want = 3.0 - (6.0 - 1.0 - R);
         assert!(
             (t - 10.0).abs() < 1e-12 && (short - want).abs() < 1e-12,
             "{t} {short}"
         );
         // beyond the horizon: judged where it is at the horizon (12 m ahead: clear)
-        assert_eq!(closest_on(&nb, &still(4.0), 4.0), (0.0, 0.0));
+        assert_eq!(still(4.0), (0.0, 0.0));
         // opening: no conflict
         let away = seen([4.0, 0.0], [2.0, 0.0], [1.0, 0.0]);
-        assert_eq!(closest_on(&away, &still(20.0), 20.0), (0.0, 0.0));
+        assert_eq!(
+            closest_on(&away, (0.0, [0.0; 2]), [0.0; 2], 20.0),
+            (0.0, 0.0)
+        );
     }
 
     #[test]
@@ -1017,7 +1019,7 @@ mod tests {
                 acting: true,
                 path_shortfall_m: 0.0,
             };
-            closest_on(&s, &[(0.0, [0.0; 2]), (60.0, [0.0; 2])], 60.0)
+            closest_on(&s, (0.0, [0.0; 2]), [0.0; 2], 60.0)
         };
         assert_eq!(clear(&n), (0.0, 0.0));
         n.intent = Some([[30.0, -4.0], [30.0, 0.0], [-40.0, 0.0]]);
@@ -1025,7 +1027,7 @@ mod tests {
         assert_eq!(until_s, [10.0, 14.0, 84.0]);
         assert!((legs[1].v[1] - 1.0).abs() < 1e-12 && legs[1].v[0].abs() < 1e-12);
         assert_eq!(legs[3].v, [-1.0, 0.0]);
-        // it reaches the robot 30 s from now, after its lane's end (10 s) and the turn (4 s)
+        // it reaches the robot 30 s after its lane's end (10 s) and the turn (4 s): at 44 s
         let (short, t) = clear(&n);
         assert!(short > 0.0 && (t - 44.0).abs() < 8.0, "{short} at {t} s");
         // slower than stationary: held
