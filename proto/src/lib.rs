@@ -26,9 +26,12 @@ pub use mission::{
     TrashMap,
 };
 
+#[cfg(feature = "remote")]
+pub mod remote;
 pub mod sea;
 pub mod shm;
 pub mod traffic;
+pub mod wire;
 
 /// The project's one colour palette (sRGB), for series and robots in order: the robot's
 /// experiment plots and the mothership's plan plots both draw with it (and the two crates share

@@ -69,7 +69,17 @@ fn finite_positive_or_zero(prefix: &str, field: &str, v: f64) -> Result<(), SeaE
 
 /// A uniform current, optionally with a tidal oscillation along its axis.
 #[derive(
-    Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ToSchema, ZeroCopySend,
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Default,
+    Serialize,
+    Deserialize,
+    ToSchema,
+    ZeroCopySend,
+    bytemuck::Pod,
+    bytemuck::Zeroable,
 )]
 #[repr(C)]
 #[serde(default, deny_unknown_fields)]
@@ -87,7 +97,17 @@ pub struct Current {
 
 /// A wind, optionally gusty.
 #[derive(
-    Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ToSchema, ZeroCopySend,
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Default,
+    Serialize,
+    Deserialize,
+    ToSchema,
+    ZeroCopySend,
+    bytemuck::Pod,
+    bytemuck::Zeroable,
 )]
 #[repr(C)]
 #[serde(default, deny_unknown_fields)]
@@ -106,7 +126,18 @@ pub struct Wind {
 
 /// The sea state: a current, a wind, and how much of the wind floating trash takes.
 /// `Default` is still water and no wind, in which every result is the paper's to the last digit.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema, ZeroCopySend)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Serialize,
+    Deserialize,
+    ToSchema,
+    ZeroCopySend,
+    bytemuck::Pod,
+    bytemuck::Zeroable,
+)]
 #[repr(C)]
 #[serde(default, deny_unknown_fields)]
 pub struct Environment {

@@ -202,7 +202,9 @@ impl RobotMode {
 pub const INTENT_POINTS: usize = 3;
 
 /// One robot's state after one control step.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[repr(C)]
 #[type_name("skimmer::RobotState.v4")]
 pub struct RobotState {
@@ -274,7 +276,9 @@ pub struct RobotState {
 /// a slice of [`RobotState`] (one per robot, `robot_index` order) carried as the sample's payload,
 /// with this as its iceoryx2 user header; so a loan is exactly as long as the worker's fleet and
 /// nothing is zero-filled that is then overwritten.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[repr(C)]
 #[type_name("skimmer::BatchHeader.v1")]
 pub struct BatchHeader {
@@ -340,7 +344,9 @@ impl EventKind {
 }
 
 /// A robot event.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[repr(C)]
 #[type_name("skimmer::RobotEvent.v2")]
 pub struct RobotEvent {
@@ -409,7 +415,7 @@ impl CommandKind {
 }
 
 /// A command to one robot of a worker.
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 #[type_name("skimmer::Command.v4")]
 pub struct Command {
@@ -507,7 +513,9 @@ impl Command {
 }
 
 /// The mothership's heartbeat to a worker: link liveness and flow control.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[repr(C)]
 #[type_name("skimmer::Heartbeat.v2")]
 pub struct Heartbeat {
@@ -527,7 +535,9 @@ pub struct Heartbeat {
 /// The header of a traffic batch: for each robot of a worker, the robots near it (its
 /// collision avoidance keeps clear of them). The batch is a slice of [`NeighbourState`], grouped
 /// by `robot_index`; a robot with none listed has no neighbour.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[repr(C)]
 #[type_name("skimmer::TrafficHeader.v1")]
 pub struct TrafficHeader {
@@ -536,7 +546,9 @@ pub struct TrafficHeader {
 }
 
 /// One robot near a robot of the worker, as the mothership last heard it.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[repr(C)]
 #[type_name("skimmer::NeighbourState.v2")]
 pub struct NeighbourState {

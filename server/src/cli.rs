@@ -32,8 +32,8 @@ pub struct Cli {
 /// The server's options.
 #[derive(Debug, Args)]
 pub struct ServeArgs {
-    /// robots to spawn (r1…rN), each in its own sim-worker process
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=4096))]
+    /// robots to spawn (r1…rN), each in its own sim-worker process (0: only --remote-worker's)
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(0..=4096))]
     pub robots: u16,
     /// robots hosted by one worker process (1: one process per robot)
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=256))]
@@ -98,6 +98,25 @@ pub struct ServeArgs {
     #[arg(long, value_name = "M", default_value_t = crate::mission::dispatch::DEPARTURE_CLEARANCE_M,
           value_parser = parse_clearance)]
     pub departure_clearance_m: f64,
+    /// listen for robots on other hosts at this Zenoh endpoint, e.g. tcp/0.0.0.0:7447 (off by
+    /// default). Each of --remote-worker may join from anywhere that reaches it, with its key
+    /// from --remote-keys (README "Robots on other hosts")
+    #[arg(long, value_name = "ENDPOINT", requires_all = ["remote_keys", "remote_workers"])]
+    pub remote_listen: Option<String>,
+    /// a worker on another host that may join (`sim-worker run --remote`): ID, one robot named
+    /// ID, or ID:N, N robots named ID-1 … ID-N (repeatable). Its robots are in the fleet from
+    /// the start, `starting` until it joins
+    #[arg(long = "remote-worker", value_name = "ID[:N]", requires = "remote_listen",
+          value_parser = parse_remote_worker)]
+    pub remote_workers: Vec<(String, u16)>,
+    /// the remote workers' key file: one `ID:password` line each (scripts/make-remote-keys.sh)
+    #[arg(long, value_name = "FILE", requires = "remote_listen")]
+    pub remote_keys: Option<std::path::PathBuf>,
+    /// a remote worker silent this long is lost, and its runs' remainders go to the others [s of
+    /// sim time]. The default is just past its robots' own giving up (they hold after 1.5 s of
+    /// silence and head home 30 s later), so that a shorter cut is ridden out
+    #[arg(long, value_name = "S", default_value_t = 32.0, value_parser = positive_f64)]
+    pub remote_lost_after_s: f64,
     /// an extra argument for every worker, e.g. --worker-arg=--link-return-after-s=60 (repeatable;
     /// not the sea state's flags, which the mothership passes itself)
     #[arg(long = "worker-arg", allow_hyphen_values = true)]
@@ -143,6 +162,27 @@ pub struct ServeArgs {
     /// the simulated sea state
     #[command(flatten)]
     pub sea: skimmer_proto::sea::SeaArgs,
+}
+
+/// `ID` or `ID:N` of `--remote-worker`.
+fn parse_remote_worker(s: &str) -> Result<(String, u16), String> {
+    let (id, n) = match s.split_once(':') {
+        Some((id, n)) => (
+            id,
+            n.parse::<u16>()
+                .ok()
+                .filter(|n| (1..=skimmer_proto::shm::MAX_ROBOTS_PER_WORKER as u16).contains(n))
+                .ok_or_else(|| {
+                    format!(
+                        "{s:?}: N must be 1 to {}",
+                        skimmer_proto::shm::MAX_ROBOTS_PER_WORKER
+                    )
+                })?,
+        ),
+        None => (s, 1),
+    };
+    skimmer_proto::shm::check_worker_id(id).map_err(|e| e.0)?;
+    Ok((id.to_string(), n))
 }
 
 fn positive_f64(s: &str) -> Result<f64, String> {
@@ -280,11 +320,13 @@ fn run_backup(args: &BackupArgs) -> anyhow::Result<()> {
 
 /// The server: resolve the options, bind, run until SIGINT/SIGTERM.
 pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
+    let filter = skimmer_proto::remote::QUIET_ZENOH.iter().fold(
+        tracing_subscriber::EnvFilter::try_from_default_env()
+            .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
+        |f, d| f.add_directive(d.parse().expect("a directive")),
+    );
     tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
+        .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .init();
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Warn);
@@ -294,6 +336,30 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         args.time_scale
     );
     let environment = args.sea.environment().map_err(anyhow::Error::msg)?;
+    anyhow::ensure!(
+        args.robots > 0 || !args.remote_workers.is_empty(),
+        "--robots 0 needs robots on other hosts (--remote-worker)"
+    );
+    let remote = match (&args.remote_listen, &args.remote_keys) {
+        (Some(listen), Some(keys)) => {
+            anyhow::ensure!(
+                args.time_scale > 0.0,
+                "--remote-listen needs a --time-scale above 0 (remote workers keep the fleet's \
+                 clock; they cannot join the headless lockstep)"
+            );
+            Some(crate::run::RemoteSetup {
+                listen: listen.clone(),
+                keys: keys.clone(),
+                workers: args
+                    .remote_workers
+                    .iter()
+                    .map(|(id, n)| (id.clone(), usize::from(*n)))
+                    .collect(),
+                lost_after_s: args.remote_lost_after_s,
+            })
+        }
+        _ => None,
+    };
     let mut worker_args = args.worker_args.clone();
     if let Some(path) = &args.sea.current_grid {
         // checked here, once, so a bad file is this one line and not a crash-looping fleet
@@ -351,6 +417,7 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         avoidance: args.avoidance,
         sweep_clearance_m: args.sweep_clearance_m,
         departure_clearance_m: args.departure_clearance_m,
+        remote,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

@@ -57,6 +57,32 @@ pub struct ServerConfig {
     /// no robot is sent out while one setting out or under way is this near it
     /// (`mission::dispatch`) [m]
     pub departure_clearance_m: f64,
+    /// robots on other hosts (`fleet::remote`; `None`: none)
+    pub remote: Option<RemoteSetup>,
+}
+
+/// The remote workers a mothership takes, and where it listens for them.
+#[derive(Debug, Clone)]
+pub struct RemoteSetup {
+    /// Zenoh endpoint to listen on
+    pub listen: String,
+    /// their key file
+    pub keys: PathBuf,
+    /// (worker id, robots): a one-robot worker's robot is named as it, else `ID-1` … `ID-N`
+    pub workers: Vec<(String, usize)>,
+    /// silent this long, a remote worker is lost [s of sim time]
+    pub lost_after_s: f64,
+}
+
+impl RemoteSetup {
+    /// The robots of remote worker `(id, n)`.
+    pub fn robot_ids(id: &str, n: usize) -> Vec<String> {
+        if n == 1 {
+            vec![id.to_string()]
+        } else {
+            (1..=n).map(|k| format!("{id}-{k}")).collect()
+        }
+    }
 }
 
 /// The mothership's robots: `r1`…`rN` with the default spec.
@@ -69,17 +95,38 @@ pub fn default_robots(n: usize) -> Vec<RobotSpec> {
         .collect()
 }
 
-fn fleet_config(config: &ServerConfig, robots: &[RobotSpec]) -> fleet_shm::ShmFleetConfig {
+/// The mothership's robots: its own `r1`…`rN`, then the remote workers' robots.
+fn fleet_robots(config: &ServerConfig) -> Vec<RobotSpec> {
+    let mut robots = default_robots(config.robots);
+    for (id, n) in config.remote.iter().flat_map(|r| &r.workers) {
+        robots.extend(
+            RemoteSetup::robot_ids(id, *n)
+                .into_iter()
+                .map(|id| RobotSpec {
+                    id,
+                    ..RobotSpec::default()
+                }),
+        );
+    }
+    robots
+}
+
+fn fleet_config(
+    config: &ServerConfig,
+    robots: &[RobotSpec],
+    epoch_unix_ns: u64,
+) -> fleet_shm::ShmFleetConfig {
+    let (local, remote) = robots.split_at(config.robots.min(robots.len()));
     let mut cfg = fleet_shm::ShmFleetConfig::one_robot_per_worker(
         &config.instance,
         config.worker_bin.clone(),
-        robots,
+        local,
         config.mothership,
         config.time_scale,
     );
     if config.robots_per_worker > 1 {
         let per = config.robots_per_worker;
-        cfg.workers = robots
+        cfg.workers = local
             .chunks(per)
             .enumerate()
             .map(|(w, chunk)| fleet_shm::WorkerSpec {
@@ -88,12 +135,32 @@ fn fleet_config(config: &ServerConfig, robots: &[RobotSpec]) -> fleet_shm::ShmFl
                 starts: (w * per..w * per + chunk.len())
                     .map(|i| fleet_shm::start_pose(config.mothership, i))
                     .collect(),
+                link: fleet::Link::Local,
             })
             .collect();
+    }
+    if let Some(r) = &config.remote {
+        let mut remote = remote.iter();
+        let mut slot = local.len();
+        for (id, n) in &r.workers {
+            let robots: Vec<RobotSpec> = remote.by_ref().take(*n).cloned().collect();
+            let starts = (slot..slot + n)
+                .map(|i| fleet_shm::start_pose(config.mothership, i))
+                .collect();
+            slot += n;
+            cfg.workers.push(fleet_shm::WorkerSpec {
+                worker_id: id.clone(),
+                robots,
+                starts,
+                link: fleet::Link::Remote,
+            });
+        }
+        cfg.remote_lost_after = Duration::from_secs_f64(r.lost_after_s / config.time_scale);
     }
     cfg.worker_args = config.worker_args.clone();
     cfg.berths = config.berths;
     cfg.traffic_relay = config.avoidance;
+    cfg.epoch_unix_ns = epoch_unix_ns;
     cfg
 }
 
@@ -105,7 +172,7 @@ pub async fn run(
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<()> {
     let addr: SocketAddr = listener.local_addr().context("listener address")?;
-    let robots = default_robots(config.robots);
+    let robots = fleet_robots(&config);
     let (handle, backend, mission_events) = fleet::channels(robots.clone());
     // before the workers start: they start in it
     handle
@@ -117,10 +184,51 @@ pub async fn run(
         .unwrap_or_else(|e| e.into_inner())
         .separation =
         crate::world::traffic::Separation::new(robots.len(), config.safety_distance_m);
-    let fleet_cfg = fleet_config(&config, &robots);
+    let epoch_unix_ns = skimmer_proto::shm::unix_ns();
+    let fleet_cfg = fleet_config(&config, &robots, epoch_unix_ns);
+    let mut seen = std::collections::HashSet::new();
+    for id in robots.iter().map(|r| &r.id).chain(
+        fleet_cfg
+            .workers
+            .iter()
+            .filter(|w| w.robots.len() > 1)
+            .map(|w| &w.worker_id),
+    ) {
+        anyhow::ensure!(
+            seen.insert(id.clone()),
+            "{id:?} names two robots or workers (a --remote-worker must not be named like the \
+             mothership's own r1…rN, or w1…wK with --robots-per-worker)"
+        );
+    }
+    let remote_cfg = config.remote.as_ref().map(|r| fleet::remote::RemoteConfig {
+        listen: r.listen.clone(),
+        keys: r.keys.clone(),
+        instance: config.instance.clone(),
+        workers: fleet_cfg
+            .workers
+            .iter()
+            .filter(|w| w.link == fleet::Link::Remote)
+            .cloned()
+            .collect(),
+        time_scale: config.time_scale,
+        epoch_unix_ns,
+        lost_after: fleet_cfg.remote_lost_after,
+    });
     let fleet = tokio::task::spawn_blocking(move || fleet_shm::spawn(fleet_cfg, backend))
         .await
         .context("fleet start")??;
+    // after the fleet thread: the remote workers' services are the fleet's
+    let remote_link = match remote_cfg {
+        Some(cfg) => {
+            let stats = handle.link_stats.clone();
+            Some(
+                tokio::task::spawn_blocking(move || fleet::remote::spawn(cfg, stats))
+                    .await
+                    .context("remote link start")??,
+            )
+        }
+        None => None,
+    };
     let mut app_config = AppConfig::new(config.token.clone(), config.db_path.clone());
     app_config.retention = config.retention;
     app_config.max_concurrent_plans = config.max_concurrent_plans;
@@ -166,9 +274,12 @@ pub async fn run(
     }
     let served = app::serve(listener, router, app.serving(), shutdown).await;
     app.shutdown().await;
-    tokio::task::spawn_blocking(move || fleet.stop())
-        .await
-        .context("fleet stop")?;
+    tokio::task::spawn_blocking(move || {
+        fleet.stop();
+        drop(remote_link);
+    })
+    .await
+    .context("fleet stop")?;
     served
 }
 

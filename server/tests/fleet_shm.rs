@@ -275,12 +275,15 @@ fn played_worker(tag: &str, sea: Option<skimmer_proto::sea::Environment>) -> Pla
             worker_id: "w1".into(),
             robots: specs,
             starts: vec![[0.0, 0.0, 0.0]],
+            link: skimmer_server::fleet::Link::Local,
         }],
         time_scale: 1.0,
         worker_args: Vec::new(),
         berths: 0,
         mothership: [0.0, 0.0],
         traffic_relay: false,
+        remote_lost_after: std::time::Duration::from_secs(30),
+        epoch_unix_ns: 0,
     };
     let backend = shm::spawn(config, backend).unwrap();
     Played {

@@ -91,6 +91,20 @@ pub struct RunArgs {
     /// or `paper` (the heading, as the paper)
     #[arg(long, value_name = "LAW", default_value = "course")]
     pub guidance: crate::guidance::Law,
+    /// join a mothership on another host over the network, at this Zenoh endpoint (e.g.
+    /// tcp/192.168.1.10:7447; the mothership's --remote-listen), instead of over this host's
+    /// shared memory. The time scale, the clock and (without --start) the start poses are the
+    /// mothership's; the robots keep to this host's iceoryx2 instance [default: one of their
+    /// own]. README "Robots on other hosts"
+    #[arg(long, value_name = "ENDPOINT", requires = "keys")]
+    pub remote: Option<String>,
+    /// with --remote: the key file holding this worker's `ID:password` line
+    /// (scripts/make-remote-keys.sh)
+    #[arg(long, value_name = "FILE", requires = "remote")]
+    pub keys: Option<std::path::PathBuf>,
+    /// with --remote: states sent to the mothership per second of sim time (events go at once)
+    #[arg(long, value_name = "HZ", default_value_t = crate::remote::STATE_HZ)]
+    pub remote_state_hz: f64,
 }
 
 /// The experiments.
@@ -173,11 +187,19 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Simulate(a) => simulate(&a),
         Command::Run(a) => {
             init_logging();
+            // a remote worker's robots keep to an iceoryx2 instance of their own
+            let instance = match (&a.remote, &a.instance) {
+                (Some(_), None) if std::env::var_os("SKIMMER_IOX_INSTANCE").is_none() => {
+                    let id = a.robot_id.as_ref().or(a.worker_id.as_ref());
+                    id.map(|id| format!("remote-{id}-{}", std::process::id()))
+                }
+                _ => a.instance,
+            };
             let cfg = WorkerConfig::new(
                 a.robot_id,
                 a.worker_id,
                 a.robots,
-                a.instance,
+                instance,
                 a.time_scale,
                 &a.start,
                 AgentParams {
@@ -211,7 +233,17 @@ pub fn run(cli: Cli) -> Result<()> {
                 robot,
                 ..cfg
             };
-            crate::worker::run(&cfg)
+            match a.remote {
+                None => crate::worker::run(&cfg),
+                Some(endpoint) => {
+                    let args = crate::remote::RemoteArgs {
+                        endpoint,
+                        keys: a.keys.unwrap_or_default(),
+                        state_hz: a.remote_state_hz,
+                    };
+                    run_remote(cfg, &args, !a.start.is_empty())
+                }
+            }
         }
         Command::Bench(a) => {
             let r = bench::run(a.steps, a.guidance);
@@ -234,9 +266,35 @@ pub fn run(cli: Cli) -> Result<()> {
 
 /// tracing to stderr, filtered by RUST_LOG (default `info`); iceoryx2's own level from
 /// IOX2_LOG_LEVEL (default warn).
+/// `run --remote`: joins the mothership, takes its clock (and start poses, unless `own_starts`),
+/// and runs the worker with the bridge beside it.
+fn run_remote(
+    mut cfg: crate::worker::WorkerConfig,
+    args: &crate::remote::RemoteArgs,
+    own_starts: bool,
+) -> Result<()> {
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, std::sync::Arc::clone(&stop))?;
+    }
+    let joined = crate::remote::join(args, &cfg.worker_id, cfg.starts.len() as u32, &stop)?;
+    cfg.time_scale = joined.welcome.time_scale;
+    cfg.clock_start_s = crate::remote::fleet_time_now_s(&joined.welcome);
+    if !own_starts {
+        cfg.starts = joined.starts.clone();
+    }
+    let bridge = crate::remote::Bridge::start(joined, cfg.instance.clone(), cfg.worker_id.clone())?;
+    let ran = crate::worker::run(&cfg);
+    let closed = bridge.stop();
+    ran.and(closed)
+}
+
 fn init_logging() {
     use tracing_subscriber::EnvFilter;
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
+    let filter = skimmer_proto::remote::QUIET_ZENOH.iter().fold(
+        EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info,zenoh=warn")),
+        |f, d| f.add_directive(d.parse().expect("a directive")),
+    );
     let _ = tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
         .with_env_filter(filter)

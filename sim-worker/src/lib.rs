@@ -8,6 +8,7 @@
 //! - [`robot`]: one 5 ms control step through all of them;
 //! - [`agent`]: a robot's mission (modes, collection, pause, link loss) over its control step;
 //! - [`worker`]: the `sim-worker run` process loop (iceoryx2, pacing, flow control);
+//! - [`remote`]: `run --remote`, the worker's link to a mothership on another host (Zenoh);
 //! - [`experiments`]: the paper's §4, reproduced.
 
 pub mod agent;
@@ -16,6 +17,7 @@ pub mod config;
 pub mod control;
 pub mod experiments;
 pub mod guidance;
+pub mod remote;
 pub mod robot;
 pub mod vessel;
 pub mod worker;

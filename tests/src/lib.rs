@@ -7,6 +7,7 @@
 
 pub mod loadtest;
 pub mod relay;
+pub mod remote;
 pub mod soak;
 
 /// The runtime of the `loadtest` and `soak` commands: two worker threads (the machine has two
@@ -92,6 +93,19 @@ pub fn bin_dir() -> Result<PathBuf> {
         }
     }
     Ok(dir)
+}
+
+/// A child's stderr: appended to `path`, or inherited.
+pub fn stderr_to(path: Option<&Path>) -> Result<Stdio> {
+    Ok(match path {
+        Some(p) => std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(p)
+            .with_context(|| format!("opening {}", p.display()))?
+            .into(),
+        None => Stdio::inherit(),
+    })
 }
 
 /// A unique name for this process and call, usable as an iceoryx2 instance.
@@ -205,19 +219,7 @@ impl Mothership {
             )
             .stdin(Stdio::null())
             .stdout(Stdio::piped());
-        match &self.options.stderr {
-            Some(path) => {
-                let f = std::fs::OpenOptions::new()
-                    .create(true)
-                    .append(true)
-                    .open(path)
-                    .with_context(|| format!("opening {}", path.display()))?;
-                cmd.stderr(f);
-            }
-            None => {
-                cmd.stderr(Stdio::inherit());
-            }
-        }
+        cmd.stderr(stderr_to(self.options.stderr.as_deref())?);
         let mut child = cmd
             .spawn()
             .with_context(|| format!("starting {}", bin.display()))?;

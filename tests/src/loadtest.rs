@@ -105,6 +105,11 @@ pub struct LoadConfig {
         allow_hyphen_values = true
     )]
     pub mothership_args: Vec<String>,
+    /// the robots run on "other hosts": `--procs` `sim-worker run --remote` processes, each in
+    /// an iceoryx2 instance of its own, joining the mothership over Zenoh on 127.0.0.1 (README
+    /// "Robots on other hosts"); needs a --time-scale above 0
+    #[arg(long)]
+    pub remote: bool,
 }
 
 impl Default for LoadConfig {
@@ -728,8 +733,7 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 
 /// The missions: the fleet in groups of `mission_robots`, each over its own square map north of
 /// the mothership.
-fn missions(cfg: &LoadConfig) -> Vec<Value> {
-    let ids: Vec<String> = (1..=cfg.robots).map(|i| format!("r{i}")).collect();
+fn missions(cfg: &LoadConfig, ids: &[String]) -> Vec<Value> {
     let l = cfg.map_side_m;
     let (x0, y0) = (-l / 2.0, 10.0);
     ids.chunks(cfg.mission_robots.max(1))
@@ -811,24 +815,69 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
     let procs = cfg.robots.div_ceil(per);
     let load0 = load_avg();
     progress.phase("starting the fleet", cfg.robots as u64);
+    let worker_flags: Vec<String> = [
+        cfg.state_every.map(|n| format!("--state-every={n}")),
+        cfg.rt_priority.map(|n| format!("--rt-priority={n}")),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    // remote: the workers' sizes (the last may host fewer), their keys and the hub's port
+    let remote_workers: Vec<(String, usize)> = if cfg.remote {
+        if cfg.time_scale <= 0.0 {
+            bail!("--remote needs a --time-scale above 0");
+        }
+        (0..procs)
+            .map(|k| (format!("w{}", k + 1), per.min(cfg.robots - k * per)))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let keys_dir = std::env::temp_dir().join(crate::unique("loadtest-keys-"));
+    let hub_port = crate::remote::free_port()?;
+    let remote_flags = if cfg.remote {
+        let ids: Vec<&str> = remote_workers.iter().map(|(w, _)| w.as_str()).collect();
+        let keys = crate::remote::make_keys(&keys_dir, &ids)?;
+        let sizes: Vec<(&str, usize)> = remote_workers
+            .iter()
+            .map(|(w, n)| (w.as_str(), *n))
+            .collect();
+        crate::remote::mothership_args(hub_port, &sizes, &keys, 32.0)
+    } else {
+        Vec::new()
+    };
     let m = Mothership::start(Options {
-        robots: cfg.robots,
+        robots: if cfg.remote { 0 } else { cfg.robots },
         robots_per_worker: per,
         time_scale: cfg.time_scale,
-        extra: [
-            cfg.state_every.map(|n| format!("--state-every={n}")),
-            cfg.rt_priority.map(|n| format!("--rt-priority={n}")),
-        ]
-        .into_iter()
-        .flatten()
-        .map(|a| format!("--worker-arg={a}"))
-        .chain(cfg.current.iter().map(|c| format!("--current={c}")))
-        .chain(cfg.wind.iter().map(|w| format!("--wind={w}")))
-        .chain(cfg.mothership_args.iter().cloned())
-        .collect(),
+        extra: worker_flags
+            .iter()
+            .map(|a| format!("--worker-arg={a}"))
+            .chain(remote_flags)
+            .chain(cfg.current.iter().map(|c| format!("--current={c}")))
+            .chain(cfg.wind.iter().map(|w| format!("--wind={w}")))
+            .chain(cfg.mothership_args.iter().cloned())
+            .collect(),
         ..Options::default()
     })?;
     eprintln!("loadtest: mothership at {}", m.base);
+    let endpoint = format!("tcp/127.0.0.1:{hub_port}");
+    let remotes = remote_workers
+        .iter()
+        .map(|(w, n)| {
+            crate::remote::RemoteWorker::spawn(w, *n, &endpoint, &keys_dir, &worker_flags, None)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let worker_pids_now = || -> Vec<u32> {
+        if cfg.remote {
+            remotes
+                .iter()
+                .filter_map(crate::remote::RemoteWorker::pid)
+                .collect()
+        } else {
+            m.worker_pids()
+        }
+    };
     let up_deadline = Instant::now() + Duration::from_secs_f64(cfg.up_timeout);
     loop {
         let v = m.get("/api/v1/robots").await.unwrap_or(Value::Null);
@@ -868,7 +917,15 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
 
     let mut errors = Vec::new();
     let mut ids = Vec::new();
-    let bodies = missions(cfg);
+    let fleet_ids: Vec<String> = m
+        .get("/api/v1/robots")
+        .await?
+        .as_array()
+        .context("robots list")?
+        .iter()
+        .filter_map(|r| r["id"].as_str().map(String::from))
+        .collect();
+    let bodies = missions(cfg, &fleet_ids);
     progress.phase("submitting missions", bodies.len() as u64);
     for (i, body) in bodies.iter().enumerate() {
         match m.post("/api/v1/missions", body).await {
@@ -890,7 +947,7 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
     // the window
     let tck = clk_tck();
     let server_pids: Vec<u32> = m.pid().into_iter().collect();
-    let worker_pids = m.worker_pids();
+    let worker_pids = worker_pids_now();
     let me = vec![std::process::id()];
     let (s0, w0, h0) = (
         ticks_of(&server_pids),
@@ -1007,7 +1064,10 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
             c1.stalled - c0.stalled
         ));
     }
-    let live_workers = m.worker_pids().len();
+    let live_workers = worker_pids_now()
+        .iter()
+        .filter(|pid| std::path::Path::new(&format!("/proc/{pid}")).exists())
+        .count();
     if live_workers != procs {
         errors.push(format!("{live_workers} of {procs} worker processes alive"));
     }

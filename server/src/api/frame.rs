@@ -464,6 +464,7 @@ mod tests {
                 RobotTelemetry {
                     robot_id: ["r1", "r-two", "robot_drei"][i as usize].into(),
                     worker_id: format!("w{i}"),
+                    link: Default::default(),
                     health: [Health::Up, Health::Lost, Health::Starting][i as usize],
                     mode: [RobotMode::Sweeping, RobotMode::LinkLost, RobotMode::Idle][i as usize],
                     x: 1_234.567_891 * f,

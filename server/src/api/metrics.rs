@@ -10,7 +10,11 @@
 //! `skimmer_http_connections`, `skimmer_http_connections_refused_total`,
 //! `skimmer_http_connections_timed_out_total`, `skimmer_http_body_timeouts_total`,
 //! `skimmer_fleet_min_separation_m`, `skimmer_fleet_near_misses_total`,
-//! `skimmer_fleet_contacts_total`, `skimmer_fleet_safety_distance_m`.
+//! `skimmer_fleet_contacts_total`, `skimmer_fleet_safety_distance_m`,
+//! `skimmer_remote_frames_received_total`, `skimmer_remote_frames_sent_total`,
+//! `skimmer_remote_frames_dropped_total{reason}`, `skimmer_remote_events_replayed_total`,
+//! `skimmer_remote_commands_resent_total`, `skimmer_remote_commands_expired_total`,
+//! `skimmer_remote_joins_total`.
 
 use std::fmt::Write;
 use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
@@ -191,6 +195,7 @@ pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
     }
     store_series(&mut s, &state.store_health);
     separation_series(&mut s, &snap);
+    remote_series(&mut s, &state.fleet.link_stats);
     ([(CONTENT_TYPE, "text/plain; version=0.0.4")], s)
 }
 
@@ -233,6 +238,46 @@ fn separation_series(s: &mut String, snap: &crate::fleet::FleetSnapshot) {
     ];
     for (name, help, kind, v) in &series {
         single(s, name, help, kind, v);
+    }
+}
+
+/// The link to robots on other hosts (`fleet::remote`; zeros without one).
+fn remote_series(s: &mut String, l: &crate::fleet::remote::LinkStats) {
+    let load = |a: &AtomicU64| a.load(Ordering::Relaxed);
+    let _ = writeln!(
+        s,
+        "# HELP skimmer_remote_frames_dropped_total Frames from remote workers dropped, by reason."
+    );
+    let _ = writeln!(s, "# TYPE skimmer_remote_frames_dropped_total counter");
+    for (reason, c) in [
+        ("foreign", &l.dropped_foreign),
+        ("too_new", &l.dropped_too_new),
+        ("too_old", &l.dropped_too_old),
+        ("malformed", &l.dropped_malformed),
+        ("overflow", &l.dropped_overflow),
+    ] {
+        let _ = writeln!(
+            s,
+            "skimmer_remote_frames_dropped_total{{reason=\"{reason}\"}} {}",
+            load(c)
+        );
+    }
+    #[rustfmt::skip]
+    let series: [(&str, &str, &AtomicU64); 6] = [
+        ("skimmer_remote_frames_received_total", "Frames from remote workers.", &l.frames_in),
+        ("skimmer_remote_frames_sent_total", "Frames to remote workers.", &l.frames_out),
+        ("skimmer_remote_events_replayed_total",
+            "Remote workers' events that arrived again after a cut (taken once).",
+            &l.events_replayed),
+        ("skimmer_remote_commands_resent_total",
+            "Commands sent again to remote workers, not yet acknowledged.", &l.commands_resent),
+        ("skimmer_remote_commands_expired_total",
+            "Commands to remote workers given up unacknowledged (too old, or a restarted worker).",
+            &l.commands_expired),
+        ("skimmer_remote_joins_total", "Remote worker sessions begun.", &l.joins),
+    ];
+    for (name, help, c) in series {
+        single(s, name, help, "counter", &load(c).to_string());
     }
 }
 

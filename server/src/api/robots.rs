@@ -9,7 +9,7 @@ use skimmer_proto::RobotSpec;
 use super::AppState;
 use super::auth::WriteAuth;
 use super::error::{ApiError, ErrorBody, IdPath};
-use crate::fleet::{FleetError, RobotTelemetry};
+use crate::fleet::{FleetError, Link, RobotTelemetry};
 use crate::mission::{OperatorCommand, RobotAssignment};
 
 /// A robot: spec, latest state, and what it does for the missions.
@@ -21,6 +21,9 @@ pub struct RobotInfo {
     pub spec: RobotSpec,
     /// `starting`, `up` or `lost`; `starting` before its first state
     pub health: String,
+    /// `local`: a worker process of this host, over shared memory; `remote`: a worker on
+    /// another host, over the network (`mothership --remote-worker`)
+    pub link: Link,
     /// latest state (absent before the first); fields as in the WebSocket state frame
     #[schema(value_type = Option<Object>)]
     pub state: Option<RobotTelemetry>,
@@ -57,6 +60,7 @@ fn info(state: &AppState, spec: &RobotSpec) -> RobotInfo {
         id: spec.id.clone(),
         spec: spec.clone(),
         health,
+        link: t.as_ref().map_or(Link::Local, |t| t.link),
         state: t,
         assignment: state.missions.assignment(&spec.id),
     }

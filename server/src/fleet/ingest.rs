@@ -8,7 +8,9 @@
 use super::dock::{Dock, DockOrder, WORK_CLEARANCE_M};
 use super::process::Worker;
 use super::shm::WorkerSpec;
-use super::{CurrentEstimate, FleetBackend, FleetEvent, FleetSnapshot, Health, RobotTelemetry};
+use super::{
+    CurrentEstimate, FleetBackend, FleetEvent, FleetSnapshot, Health, Link, RobotTelemetry,
+};
 use crate::ids::RunId;
 use crate::world::World;
 use crate::world::traffic::SeparationFigures;
@@ -64,6 +66,10 @@ pub(super) enum Batch {
     Taken,
     /// a robot's mode is one this build does not know: dropped whole, counted
     Rejected(UnknownMode),
+    /// a remote worker's batch from another process than before, while it was up: it restarted
+    /// (its robots start afresh, idle) within its loss allowance. Not ingested: the caller
+    /// marks its robots lost first, then takes its batches as a return
+    Restarted,
 }
 
 /// The robots as the mothership last heard them, and the snapshot published from them.
@@ -111,7 +117,7 @@ impl Telemetry {
                     index: ri as u32,
                 });
                 let start = spec.starts.get(ri).copied().unwrap_or_default();
-                robots.push(placeholder(r, &spec.worker_id, start));
+                robots.push(placeholder(r, &spec.worker_id, spec.link, start));
             }
         }
         let mut first_slot = vec![0usize; workers.len()];
@@ -162,6 +168,12 @@ impl Telemetry {
         match &w.child {
             Some(c) if batch.pid != c.id() => return Batch::Stale,
             Some(_) => {}
+            None if w.spec.link == Link::Remote
+                && !w.live.restarting
+                && w.adopted_pid.is_some_and(|p| p != batch.pid) =>
+            {
+                return Batch::Restarted;
+            }
             None => w.adopted_pid = Some(batch.pid),
         }
         if let Some(bad) = states
@@ -306,6 +318,7 @@ fn update(
     let RobotTelemetry {
         robot_id: _,
         worker_id: _,
+        link: _,
         health,
         mode,
         x,
@@ -421,10 +434,11 @@ fn next_snapshot(
 }
 
 /// A robot before its worker's first state: at its start pose, idle, `starting`.
-fn placeholder(robot: &RobotSpec, worker_id: &str, start: [f64; 3]) -> RobotTelemetry {
+fn placeholder(robot: &RobotSpec, worker_id: &str, link: Link, start: [f64; 3]) -> RobotTelemetry {
     let mut t = RobotTelemetry {
         robot_id: robot.id.clone(),
         worker_id: worker_id.to_string(),
+        link,
         ..RobotTelemetry::default()
     };
     let at_start = RobotState {
@@ -513,6 +527,7 @@ mod tests {
                 })
                 .collect(),
             starts: vec![[1.0, 2.0, 0.5]; robots],
+            link: Link::Local,
         }
     }
 

@@ -12,6 +12,7 @@
 pub mod dock;
 mod ingest;
 mod process;
+pub mod remote;
 pub mod rounds;
 mod send;
 pub mod shm;
@@ -42,6 +43,17 @@ pub enum Health {
     Lost,
 }
 
+/// Where a robot's worker runs, as the mothership reaches it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Link {
+    /// a process on this host, over shared memory; the mothership starts and restarts it
+    #[default]
+    Local,
+    /// on another host, over the network (`remote`); it joins by itself
+    Remote,
+}
+
 /// The latest state of one robot, as served over REST and WebSocket.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct RobotTelemetry {
@@ -51,6 +63,10 @@ pub struct RobotTelemetry {
     pub worker_id: String,
     /// link health
     pub health: Health,
+    /// `local` (shared memory) or `remote` (another host, over the network); served in
+    /// `/robots` beside the state, not in the state frames (whose fields are pinned)
+    #[serde(skip)]
+    pub link: Link,
     /// what it is doing; in JSON `idle`, `transiting`, `sweeping`, `returning`, `unloading`,
     /// `paused` or `link_lost`
     pub mode: RobotMode,
@@ -432,6 +448,8 @@ pub struct FleetHandle {
     sea: Arc<watch::Sender<Environment>>,
     /// headless, the fleet asks the mission manager for its rounds here ([`rounds`])
     pub rounds: Arc<rounds::RoundSync>,
+    /// what the link to robots on other hosts counted ([`remote`]; zeros without one)
+    pub link_stats: Arc<remote::LinkStats>,
 }
 
 /// The backend's end of a [`FleetHandle`].
@@ -485,6 +503,7 @@ pub fn channels(
             commands: cmd_tx,
             sea: Arc::new(sea_tx),
             rounds: rounds.clone(),
+            link_stats: Arc::default(),
         },
         FleetBackend {
             snapshot: snap_tx,

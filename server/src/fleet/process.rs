@@ -274,7 +274,13 @@ pub(super) fn kill_adopted(instance: &str, pid: u32) {
 /// Shuts the workers down: a Shutdown command to each, then kills what of our children still
 /// runs after 2 s (re-attached workers, not our children, are only asked).
 pub(super) fn shutdown(workers: &mut [Worker], ports: &[ServerPorts]) {
-    for (w, p) in workers.iter_mut().zip(ports) {
+    // a remote worker is a boat on its own: it is not stopped with the mothership (its link
+    // failsafe holds it, then brings it home)
+    for (w, p) in workers
+        .iter_mut()
+        .zip(ports)
+        .filter(|(w, _)| w.spec.link == super::Link::Local)
+    {
         let mut c = Command {
             kind: CommandKind::Shutdown as u32,
             ..Command::default()

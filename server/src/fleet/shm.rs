@@ -18,13 +18,13 @@
 //! [`supervisor`] (the verdict on each worker) and `process` (spawn, restart, kill, shutdown).
 
 use super::dock::{Dock, DockLayout};
-use super::ingest::{FleetClock, Telemetry, fleet_events};
+use super::ingest::{Batch, FleetClock, Telemetry, fleet_events};
 use super::process::{self, Worker};
 use super::rounds::{Hold, ROUND_WAIT};
 use super::send::{send_command, send_dock, send_environment, send_heartbeat};
 use super::supervisor::{self, Verdict};
 use super::traffic::Relay;
-use super::{FleetBackend, FleetEvent};
+use super::{FleetBackend, FleetCommand, FleetEvent, Link};
 use iceoryx2::prelude::*;
 use skimmer_proto::RobotSpec;
 use skimmer_proto::sea::Environment;
@@ -91,6 +91,9 @@ pub struct WorkerSpec {
     /// start pose of each robot (x [m], y [m], θ [rad]); one for several robots spaces them
     /// as the worker does (`sim-worker run --start`)
     pub starts: Vec<[f64; 3]>,
+    /// `Local`: this mothership starts it and restarts it; `Remote`: it runs on another host,
+    /// joins over the network (`super::remote`), and is only waited for
+    pub link: Link,
 }
 
 /// How the backend runs.
@@ -112,6 +115,11 @@ pub struct ShmFleetConfig {
     pub mothership: [f64; 2],
     /// tell each worker the robots near its robots (`traffic`), for their collision avoidance
     pub traffic_relay: bool,
+    /// a remote worker silent this long is lost (wall time; `supervisor::verdict_remote`)
+    pub remote_lost_after: Duration,
+    /// the wall clock at the fleet's sim time 0 [ns since the Unix epoch] (0: when the backend
+    /// starts); remote workers are given it to set their clocks by (`super::remote`)
+    pub epoch_unix_ns: u64,
 }
 
 impl ShmFleetConfig {
@@ -134,6 +142,7 @@ impl ShmFleetConfig {
                     worker_id: r.id.clone(),
                     robots: vec![r.clone()],
                     starts: vec![start_pose(origin, i)],
+                    link: Link::Local,
                 })
                 .collect(),
             time_scale,
@@ -141,6 +150,8 @@ impl ShmFleetConfig {
             berths: 0,
             mothership: origin,
             traffic_relay: false,
+            remote_lost_after: Duration::from_secs(30),
+            epoch_unix_ns: 0,
         }
     }
 
@@ -263,7 +274,10 @@ fn open_workers(
     for spec in &config.workers {
         ports.push(open_ports(node, spec, &config.instance)?);
         let attached = alive_nodes.contains(&shm::names::node(&spec.worker_id));
-        let child = if attached {
+        let child = if spec.link == Link::Remote {
+            tracing::info!(worker = %spec.worker_id, "waiting for remote worker to join");
+            None
+        } else if attached {
             tracing::info!(worker = %spec.worker_id, "re-attached to a running worker");
             None
         } else {
@@ -361,7 +375,11 @@ fn run(
     if config.time_scale > 0.0 {
         view.clock = FleetClock::Wall {
             scale: config.time_scale,
-            epoch_unix_ns: shm::unix_ns(),
+            epoch_unix_ns: if config.epoch_unix_ns > 0 {
+                config.epoch_unix_ns
+            } else {
+                shm::unix_ns()
+            },
         };
     }
     let mut fleet = Fleet {
@@ -558,15 +576,18 @@ impl Fleet<'_> {
     fn receive(&mut self, wi: usize, p: &ServerPorts, now: Instant, now_ns: u64) -> usize {
         let mut found = 0;
         let w = &mut self.workers[wi];
+        // a remote worker lost and now heard from again: its robots are back in the fleet
+        let returning = w.spec.link == Link::Remote && w.live.restarting;
         let _ = p.to_server.try_wait(|_| {});
         let mut world = self.backend.world.lock().unwrap_or_else(|e| e.into_inner());
         let mut full = Vec::new();
+        let mut restarted = false;
         loop {
             match p.state.receive() {
                 Ok(Some(sample)) => {
                     found += 1;
                     let header = sample.user_header();
-                    self.view.ingest(
+                    let taken = self.view.ingest(
                         wi,
                         w,
                         header,
@@ -576,6 +597,11 @@ impl Fleet<'_> {
                         &mut world,
                         &mut full,
                     );
+                    if taken == Batch::Restarted {
+                        // its later batches are a return, after its robots are marked lost
+                        restarted = true;
+                        break;
+                    }
                 }
                 Ok(None) => break,
                 Err(e) => {
@@ -584,34 +610,66 @@ impl Fleet<'_> {
                 }
             }
         }
-        loop {
-            match p.events.receive() {
-                Ok(Some(ev)) => {
-                    found += 1;
-                    let first = self.view.first_slot[wi];
-                    for fe in fleet_events(&ev, first, &self.view.robots, &w.spec, &world) {
-                        // and the end of a run's last lane: its lanes are free for another
-                        // robot (`mission::swaths`), which may be waiting for them
-                        self.view.wants_round |= fe.asks_a_round()
-                            || matches!(fe, FleetEvent::WaypointReached { run_id, waypoint, .. }
-                                if world.past_last_lane(run_id, waypoint));
-                        emit(&self.backend, fe);
+        // a restarted worker's events wait for the next turn, after its robots are marked lost
+        if !restarted {
+            loop {
+                match p.events.receive() {
+                    Ok(Some(ev)) => {
+                        found += 1;
+                        let first = self.view.first_slot[wi];
+                        for fe in fleet_events(&ev, first, &self.view.robots, &w.spec, &world) {
+                            // and the end of a run's last lane: its lanes are free for another
+                            // robot (`mission::swaths`), which may be waiting for them
+                            self.view.wants_round |= fe.asks_a_round()
+                                || matches!(fe, FleetEvent::WaypointReached { run_id, waypoint, .. }
+                                    if world.past_last_lane(run_id, waypoint));
+                            emit(&self.backend, fe);
+                        }
                     }
-                }
-                Ok(None) => break,
-                Err(e) => {
-                    tracing::warn!(worker = %w.spec.worker_id, "event receive: {e:?}");
-                    break;
+                    Ok(None) => break,
+                    Err(e) => {
+                        tracing::warn!(worker = %w.spec.worker_id, "event receive: {e:?}");
+                        break;
+                    }
                 }
             }
         }
         drop(world);
+        if returning && !w.live.restarting {
+            tracing::info!(worker = %w.spec.worker_id, "remote worker heard from again");
+            let first = self.view.first_slot[wi];
+            let robots = w.spec.robots.clone();
+            for (k, r) in robots.iter().enumerate() {
+                // its runs went to others when it was lost: one it would take up again (its
+                // link failsafe resumes where it left off) is dropped, and it comes home
+                if self.view.robots[first + k].run_id.is_some() {
+                    let cmd = FleetCommand::ReturnHome {
+                        robot_id: r.id.clone(),
+                    };
+                    if let Err(e) = send_command(w, p, k as u32, r, &cmd) {
+                        tracing::warn!(robot = %r.id, "return home not sent: {e}");
+                    }
+                }
+                self.view.wants_round = true;
+                emit(
+                    &self.backend,
+                    FleetEvent::RobotUp {
+                        robot_id: r.id.clone(),
+                    },
+                );
+            }
+        }
         for fe in full {
             self.view.wants_round |= fe.asks_a_round();
             emit(&self.backend, fe);
         }
         if self.config.time_scale == 0.0 && w.last_seq >= w.acked_seq + ACK_EVERY {
             send_heartbeat(w, p, self.lockstep_base_s);
+        }
+        if restarted {
+            tracing::warn!(worker = %w.spec.worker_id, "remote worker restarted (a new process)");
+            w.adopted_pid = None;
+            self.restart(&[(wi, true)], now);
         }
         found
     }
@@ -689,8 +747,15 @@ impl Fleet<'_> {
             if w.held() {
                 w.live.forgive_gap(now);
             }
-            let exited = w.exit_status();
-            let verdict = supervisor::verdict(&w.live, exited, now);
+            let verdict = match w.spec.link {
+                Link::Local => {
+                    let exited = w.exit_status();
+                    supervisor::verdict(&w.live, exited, now)
+                }
+                Link::Remote => {
+                    supervisor::verdict_remote(&w.live, self.config.remote_lost_after, now)
+                }
+            };
             // up: its command port is open, so what is sent now is heard
             if verdict == Verdict::Up && w.sea != Some(sea) {
                 match send_environment(w, p, &sea) {
@@ -754,7 +819,12 @@ impl Fleet<'_> {
         }
         let sea = *self.backend.sea.borrow();
         for (wi, starts, clock_s) in restarts {
-            self.workers[wi].restart(self.config, &starts, clock_s, self.node, &sea);
+            let w = &mut self.workers[wi];
+            match w.spec.link {
+                Link::Local => w.restart(self.config, &starts, clock_s, self.node, &sea),
+                // not ours to start: wait for it to be heard from again (it keeps its clock)
+                Link::Remote => w.live.on_restart(now),
+            }
             self.view.dirty = true;
         }
     }

@@ -128,6 +128,19 @@ pub fn verdict(w: &Liveness, exited: Option<ExitStatus>, now: Instant) -> Verdic
     }
 }
 
+/// The verdict on a remote worker (on another host: `super::remote`) with liveness `w` at
+/// `now`. The mothership never starts one, so there is no grace to run out and no restart: it is
+/// `Starting` until its first state (or, once lost, until it is heard from again), and lost when
+/// its states stop for longer than `lost_after` — long enough for a cut of the radio link that
+/// its robots ride out holding position (`sim-worker run --link-return-after-s`).
+pub fn verdict_remote(w: &Liveness, lost_after: Duration, now: Instant) -> Verdict {
+    match w.last_state {
+        None => Verdict::Starting,
+        Some(t) if now.saturating_duration_since(t) > lost_after => Verdict::Lost(Reason::Silent),
+        Some(_) => Verdict::Up,
+    }
+}
+
 /// The gap since the fleet thread's previous iteration at `last_iteration`, if it is longer
 /// than [`THREAD_GAP`].
 pub fn thread_gap(last_iteration: Instant, now: Instant) -> Option<Duration> {
@@ -264,6 +277,35 @@ mod tests {
         let mut fresh = Liveness::new(t0);
         fresh.forgive_gap(resumed);
         assert_eq!(fresh, Liveness::new(t0));
+    }
+
+    #[test]
+    fn a_remote_worker_waits_to_join_is_lost_only_after_its_allowance_and_is_waited_for_again() {
+        let t0 = Instant::now();
+        let allow = Duration::from_secs(6);
+        let mut w = Liveness::new(t0);
+        // never heard from: waited for, however long
+        assert_eq!(
+            verdict_remote(&w, allow, t0 + START_GRACE * 10),
+            Verdict::Starting
+        );
+        w.on_state(t0);
+        assert_eq!(verdict_remote(&w, allow, t0 + allow), Verdict::Up);
+        // silent well past LOST_AFTER but within its allowance: a cut it rides out
+        assert_eq!(verdict_remote(&w, allow, t0 + LOST_AFTER * 5), Verdict::Up);
+        assert_eq!(
+            verdict_remote(&w, allow, t0 + allow + NS),
+            Verdict::Lost(Reason::Silent)
+        );
+        // lost: waited for (no restart, no second loss) until it is heard from again
+        w.on_restart(t0 + allow + NS);
+        assert_eq!(
+            verdict_remote(&w, allow, t0 + allow * 100),
+            Verdict::Starting
+        );
+        w.on_state(t0 + allow * 100);
+        assert!(!w.restarting);
+        assert_eq!(verdict_remote(&w, allow, t0 + allow * 100), Verdict::Up);
     }
 
     #[test]

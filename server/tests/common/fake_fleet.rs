@@ -323,6 +323,7 @@ async fn run(
             .map(|b| RobotTelemetry {
                 robot_id: b.spec.id.clone(),
                 worker_id: format!("fake-{}", b.spec.id),
+                link: Default::default(),
                 health: b.health,
                 mode: if b.paused { RobotMode::Paused } else { b.mode },
                 x: b.pos[0],
