@@ -138,10 +138,12 @@ window.skimmerDebug = {
 // ------------------------------------------------------------------ start
 async function start() {
   try {
-    // [{id, spec, health, state: RobotTelemetry | null, assignment}] (current_estimate in the state
-    // or beside it)
+    // [{id, spec, health, link, state: RobotTelemetry | null, assignment}] (current_estimate in the
+    // state or beside it; link, local or remote, beside it: the state frames never carry it, and
+    // binary frames update the state in place, so it stays)
     const list = await get('/api/v1/robots');
-    const stateOf = (i) => (i.state ? (i.current_estimate && !i.state.current_estimate ? { ...i.state, current_estimate: i.current_estimate } : i.state) : i.x !== undefined ? i : null);
+    const withLink = (st, i) => (st && i.link ? { ...st, link: i.link } : st);
+    const stateOf = (i) => withLink(i.state ? (i.current_estimate && !i.state.current_estimate ? { ...i.state, current_estimate: i.current_estimate } : i.state) : i.x !== undefined ? i : null, i);
     telemetry.onState({ robots: (Array.isArray(list) ? list : []).map(stateOf).filter(Boolean) });
   } catch (e) {
     console.warn('robots', e);

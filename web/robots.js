@@ -75,7 +75,7 @@ export function initRobotsPanel() {
       $('rd-id').textContent = d.robot_id;
       $('rd-mode').textContent = mode;
       $('rd-mode').dataset.mode = mode;
-      $('rd-health').textContent = `health ${d.health} · ${d.worker_id ?? '–'}`;
+      $('rd-health').textContent = `health ${d.health} · ${d.worker_id ?? '–'}${d.link === 'remote' ? ' · remote (another host)' : ''}`;
       const speed = Math.hypot(d.v_x, d.v_y);
       $('rd-info').textContent =
         `x ${fmt(d.x)} y ${fmt(d.y)} θ ${fmt((d.theta * 180) / Math.PI, 0)}° · |v| ${fmt(speed, 2)} / ${fmt(d.v_ref, 2)} m/s · ω ${fmt(d.omega, 2)} / ${fmt(d.omega_ref, 2)} · ` +
