@@ -213,6 +213,7 @@ pub async fn run(
         time_scale: config.time_scale,
         epoch_unix_ns,
         lost_after: fleet_cfg.remote_lost_after,
+        fleet: Some(handle.snapshot.clone()),
     });
     let fleet = tokio::task::spawn_blocking(move || fleet_shm::spawn(fleet_cfg, backend))
         .await

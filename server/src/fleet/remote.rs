@@ -51,6 +51,10 @@ pub struct RemoteConfig {
     pub epoch_unix_ns: u64,
     /// a remote worker silent this long is lost (its commands older than this are dropped)
     pub lost_after: Duration,
+    /// the fleet's latest states: a worker that joins again (restarted) starts its robots where
+    /// they were last seen, as a boat restarting its software is still where it was (and as
+    /// the mothership restarts a local worker)
+    pub fleet: Option<tokio::sync::watch::Receiver<Arc<super::FleetSnapshot>>>,
 }
 
 /// What the link counted (`/metrics`: `skimmer_remote_*`).
@@ -370,8 +374,30 @@ impl<'a> Link<'a> {
         }
     }
 
-    /// Where worker `i`'s robots start: as many poses as robots.
+    /// Where worker `i`'s robots start: as many poses as robots; where each was last seen if it
+    /// has been up before, else its start pose.
     fn starts(&self, i: usize) -> Vec<[f64; 3]> {
+        let spec = &self.peers[i].spec;
+        let n = spec.robots.len();
+        let mut poses = self.spec_starts(i);
+        if let Some(snap) = &self.cfg.fleet {
+            let snap = snap.borrow();
+            for (k, r) in spec.robots.iter().enumerate() {
+                if let Some(t) = snap
+                    .robots
+                    .iter()
+                    .find(|t| t.robot_id == r.id && t.sim_time_s > 0.0)
+                    && k < n
+                {
+                    poses[k] = [t.x, t.y, t.theta];
+                }
+            }
+        }
+        poses
+    }
+
+    /// Worker `i`'s start poses from its spec: as many as robots.
+    fn spec_starts(&self, i: usize) -> Vec<[f64; 3]> {
         let spec = &self.peers[i].spec;
         let n = spec.robots.len();
         match spec.starts.as_slice() {
