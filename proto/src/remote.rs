@@ -20,6 +20,10 @@ pub const QUIET_ZENOH: [&str; 2] = [
     "zenoh::net::runtime::orchestrator=error",
 ];
 
+/// What a reliable stream's sender has not had acknowledged it sends again this often (and with
+/// every new item): both ends, events up and commands down.
+pub const RESEND_PERIOD: std::time::Duration = std::time::Duration::from_millis(250);
+
 /// While the link is down, a worker tries to connect again this often [ms].
 pub const RETRY_PERIOD_MS: u64 = 250;
 /// A Zenoh session with no traffic from its peer for this long is closed (and retried) [ms]: a
@@ -236,7 +240,7 @@ impl<T> Outbox<T> {
         }
     }
 
-    /// Drops the items for which `stale` holds (e.g. commands too old to act on).
+    /// Keeps only the items for which `keep` holds (e.g. drops commands too old to act on).
     pub fn retain(&mut self, mut keep: impl FnMut(&T) -> bool) {
         self.items.retain(|(_, t)| keep(t));
     }
@@ -271,10 +275,7 @@ impl Inbox {
     /// Whether to take item `seq` of sender session `session`: a new session starts the count
     /// again; an item not newer than the last taken is a replay, not taken.
     pub fn accept(&mut self, session: u64, seq: u64) -> bool {
-        if session != self.session {
-            self.session = session;
-            self.last = 0;
-        }
+        self.saw(session);
         if seq > self.last {
             self.last = seq;
             true
@@ -283,12 +284,15 @@ impl Inbox {
         }
     }
 
-    /// Notes sender session `session` (a frame without items): a new one starts the count again.
-    pub fn saw(&mut self, session: u64) {
-        if session != self.session {
+    /// Notes sender session `session` (any frame of the sender's): a new one starts the count
+    /// again. Returns whether it was new.
+    pub fn saw(&mut self, session: u64) -> bool {
+        let new = session != self.session;
+        if new {
             self.session = session;
             self.last = 0;
         }
+        new
     }
 }
 
@@ -328,7 +332,8 @@ mod tests {
         assert_eq!(i.last, 5);
         // the sender restarted: its numbers start again
         assert!(i.accept(8, 1));
-        i.saw(9);
+        assert!(i.saw(9));
+        assert!(!i.saw(9));
         assert_eq!((i.session, i.last), (9, 0));
     }
 

@@ -200,42 +200,42 @@ fn malformed(kind: &'static str, why: impl Into<String>) -> WireError {
 /// Writes a frame of `body` from `session`, acknowledging `ack`, into `out` (cleared first; its
 /// buffer is reused).
 pub fn encode(session: u64, ack: u64, body: &Body, out: &mut Vec<u8>) {
+    let none: &[u8] = &[];
+    match body {
+        Body::Hello(h) => encode_parts(session, ack, Kind::Hello, h, none, out),
+        Body::Welcome(w, poses) => encode_parts(session, ack, Kind::Welcome, w, poses, out),
+        Body::State(h, v) => encode_parts(session, ack, Kind::State, h, v, out),
+        Body::Events(v) => encode_parts(session, ack, Kind::Events, &(), v, out),
+        Body::Command(c) => encode_parts(session, ack, Kind::Command, &**c, none, out),
+        Body::Heartbeat(h) => encode_parts(session, ack, Kind::Heartbeat, h, none, out),
+        Body::Traffic(h, v) => encode_parts(session, ack, Kind::Traffic, h, v, out),
+    }
+}
+
+/// Writes a frame of `kind` straight from its parts — the fixed part `head` (`()` for none) and
+/// the `items` after it — as [`encode`] writes the [`Body`] holding them, so that a sender need
+/// not copy what it has into a `Body` first (a state batch, the events or the commands it keeps).
+pub fn encode_parts<H: Pod, T: Pod>(
+    session: u64,
+    ack: u64,
+    kind: Kind,
+    head: &H,
+    items: &[T],
+    out: &mut Vec<u8>,
+) {
     out.clear();
-    let count = match body {
-        Body::Hello(_) | Body::Command(_) | Body::Heartbeat(_) => 0,
-        Body::Welcome(_, v) => v.len(),
-        Body::State(_, v) => v.len(),
-        Body::Events(v) => v.len(),
-        Body::Traffic(_, v) => v.len(),
-    };
     let header = WireHeader {
         magic: MAGIC,
         version: VERSION,
-        kind: body.kind() as u16,
+        kind: kind as u16,
         session,
         ack,
-        count: count as u32,
+        count: items.len() as u32,
         _pad: 0,
     };
     out.extend_from_slice(bytemuck::bytes_of(&header));
-    match body {
-        Body::Hello(h) => out.extend_from_slice(bytemuck::bytes_of(h)),
-        Body::Welcome(w, poses) => {
-            out.extend_from_slice(bytemuck::bytes_of(w));
-            out.extend_from_slice(bytemuck::cast_slice(poses));
-        }
-        Body::State(h, v) => {
-            out.extend_from_slice(bytemuck::bytes_of(h));
-            out.extend_from_slice(bytemuck::cast_slice(v));
-        }
-        Body::Events(v) => out.extend_from_slice(bytemuck::cast_slice(v)),
-        Body::Command(c) => out.extend_from_slice(bytemuck::bytes_of(&**c)),
-        Body::Heartbeat(h) => out.extend_from_slice(bytemuck::bytes_of(h)),
-        Body::Traffic(h, v) => {
-            out.extend_from_slice(bytemuck::bytes_of(h));
-            out.extend_from_slice(bytemuck::cast_slice(v));
-        }
-    }
+    out.extend_from_slice(bytemuck::bytes_of(head));
+    out.extend_from_slice(bytemuck::cast_slice(items));
 }
 
 /// Reads one `T` at the front of `bytes` and moves past it.

@@ -12,9 +12,9 @@
 //! back, what was not acknowledged is sent again and nothing is taken twice.
 
 use anyhow::{Context, Result, anyhow, bail};
-use skimmer_proto::remote::{Inbox, Outbox};
+use skimmer_proto::remote::{Inbox, Outbox, RESEND_PERIOD};
 use skimmer_proto::shm::{self, BatchHeader, RobotEvent, RobotState, ServerPorts};
-use skimmer_proto::wire::{self, Body, Hello, Welcome};
+use skimmer_proto::wire::{self, Body, Hello, Kind, Welcome};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -28,8 +28,6 @@ use zenoh::sample::Sample;
 pub const STATE_HZ: f64 = 20.0;
 /// A hello goes out this often until the mothership answers.
 const HELLO_PERIOD: Duration = Duration::from_millis(500);
-/// Unacknowledged events are sent again this often (and with every new one).
-const RESEND_PERIOD: Duration = Duration::from_millis(250);
 /// Events kept for the mothership, at most (past it the oldest are lost, and logged).
 const OUTBOX_EVENTS: usize = 65_536;
 /// Most events in one frame.
@@ -211,6 +209,8 @@ fn bridge(j: Joined, instance: &str, worker_id: &str, stop: &AtomicBool) -> Resu
     let mut commands = Inbox::default();
     let mut events: Outbox<RobotEvent> = Outbox::new(OUTBOX_EVENTS);
     let mut events_sent: u64 = 0;
+    // what is not acknowledged, contiguous for a frame (reused)
+    let mut pending: Vec<RobotEvent> = Vec::new();
     let mut last_resend = Instant::now();
     let mut buf = Vec::with_capacity(32 * 1024);
     let mut latest: Option<State> = None;
@@ -289,12 +289,8 @@ fn bridge(j: Joined, instance: &str, worker_id: &str, stop: &AtomicBool) -> Resu
             } else {
                 next_state_s + state_period_s
             };
-            wire::encode(
-                j.me,
-                commands.last,
-                &Body::State(st.header, st.robots.clone()),
-                &mut buf,
-            );
+            let (h, v) = (&st.header, &st.robots[..]);
+            wire::encode_parts(j.me, commands.last, Kind::State, h, v, &mut buf);
             put(&buf);
         }
         let mut new_events = false;
@@ -304,9 +300,10 @@ fn bridge(j: Joined, instance: &str, worker_id: &str, stop: &AtomicBool) -> Resu
         }
         if new_events || (!events.is_empty() && last_resend.elapsed() >= RESEND_PERIOD) {
             last_resend = Instant::now();
-            let pending: Vec<RobotEvent> = events.pending().copied().collect();
+            pending.clear();
+            pending.extend(events.pending().copied());
             for chunk in pending.chunks(EVENTS_PER_FRAME) {
-                wire::encode(j.me, commands.last, &Body::Events(chunk.to_vec()), &mut buf);
+                wire::encode_parts(j.me, commands.last, Kind::Events, &(), chunk, &mut buf);
                 put(&buf);
             }
             events_sent += u64::from(new_events);

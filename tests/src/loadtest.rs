@@ -833,16 +833,19 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
     } else {
         Vec::new()
     };
-    let keys_dir = std::env::temp_dir().join(crate::unique("loadtest-keys-"));
+    // (removed when the run ends)
+    let ids: Vec<&str> = remote_workers.iter().map(|(w, _)| w.as_str()).collect();
+    let keys = match cfg.remote {
+        true => Some(crate::remote::Keys::make("loadtest", &ids)?),
+        false => None,
+    };
     let hub_port = crate::remote::free_port()?;
-    let remote_flags = if cfg.remote {
-        let ids: Vec<&str> = remote_workers.iter().map(|(w, _)| w.as_str()).collect();
-        let keys = crate::remote::make_keys(&keys_dir, &ids)?;
+    let remote_flags = if let Some(keys) = &keys {
         let sizes: Vec<(&str, usize)> = remote_workers
             .iter()
             .map(|(w, n)| (w.as_str(), *n))
             .collect();
-        crate::remote::mothership_args(hub_port, &sizes, &keys, 32.0)
+        crate::remote::mothership_args(hub_port, &sizes, &keys.mothership, 32.0)
     } else {
         Vec::new()
     };
@@ -862,12 +865,15 @@ pub async fn run(cfg: &LoadConfig, progress: &dyn Progress) -> Result<Report> {
     })?;
     eprintln!("loadtest: mothership at {}", m.base);
     let endpoint = format!("tcp/127.0.0.1:{hub_port}");
-    let remotes = remote_workers
-        .iter()
-        .map(|(w, n)| {
-            crate::remote::RemoteWorker::spawn(w, *n, &endpoint, &keys_dir, &worker_flags, None)
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let remotes = match &keys {
+        Some(keys) => remote_workers
+            .iter()
+            .map(|(w, n)| {
+                crate::remote::RemoteWorker::spawn(w, *n, &endpoint, &keys.dir, &worker_flags, None)
+            })
+            .collect::<Result<Vec<_>>>()?,
+        None => Vec::new(),
+    };
     let worker_pids_now = || -> Vec<u32> {
         if cfg.remote {
             remotes

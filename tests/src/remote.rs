@@ -7,24 +7,46 @@ use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
-/// Makes keys for `ids` in `dir` with `scripts/make-remote-keys.sh`; returns the mothership's
-/// key file (each worker's is `dir/ID.key`).
-pub fn make_keys(dir: &Path, ids: &[&str]) -> Result<PathBuf> {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/make-remote-keys.sh");
-    let out = Command::new("bash")
-        .arg(&script)
-        .arg(dir)
-        .args(ids)
-        .output()
-        .with_context(|| format!("running {}", script.display()))?;
-    if !out.status.success() {
-        bail!(
-            "{} failed: {}",
-            script.display(),
-            String::from_utf8_lossy(&out.stderr)
-        );
+/// Keys for remote workers in a temporary directory of their own, made by
+/// `scripts/make-remote-keys.sh`; the directory is removed when this is dropped.
+#[derive(Debug)]
+pub struct Keys {
+    /// the directory: each worker's key is `dir/ID.key`
+    pub dir: PathBuf,
+    /// the mothership's key file (`--remote-keys`)
+    pub mothership: PathBuf,
+}
+
+impl Keys {
+    /// Makes keys for `ids` in a new directory named after `tag`.
+    pub fn make(tag: &str, ids: &[&str]) -> Result<Self> {
+        let dir = std::env::temp_dir().join(unique(&format!("keys-{tag}-")));
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/make-remote-keys.sh");
+        let out = Command::new("bash")
+            .arg(&script)
+            .arg(&dir)
+            .args(ids)
+            .output()
+            .with_context(|| format!("running {}", script.display()))?;
+        let keys = Self {
+            mothership: dir.join("mothership.keys"),
+            dir,
+        };
+        if !out.status.success() {
+            bail!(
+                "{} failed: {}",
+                script.display(),
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        Ok(keys)
     }
-    Ok(dir.join("mothership.keys"))
+}
+
+impl Drop for Keys {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
 }
 
 /// A free TCP port on 127.0.0.1 (the OS picks it; free when this returns).

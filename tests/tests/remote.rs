@@ -9,7 +9,7 @@
 
 use serde_json::{Value, json};
 use skimmer_tests::relay::{Faults, Relay};
-use skimmer_tests::remote::{RemoteWorker, free_port, make_keys, mothership_args};
+use skimmer_tests::remote::{Keys, RemoteWorker, free_port, mothership_args};
 use skimmer_tests::{Mothership, Options, Telemetry, num, small_map};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -21,7 +21,7 @@ struct Fleet {
     relays: Vec<Relay>,
     workers: Vec<RemoteWorker>,
     tel: Telemetry,
-    keys_dir: std::path::PathBuf,
+    keys: Keys,
     scale: f64,
 }
 
@@ -32,20 +32,18 @@ impl Fleet {
     }
 }
 
-impl Drop for Fleet {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.keys_dir);
-    }
-}
-
 async fn fleet(lost_after_s: f64, tag: &str, scale: f64) -> Fleet {
     let port = free_port().unwrap();
-    let keys_dir = std::env::temp_dir().join(skimmer_tests::unique(&format!("keys-{tag}-")));
-    let keys = make_keys(&keys_dir, &["r2", "r3"]).unwrap();
+    let keys = Keys::make(tag, &["r2", "r3"]).unwrap();
     let m = Mothership::start(Options {
         robots: 1,
         time_scale: scale,
-        extra: mothership_args(port, &[("r2", 1), ("r3", 1)], &keys, lost_after_s),
+        extra: mothership_args(
+            port,
+            &[("r2", 1), ("r3", 1)],
+            &keys.mothership,
+            lost_after_s,
+        ),
         ..Options::default()
     })
     .unwrap();
@@ -55,7 +53,7 @@ async fn fleet(lost_after_s: f64, tag: &str, scale: f64) -> Fleet {
     for id in ["r2", "r3"] {
         let relay = Relay::start(hub).await.unwrap();
         let endpoint = format!("tcp/{}", relay.addr());
-        workers.push(RemoteWorker::spawn(id, 1, &endpoint, &keys_dir, &[], None).unwrap());
+        workers.push(RemoteWorker::spawn(id, 1, &endpoint, &keys.dir, &[], None).unwrap());
         relays.push(relay);
     }
     wait_up(&m, &["r1", "r2", "r3"], Duration::from_secs(60)).await;
@@ -65,7 +63,7 @@ async fn fleet(lost_after_s: f64, tag: &str, scale: f64) -> Fleet {
         relays,
         workers,
         tel,
-        keys_dir,
+        keys,
         scale,
     }
 }
@@ -372,7 +370,7 @@ async fn a_remote_worker_restarted_at_once_is_a_loss_and_a_return_not_a_hung_run
     f.workers[1].kill9();
     let t0 = Instant::now();
     let endpoint = format!("tcp/{}", f.relays[1].addr());
-    f.workers[1] = RemoteWorker::spawn("r3", 1, &endpoint, &f.keys_dir, &[], None).unwrap();
+    f.workers[1] = RemoteWorker::spawn("r3", 1, &endpoint, &f.keys.dir, &[], None).unwrap();
     let (seen, lost) = f
         .tel
         .wait_event(from, |e| is(e, "robot_lost", "r3"), Duration::from_secs(20))
@@ -425,12 +423,12 @@ fn key_of(dir: &Path, id: &str) -> String {
 async fn a_peer_without_credentials_or_with_another_s_is_refused_and_garbage_leaves_it_serving() {
     use zenoh::Wait;
     let port = free_port().unwrap();
-    let keys_dir = std::env::temp_dir().join(skimmer_tests::unique("keys-auth-"));
-    let keys = make_keys(&keys_dir, &["r2", "r3"]).unwrap();
+    let keys = Keys::make("auth", &["r2", "r3"]).unwrap();
+    let keys_dir = &keys.dir;
     let m = Mothership::start(Options {
         robots: 1,
         time_scale: 4.0,
-        extra: mothership_args(port, &[("r2", 1), ("r3", 1)], &keys, 32.0),
+        extra: mothership_args(port, &[("r2", 1), ("r3", 1)], &keys.mothership, 32.0),
         ..Options::default()
     })
     .unwrap();
@@ -458,7 +456,7 @@ async fn a_peer_without_credentials_or_with_another_s_is_refused_and_garbage_lea
         .wait()
         .unwrap();
     // 2. r3, authenticated, tries to speak for r2 and to hear r2's commands
-    let r3 = session(port, "r3", &key_of(&keys_dir, "r3"));
+    let r3 = session(port, "r3", &key_of(keys_dir, "r3"));
     let r3_as_r2 = r3
         .declare_publisher(skimmer_proto::wire::up_key("r2"))
         .wait()
@@ -580,5 +578,4 @@ async fn a_peer_without_credentials_or_with_another_s_is_refused_and_garbage_lea
         .filter_map(|s| skimmer_proto::wire::decode(&s.payload().to_bytes()).ok())
         .any(|(_, b)| b.kind() == skimmer_proto::wire::Kind::Welcome);
     assert!(welcomed, "the link still answers a valid hello");
-    let _ = std::fs::remove_dir_all(&keys_dir);
 }

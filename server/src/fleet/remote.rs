@@ -18,17 +18,15 @@
 
 use super::shm::WorkerSpec;
 use iceoryx2::prelude::*;
-use skimmer_proto::remote::{Inbox, Outbox};
+use skimmer_proto::remote::{Inbox, Outbox, RESEND_PERIOD};
 use skimmer_proto::shm::{self, Command, WorkerPorts};
-use skimmer_proto::wire::{self, Body, Welcome, WireError};
+use skimmer_proto::wire::{self, Body, Kind, Welcome, WireError};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
-/// Unacknowledged commands are sent again this often (and with every new one).
-pub const RESEND_PERIOD: Duration = Duration::from_millis(250);
 /// Frames waiting for the link thread, at most (past it they are dropped and counted).
 const INBOX_FRAMES: usize = 16_384;
 /// Commands kept for one remote worker, at most.
@@ -141,6 +139,13 @@ pub fn spawn(cfg: RemoteConfig, stats: Arc<LinkStats>) -> anyhow::Result<RemoteL
     let keys = skimmer_proto::remote::read_keys(&cfg.keys)?;
     for w in &cfg.workers {
         anyhow::ensure!(
+            w.starts.len() == w.robots.len(),
+            "remote worker {:?}: {} start poses for {} robots (one each)",
+            w.worker_id,
+            w.starts.len(),
+            w.robots.len()
+        );
+        anyhow::ensure!(
             keys.iter().any(|(u, _)| u == &w.worker_id),
             "the key file {} has no key for remote worker {:?} (scripts/make-remote-keys.sh)",
             cfg.keys.display(),
@@ -180,19 +185,24 @@ pub fn spawn(cfg: RemoteConfig, stats: Arc<LinkStats>) -> anyhow::Result<RemoteL
     }
 }
 
+/// Puts one encoded frame on a downlink, counting it.
+fn put(down: &zenoh::pubsub::Publisher<'static>, frame: &[u8], stats: &LinkStats) {
+    if down.put(frame).wait().is_ok() {
+        LinkStats::add(&stats.frames_out, 1);
+    }
+}
+
 /// One remote worker, as the link sees it.
 struct Peer {
     spec: WorkerSpec,
     ports: WorkerPorts,
     down: zenoh::pubsub::Publisher<'static>,
     _up: zenoh::pubsub::Subscriber<()>,
-    /// its events, taken once each
+    /// its events, taken once each; its session (0: never heard)
     events: Inbox,
     /// commands to it not yet acknowledged, with when each came from the fleet
     commands: Outbox<(Instant, Box<Command>)>,
     last_resend: Instant,
-    /// its session (0: never heard)
-    session: u64,
     /// a mismatch was logged (later ones only counted)
     warned: bool,
 }
@@ -250,7 +260,6 @@ impl<'a> Link<'a> {
                 events: Inbox::default(),
                 commands: Outbox::new(OUTBOX_COMMANDS),
                 last_resend: Instant::now(),
-                session: 0,
                 warned: false,
             });
         }
@@ -287,9 +296,7 @@ impl<'a> Link<'a> {
     fn send(&mut self, i: usize, body: &Body) {
         let p = &self.peers[i];
         wire::encode(self.me, p.events.last, body, &mut self.buf);
-        if p.down.put(self.buf.as_slice()).wait().is_ok() {
-            LinkStats::add(&self.stats.frames_out, 1);
-        }
+        put(&p.down, &self.buf, &self.stats);
     }
 
     /// Takes in one frame from remote worker `i`.
@@ -308,15 +315,15 @@ impl<'a> Link<'a> {
             }
         };
         let n = self.peers[i].spec.robots.len();
-        if h.session != self.peers[i].session {
-            let p = &mut self.peers[i];
-            if p.session != 0 {
+        let p = &mut self.peers[i];
+        let before = p.events.session;
+        if p.events.saw(h.session) {
+            if before != 0 {
                 // the worker restarted: what it was sent before means nothing to it now
                 let stale = p.commands.len() as u64;
                 p.commands.retain(|_| false);
                 LinkStats::add(&self.stats.commands_expired, stale);
             }
-            p.session = h.session;
             LinkStats::add(&self.stats.joins, 1);
             tracing::info!(worker = %p.spec.worker_id, "remote worker session begun");
         }
@@ -374,49 +381,34 @@ impl<'a> Link<'a> {
         }
     }
 
-    /// Where worker `i`'s robots start: as many poses as robots; where each was last seen if it
-    /// has been up before, else its start pose.
+    /// Where worker `i`'s robots start (one pose each, [`spawn`] checks): where each was last
+    /// seen if it has been up before, else its start pose.
     fn starts(&self, i: usize) -> Vec<[f64; 3]> {
         let spec = &self.peers[i].spec;
-        let n = spec.robots.len();
-        let mut poses = self.spec_starts(i);
+        let mut poses = spec.starts.clone();
         if let Some(snap) = &self.cfg.fleet {
             let snap = snap.borrow();
-            for (k, r) in spec.robots.iter().enumerate() {
+            for (pose, r) in poses.iter_mut().zip(&spec.robots) {
                 if let Some(t) = snap
                     .robots
                     .iter()
                     .find(|t| t.robot_id == r.id && t.sim_time_s > 0.0)
-                    && k < n
                 {
-                    poses[k] = [t.x, t.y, t.theta];
+                    *pose = [t.x, t.y, t.theta];
                 }
             }
         }
         poses
     }
 
-    /// Worker `i`'s start poses from its spec: as many as robots.
-    fn spec_starts(&self, i: usize) -> Vec<[f64; 3]> {
-        let spec = &self.peers[i].spec;
-        let n = spec.robots.len();
-        match spec.starts.as_slice() {
-            s if s.len() == n => s.to_vec(),
-            [one, ..] => (0..n)
-                .map(|k| [one[0] - 10.0 * k as f64, one[1], one[2]])
-                .collect(),
-            [] => vec![[0.0, 0.0, std::f64::consts::FRAC_PI_2]; n],
-        }
-    }
-
     /// Sends remote worker `i` what the fleet thread gave it since the last turn.
     fn forward_down(&mut self, i: usize, now: Instant) {
         let _ = self.peers[i].ports.to_worker.try_wait(|_| {});
-        let mut new_command = false;
+        let mut new_commands = 0;
         while let Ok(Some(c)) = self.peers[i].ports.commands.receive() {
             let c = *c;
             self.peers[i].commands.push(c.seq, (now, Box::new(c)));
-            new_command = true;
+            new_commands += 1;
         }
         let lost_after = self.cfg.lost_after;
         let p = &mut self.peers[i];
@@ -427,30 +419,42 @@ impl<'a> Link<'a> {
             &self.stats.commands_expired,
             (before - p.commands.len()) as u64,
         );
-        if new_command
+        if new_commands > 0
             || (!p.commands.is_empty() && now.duration_since(p.last_resend) >= RESEND_PERIOD)
         {
             p.last_resend = now;
-            let pending: Vec<Box<Command>> = p.commands.pending().map(|(_, c)| c.clone()).collect();
-            let resent = pending.len() as u64 - u64::from(new_command);
+            let resent = p.commands.len().saturating_sub(new_commands) as u64;
             LinkStats::add(&self.stats.commands_resent, resent);
-            for c in pending {
-                self.send(i, &Body::Command(c));
+            for (_, c) in p.commands.pending() {
+                let none: &[u8] = &[];
+                wire::encode_parts(
+                    self.me,
+                    p.events.last,
+                    Kind::Command,
+                    &**c,
+                    none,
+                    &mut self.buf,
+                );
+                put(&p.down, &self.buf, &self.stats);
             }
         }
         let mut heartbeat = None;
-        while let Ok(Some(h)) = self.peers[i].ports.heartbeats.receive() {
+        while let Ok(Some(h)) = p.ports.heartbeats.receive() {
             heartbeat = Some(*h);
         }
         if let Some(h) = heartbeat {
             self.send(i, &Body::Heartbeat(h));
         }
+        // the newest traffic batch, encoded from shared memory as it is
+        let p = &self.peers[i];
         let mut traffic = None;
-        while let Ok(Some(t)) = self.peers[i].ports.traffic.receive() {
-            traffic = Some((*t.user_header(), t.payload().to_vec()));
+        while let Ok(Some(t)) = p.ports.traffic.receive() {
+            traffic = Some(t);
         }
-        if let Some((h, v)) = traffic {
-            self.send(i, &Body::Traffic(h, v));
+        if let Some(t) = traffic {
+            let (h, v) = (t.user_header(), t.payload());
+            wire::encode_parts(self.me, p.events.last, Kind::Traffic, h, v, &mut self.buf);
+            put(&p.down, &self.buf, &self.stats);
         }
     }
 }
