@@ -40,23 +40,40 @@ impl HullPose {
 /// The shortest distance between the hulls of two robots [m]; 0 when they touch or overlap.
 pub fn hull_distance_m(a: &HullPose, b: &HullPose) -> f64 {
     let (ca, cb) = (a.corners(), b.corners());
-    if overlap(&ca, &cb) {
+    if hulls_overlap(&ca, &cb) {
         return 0.0;
     }
     // two disjoint convex polygons are nearest at a corner of one and an edge of the other
     let mut d2 = f64::INFINITY;
     for (p, q) in [(&ca, &cb), (&cb, &ca)] {
         for v in p {
-            for i in 0..4 {
-                d2 = d2.min(point_segment_d2(*v, q[i], q[(i + 1) % 4]));
-            }
+            d2 = d2.min(nearest_d2(q, *v).0);
         }
     }
     d2.sqrt()
 }
 
-/// Separating-axis test of two rectangles (their edges' normals are the only candidate axes).
-fn overlap(a: &[[f64; 2]; 4], b: &[[f64; 2]; 4]) -> bool {
+/// The distance from `p` to the outline of the hull with these corners [m], and the outline's
+/// point nearest `p` (for a `p` outside the hull: its nearest point of the hull).
+pub fn nearest_on_hull(corners: &[[f64; 2]; 4], p: [f64; 2]) -> (f64, [f64; 2]) {
+    let (d2, foot) = nearest_d2(corners, p);
+    (d2.sqrt(), foot)
+}
+
+fn nearest_d2(corners: &[[f64; 2]; 4], p: [f64; 2]) -> (f64, [f64; 2]) {
+    let mut best = (f64::INFINITY, p);
+    for i in 0..4 {
+        let (d2, foot) = point_segment(p, corners[i], corners[(i + 1) % 4]);
+        if d2 < best.0 {
+            best = (d2, foot);
+        }
+    }
+    best
+}
+
+/// Whether two hulls (their [`HullPose::corners`]) touch or overlap: the separating-axis test of
+/// two rectangles (their edges' normals are the only candidate axes).
+pub fn hulls_overlap(a: &[[f64; 2]; 4], b: &[[f64; 2]; 4]) -> bool {
     for r in [a, b] {
         for i in 0..2 {
             let e = [r[i + 1][0] - r[i][0], r[i + 1][1] - r[i][1]];
@@ -77,7 +94,8 @@ fn overlap(a: &[[f64; 2]; 4], b: &[[f64; 2]; 4]) -> bool {
     true
 }
 
-fn point_segment_d2(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+/// The squared distance from `p` to the segment `a`–`b`, and the segment's point nearest `p`.
+fn point_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> (f64, [f64; 2]) {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let l2 = dx * dx + dy * dy;
     let t = if l2 > 0.0 {
@@ -85,8 +103,9 @@ fn point_segment_d2(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     } else {
         0.0
     };
-    let (ex, ey) = (a[0] + t * dx - p[0], a[1] + t * dy - p[1]);
-    ex * ex + ey * ey
+    let foot = [a[0] + t * dx, a[1] + t * dy];
+    let (ex, ey) = (foot[0] - p[0], foot[1] - p[1]);
+    (ex * ex + ey * ey, foot)
 }
 
 #[cfg(test)]
@@ -135,5 +154,22 @@ mod tests {
                 "{t}: {got}"
             );
         }
+    }
+
+    #[test]
+    fn the_nearest_point_of_a_hull_is_on_its_outline() {
+        let c = at(0.0, 0.0, 0.0).corners();
+        let (d, foot) = nearest_on_hull(&c, [5.0, 0.5]);
+        assert!(
+            (d - 2.0).abs() < 1e-12 && foot == [3.0, 0.5],
+            "{d} {foot:?}"
+        );
+        let (d, foot) = nearest_on_hull(&c, [4.0, 2.0]);
+        assert!(
+            (d - 2f64.sqrt()).abs() < 1e-12 && foot == [3.0, 1.0],
+            "{d} {foot:?}"
+        );
+        assert!(hulls_overlap(&c, &at(1.0, 0.5, 0.3).corners()));
+        assert!(!hulls_overlap(&c, &at(0.0, 2.1, 0.0).corners()));
     }
 }

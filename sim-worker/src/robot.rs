@@ -8,10 +8,11 @@ use crate::control::{SpeedControlParams, SpeedController};
 use crate::guidance::avoid::{
     self, AvoidParams, Avoidance, INTENT_POINTS, MAX_NEIGHBOURS, Neighbour, OwnShip,
 };
-use crate::guidance::{GuidanceOutput, GuidanceParams, PurePursuit};
+use crate::guidance::{GuidanceOutput, GuidanceParams, PurePursuit, brake};
 use crate::vessel::environment::{Environment, Gusts};
 use crate::vessel::{BodyForces, VesselParams, VesselState, integrator::rk4_step_with_trig};
 use serde::{Deserialize, Serialize};
+use skimmer_proto::traffic::HullPose;
 
 /// The paper's control period: 5 ms (§4.1).
 pub const CONTROL_PERIOD_S: f64 = 0.005;
@@ -143,6 +144,11 @@ pub struct Robot {
     /// the robots nearby, `traffic[..traffic_len]` ([`Robot::set_traffic`])
     traffic: [Neighbour; MAX_NEIGHBOURS],
     traffic_len: usize,
+    /// the yaw rate it turned on the spot at last step, stopped by the brake beside a hull
+    /// (0: it was not) [rad/s]
+    stall_turn_rad_s: f64,
+    /// and the gap its swing may close to meanwhile ([`brake::stall_floor_m`]) [m]
+    stall_floor_m: f64,
     /// whether this robot is restricted in its ability to manoeuvre (others keep clear)
     restricted: bool,
     /// the avoidance only slows it, never shifts its path ([`Robot::set_keep_track`])
@@ -174,6 +180,8 @@ impl Robot {
             drifting: 0,
             traffic: [Neighbour::default(); MAX_NEIGHBOURS],
             traffic_len: 0,
+            stall_turn_rad_s: 0.0,
+            stall_floor_m: 0.0,
             restricted: false,
             keep_track: false,
             avoid: Avoidance::new(AvoidParams::default()),
@@ -405,7 +413,7 @@ impl Robot {
         }
         if self.mode == Mode::Tracking {
             if self.traffic_len > 0 || self.avoid.is_active() {
-                g = self.keep_clear(g, pose, trig);
+                g = self.keep_clear(g, pose, trig, v_ground, s.omega);
             }
         } else if self.avoid.is_active() {
             // no path to keep clear of others on
@@ -462,12 +470,15 @@ impl Robot {
 
     /// The collision avoidance's step: it judges the traffic against the path and slows the
     /// guidance `g` down; the shift of the path it chooses acts in [`Robot::guide`] from the
-    /// next step on.
+    /// next step on. Then the brake caps what is left of the speed and the swing towards any
+    /// hull near enough to matter.
     fn keep_clear(
         &mut self,
         mut g: GuidanceOutput,
         pose: (f64, f64, f64),
         (sin, cos): (f64, f64),
+        v_ground: [f64; 2],
+        omega_rad_s: f64,
     ) -> GuidanceOutput {
         let (a, b) = self.segment_over_ground();
         let position = [pose.0, pose.1];
@@ -488,6 +499,35 @@ impl Robot {
         let k = self.avoid.speed_factor();
         g.v_ref_mps *= k;
         g.omega_ref_rad_s *= k;
+        if self.traffic_len > 0 {
+            let motion = brake::Motion {
+                t_s: self.t_s,
+                pose: HullPose {
+                    x: pose.0,
+                    y: pose.1,
+                    theta: pose.2,
+                },
+                v_ref_mps: g.v_ref_mps,
+                omega_ref_rad_s: g.omega_ref_rad_s,
+                v_ground,
+                omega_rad_s,
+                swing_floor_m: self.avoid.params().safety_distance_m,
+            };
+            let caps = brake::caps(self.avoid.params(), &motion, traffic);
+            g.v_ref_mps = if caps.astern_mps > 0.0 {
+                -caps.astern_mps
+            } else {
+                g.v_ref_mps * caps.speed
+            };
+            let p = self.avoid.params();
+            if self.stall_turn_rad_s == 0.0 {
+                self.stall_floor_m = brake::stall_floor_m(p, &caps);
+            }
+            let last = (self.stall_turn_rad_s, self.stall_floor_m);
+            let stalled = brake::stalled(p, &motion, traffic, &caps, last);
+            self.stall_turn_rad_s = stalled.unwrap_or(0.0);
+            g.omega_ref_rad_s = stalled.unwrap_or(g.omega_ref_rad_s * caps.yaw_rate);
+        }
         g
     }
 

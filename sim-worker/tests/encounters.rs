@@ -7,7 +7,9 @@
 //! (`ENCOUNTER` lines).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use skimmer_proto::traffic::{DEFAULT_SAFETY_DISTANCE_M, HULL_RADIUS_M, HullPose, hull_distance_m};
+use skimmer_proto::traffic::{
+    DEFAULT_SAFETY_DISTANCE_M, HULL_BEAM_M, HULL_LENGTH_M, HULL_RADIUS_M, HullPose, hull_distance_m,
+};
 use skimmer_sim::guidance::avoid::{MAX_NEIGHBOURS, Neighbour};
 use skimmer_sim::vessel::VesselState;
 use skimmer_sim::{Mode, Robot, RobotParams};
@@ -342,4 +344,42 @@ fn crossing_a_field_of_robots_holding_station() {
         without_m < DEFAULT_SAFETY_DISTANCE_M,
         "no test: {without_m:.3} m"
     );
+}
+
+#[test]
+fn a_robot_that_finds_itself_close_to_one_holding_station_on_its_path_gets_round_it() {
+    let mut stuck = Vec::new();
+    for k in 0..8 {
+        let theta = f64::from(k) * PI / 8.0;
+        for gap in [2.0, 2.3, 3.0, 5.0] {
+            for (dy, bearing) in [(0.0, 0.0), (1.5, 0.0), (-1.5, 0.0), (0.0, 0.4), (0.0, -0.4)] {
+                let holding = Neighbour {
+                    key: 9,
+                    x: 0.0,
+                    y: dy,
+                    theta,
+                    restricted: true,
+                    ..Neighbour::default()
+                };
+                // bow-on to it at about `gap` (the centres' distance less a half-length and the
+                // other's half-extent along the line)
+                let half = (HULL_LENGTH_M / 2.0 * theta.cos()).abs()
+                    + (HULL_BEAM_M / 2.0 * theta.sin()).abs();
+                let start = -(3.0 + gap + half);
+                let b = boat([start, 0.0, bearing], [60.0, 0.0]);
+                let out = sail(std::slice::from_ref(&b), &[holding], true);
+                let s = b.start;
+                let from_m = hull_distance_m(&pose(s[0], s[1], s[2]), &pose(0.0, dy, theta));
+                let kept_m = from_m.min(DEFAULT_SAFETY_DISTANCE_M) - 0.05;
+                let at_goal = (out.end[0][0] - 60.0).hypot(out.end[0][1]) <= AT_GOAL_M;
+                if out.finished_s[0].is_none() || !at_goal || out.min_gap_m < kept_m {
+                    stuck.push(format!(
+                        "θ {theta:.2} gap {from_m:.2} dy {dy} bearing {bearing}: {:?} {:.2} m",
+                        out.finished_s[0], out.min_gap_m
+                    ));
+                }
+            }
+        }
+    }
+    assert!(stuck.is_empty(), "{}", stuck.join("\n"));
 }

@@ -178,6 +178,14 @@ pub struct AvoidParams {
     pub stationary_mps: f64,
     /// a neighbour's sample is extrapolated at most this far [s]
     pub max_extrapolation_s: f64,
+    /// the brake ([`crate::guidance::brake`]): the deceleration its closing speeds are worked
+    /// out for, well within what the hull does (its surge drag alone stops it at several m/s²)
+    /// [m/s²]
+    pub brake_decel_mps2: f64,
+    /// the brake stops this far outside the safety distance [m]
+    pub brake_margin_m: f64,
+    /// the brake's allowance for the speed loop's lag and the neighbours' age [s]
+    pub brake_lag_s: f64,
 }
 
 impl Default for AvoidParams {
@@ -195,6 +203,9 @@ impl Default for AvoidParams {
             speed_rate_per_s: 0.5,
             stationary_mps: 0.2,
             max_extrapolation_s: 1.0,
+            brake_decel_mps2: 1.0,
+            brake_margin_m: 0.25,
+            brake_lag_s: 0.25,
         }
     }
 }
@@ -221,7 +232,10 @@ impl AvoidParams {
         }
         finite_positive(prefix, "speed_rate_per_s", self.speed_rate_per_s)?;
         finite_positive_or_zero(prefix, "stationary_mps", self.stationary_mps)?;
-        finite_positive_or_zero(prefix, "max_extrapolation_s", self.max_extrapolation_s)
+        finite_positive_or_zero(prefix, "max_extrapolation_s", self.max_extrapolation_s)?;
+        finite_positive(prefix, "brake_decel_mps2", self.brake_decel_mps2)?;
+        finite_positive_or_zero(prefix, "brake_margin_m", self.brake_margin_m)?;
+        finite_positive_or_zero(prefix, "brake_lag_s", self.brake_lag_s)
     }
 }
 

@@ -8,6 +8,7 @@
 //! [`avoid`] the collision avoidance between robots that biases it (COLREGs-style).
 
 pub mod avoid;
+pub mod brake;
 pub mod conic;
 pub mod pure_pursuit;
 
