@@ -2,9 +2,11 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use skimmer_proto::shm::{Command, RobotMode};
+use skimmer_proto::traffic::HullPose;
 use skimmer_sim::agent::{AgentParams, SkimmerAgent, example_zigzag_run};
 use skimmer_sim::experiments::paper::fig8_setting;
-use skimmer_sim::guidance::avoid::{MAX_NEIGHBOURS, Neighbour};
+use skimmer_sim::guidance::avoid::{AvoidParams, MAX_NEIGHBOURS, Neighbour};
+use skimmer_sim::guidance::brake;
 use skimmer_sim::guidance::{Law, PurePursuit};
 use skimmer_sim::vessel::environment::{Current, Environment, Wind};
 use skimmer_sim::vessel::{BodyForces, VesselParams, VesselState, integrator::rk4_step};
@@ -162,6 +164,35 @@ fn benches(c: &mut Criterion) {
             })
         });
     }
+    // the brake alone, its worst case: all 8 near enough to check (each corner of either hull
+    // against the other's outline), the robot under way at 2 m/s
+    let close: Vec<Neighbour> = (0..MAX_NEIGHBOURS)
+        .map(|k| {
+            let a = k as f64 * std::f64::consts::TAU / MAX_NEIGHBOURS as f64;
+            Neighbour {
+                key: k as u32 + 1,
+                x: 9.0 * a.cos(),
+                y: 9.0 * a.sin(),
+                theta: a + 1.0,
+                vx_mps: -0.5 * a.cos(),
+                vy_mps: -0.5 * a.sin(),
+                ..Neighbour::default()
+            }
+        })
+        .collect();
+    let motion = brake::Motion {
+        t_s: 0.0,
+        pose: HullPose::default(),
+        v_ref_mps: 2.0,
+        omega_ref_rad_s: 0.2,
+        v_ground: [2.0, 0.0],
+        omega_rad_s: 0.2,
+        swing_floor_m: 2.0,
+    };
+    let avoid = AvoidParams::default();
+    c.bench_function("brake caps, 8 neighbours within 9 m", |b| {
+        b.iter(|| brake::caps(black_box(&avoid), black_box(&motion), black_box(&close)))
+    });
     let p = VesselParams::default();
     let s = VesselState {
         x: 1.0,

@@ -6,24 +6,34 @@
 //! function safety filters of robot swarms (Wang, Ames & Egerstedt, IEEE T-RO 33(3), 2017): each
 //! robot keeps its own share of the closing speed low enough for the gap to stay above a floor.
 //!
-//! **What it does.** Every control step, for each neighbour near enough to matter: the nearest
-//! points of the two hulls (the neighbour extrapolated to now at its velocity, as the avoidance
-//! does), the unit vector `e` between them and the gap `h`. The commanded motion of the robot's
-//! own nearest point has a part towards the neighbour from the speed reference (`a_v`, along the
-//! heading) and one from the yaw-rate reference (`a_ω`, the point swinging round the centre).
-//! The closing speed allowed is `√(2 a (h − h₀ − τ c))` less the neighbour's own closing speed,
-//! with `a` [`AvoidParams::brake_decel_mps2`], `h₀` the safety distance plus
-//! [`AvoidParams::brake_margin_m`], `τ` [`AvoidParams::brake_lag_s`] (the speed loop's lag and
-//! the relayed state's age) and `c` the robot's measured speed towards it. When `a_v + a_ω`
-//! exceeds it, the part that closes is scaled down: the speed when the swing opens the gap (so
-//! a robot stopped bow to bow can still turn away on the spot), the swing when the speed opens
-//! it, both otherwise. If every robot does this, the gap cannot close faster than a robot can
-//! stop, and stops short of `h₀`.
+//! **What it does.** Every control step, for each neighbour near enough to matter (extrapolated
+//! to now at its velocity, as the avoidance does): each corner of either hull against the other's
+//! outline gives a gap `h` and the unit vector `e` from the robot's point towards the neighbour.
+//! The commanded motion of that point has a part towards the neighbour from the speed reference
+//! (`a_v`, along the heading) and one from the yaw-rate reference (`a_ω`, the point swinging
+//! round the centre). The closing speed allowed is `√(2 a (h − h₀ − τ c))` less the neighbour's
+//! own closing speed, with `a` [`AvoidParams::brake_decel_mps2`], `h₀` the safety distance plus
+//! [`AvoidParams::brake_margin_m`] (the floor), `τ` [`AvoidParams::brake_lag_s`] (the speed
+//! loop's lag and the relayed state's age) and `c` the point's measured speed towards it. When
+//! `a_v + a_ω` exceeds it, the part that closes is scaled down: the speed first, so that a robot
+//! stopped bow to bow can still turn away on the spot; the swing only down to the safety distance
+//! itself (a swing on the spot brings a corner at most 0.16 m towards a hull ahead). If every
+//! robot does this, the gap cannot close faster than a robot can stop, and stops short of `h₀`.
+//!
+//! **Getting out.** A robot inside the floor of a hull forward of its beam, and of none abaft
+//! it, backs off ([`Caps::astern_mps`]). One stopped beside a hull it does not back away from
+//! turns on the spot, the way its swing is freer, and keeps to that way ([`stalled`]). Without
+//! these a robot stopped for good: the pursuit's yaw rate was for the path straight ahead, and
+//! every way on closed the gap (a mission never finished; `encounters`
+//! `a_robot_that_finds_itself_close_to_one_holding_station_on_its_path_gets_round_it`).
 //!
 //! **What it does not.** It picks no way round: that is the avoidance's (`avoid`), which sees a
 //! stopped robot as stationary and keeps clear of it. The neighbour's yaw rate is not relayed,
 //! so its swing is not in its closing speed. A neighbour that is not told of the robot, or does
-//! not brake, is met with the robot's share only: it can be struck while it stops.
+//! not brake, is met with the robot's share only: it can be struck while it stops. A robot that
+//! finds itself nearer than about 1.8 m to a hull slantwise across its bow can be trapped, turning
+//! back and forth: every way it can move closes some corner. A robot that only slows (on a lane
+//! it sweeps, on the dock's lanes) waits behind a hull stopped on its lane for as long as it stays.
 
 use crate::guidance::avoid::{AvoidParams, Neighbour};
 use skimmer_proto::traffic::{HULL_RADIUS_M, HullPose, hulls_overlap, nearest_on_hull};
@@ -203,13 +213,11 @@ pub fn caps(p: &AvoidParams, own: &Motion, traffic: &[Neighbour]) -> Caps {
 }
 
 /// What the robot does when [`caps`] stops it short of its speed reference beside a hull: the
-/// yaw rate to turn on the spot at, whichever way its swing is freer (checked as any other,
-/// at the bow or at the stern, but down to [`stall_floor_m`] of where the stop found it: a
-/// robot stopped inside the floor, slantwise to a hull, may have no way out that closes
-/// nothing), on a tie the way it turned last step
-/// (`last_rad_s`; else the pursuit's: it flips about zero, and turning each way in turn is no
-/// turn); `None` when it is not stopped so. Without it a robot stopped beside a hull, its bow a little towards
-/// it, sat there: the pure pursuit's yaw rate was for a path straight ahead.
+/// yaw rate to turn on the spot at, whichever way its swing is freer (checked as any other, at
+/// the bow or at the stern, but down to the floor `(last_rad_s, floor_m).1`, [`stall_floor_m`]
+/// of where the stop found it: a robot stopped inside the floor may have no swing that closes
+/// nothing). On a tie, the way it turned last step (`last_rad_s`), else the pursuit's: that one
+/// flips about zero, and turning each way in turn is no turn. `None` when it is not stopped so.
 pub fn stalled(
     p: &AvoidParams,
     own: &Motion,
