@@ -511,7 +511,7 @@ impl Robot {
                 omega_ref_rad_s: g.omega_ref_rad_s,
                 v_ground,
                 omega_rad_s,
-                swing_floor_m: self.avoid.params().safety_distance_m,
+                swing_floor_m: brake::swing_floor_m(self.avoid.params()),
             };
             let caps = brake::caps(self.avoid.params(), &motion, traffic);
             g.v_ref_mps = if caps.astern_mps > 0.0 {

@@ -204,7 +204,7 @@ impl Default for AvoidParams {
             stationary_mps: 0.2,
             max_extrapolation_s: 1.0,
             brake_decel_mps2: 1.0,
-            brake_margin_m: 0.25,
+            brake_margin_m: 0.5,
             brake_lag_s: 0.25,
         }
     }

@@ -16,9 +16,10 @@
 //! [`AvoidParams::brake_margin_m`] (the floor), `τ` [`AvoidParams::brake_lag_s`] (the speed
 //! loop's lag and the relayed state's age) and `c` the point's measured speed towards it. When
 //! `a_v + a_ω` exceeds it, the part that closes is scaled down: the speed first, so that a robot
-//! stopped bow to bow can still turn away on the spot; the swing only down to the safety distance
-//! itself (a swing on the spot brings a corner at most 0.16 m towards a hull ahead). If every
-//! robot does this, the gap cannot close faster than a robot can stop, and stops short of `h₀`.
+//! stopped bow to bow can still turn away on the spot; the swing down to 0.2 m inside the floor
+//! ([`swing_floor_m`]: a swing on the spot brings a corner at most 0.16 m towards a hull ahead).
+//! If every robot does this, the gap cannot close faster than a robot can stop, and stops short
+//! of `h₀`, less that 0.2 m for a swing.
 //!
 //! **Getting out.** A robot inside the floor of a hull forward of its beam, and of none abaft
 //! it, backs off ([`Caps::astern_mps`]). One stopped beside a hull it does not back away from
@@ -53,8 +54,8 @@ pub struct Motion {
     pub v_ground: [f64; 2],
     /// its yaw rate now [rad/s]
     pub omega_rad_s: f64,
-    /// the gap a swing of the hull may close to: the safety distance, or less while it turns
-    /// on the spot to get out of a stop ([`stalled`]) [m]
+    /// the gap a swing of the hull may close to: [`swing_floor_m`], or less while it turns on
+    /// the spot to get out of a stop ([`stalled`]) [m]
     pub swing_floor_m: f64,
 }
 
@@ -92,10 +93,16 @@ impl Caps {
 /// towards a hull ahead is `HULL_RADIUS_M − HULL_LENGTH_M / 2`, 0.16 m [m].
 pub const STALL_SLACK_M: f64 = 0.2;
 
+/// The gap a swing may close to as a rule: [`STALL_SLACK_M`] inside the floor, so that a robot
+/// stopped at the floor can still turn away on the spot [m].
+pub fn swing_floor_m(p: &AvoidParams) -> f64 {
+    p.safety_distance_m + p.brake_margin_m - STALL_SLACK_M
+}
+
 /// The swing floor of a robot that stops now with `caps`: [`STALL_SLACK_M`] under its nearest
-/// gap or the safety distance, the less (it is kept while the stop lasts) [m].
+/// gap or [`swing_floor_m`], the less (it is kept while the stop lasts) [m].
 pub fn stall_floor_m(p: &AvoidParams, caps: &Caps) -> f64 {
-    caps.nearest_gap_m.min(p.safety_distance_m) - STALL_SLACK_M
+    caps.nearest_gap_m.min(swing_floor_m(p)) - STALL_SLACK_M
 }
 
 /// How fast a robot stopped beside a hull turns away from it [rad/s].
@@ -185,7 +192,7 @@ pub fn caps(p: &AvoidParams, own: &Motion, traffic: &[Neighbour]) -> Caps {
             if a_v + a_w <= by_speed {
                 continue;
             }
-            // the swing may use the margin: turning on the spot moves a corner at most
+            // the swing may close 0.2 m further: turning on the spot moves a corner at most
             // `HULL_RADIUS_M − HULL_LENGTH_M / 2` (0.16 m) towards what is ahead of it, then away;
             // and the speed gives way first, so that a robot stopped bow to bow can turn away
             let (k_v, k_w) = if a_w <= 0.0 {
@@ -257,7 +264,6 @@ pub fn stalled(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use skimmer_proto::traffic::DEFAULT_SAFETY_DISTANCE_M;
 
     fn still(x: f64, y: f64, theta: f64) -> Neighbour {
         Neighbour {
@@ -277,7 +283,7 @@ mod tests {
             omega_ref_rad_s,
             v_ground: [v_ref_mps, 0.0],
             omega_rad_s: omega_ref_rad_s,
-            swing_floor_m: DEFAULT_SAFETY_DISTANCE_M,
+            swing_floor_m: swing_floor_m(&AvoidParams::default()),
         }
     }
 
@@ -298,9 +304,9 @@ mod tests {
     fn bow_on_it_slows_to_a_stop_at_the_floor_and_backs_off_inside_it() {
         let p = AvoidParams::default();
         let floor = p.safety_distance_m + p.brake_margin_m;
-        // the other's stern 3 m ahead of the bow, in line: gap 3 m
-        let c = caps(&p, &moving(2.0, 0.0), &[still(9.0, 0.0, 0.0)]);
-        assert!(c.speed < 0.5 && c.speed > 0.0, "{c:?}");
+        // the other's stern 4 m ahead of the bow, in line, at 2 m/s: slowed, not stopped
+        let c = caps(&p, &moving(2.0, 0.0), &[still(10.0, 0.0, 0.0)]);
+        assert!(c.speed < 0.9 && c.speed > 0.0, "{c:?}");
         // stopped at the floor: held, but free to turn on the spot
         let at_floor = still(6.0 + floor, 0.0, 0.0);
         let stopped = Motion {
