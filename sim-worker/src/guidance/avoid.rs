@@ -131,6 +131,14 @@ pub struct Neighbour {
 }
 
 impl Neighbour {
+    /// Where it is at `t_s` (the receiving robot's clock): its sample extrapolated at its
+    /// velocity, at most `max_extrapolation_s` (an older one is taken as it was then) [m].
+    #[inline]
+    pub fn position_at(&self, t_s: f64, max_extrapolation_s: f64) -> [f64; 2] {
+        let age = (t_s - self.t_s).clamp(0.0, max_extrapolation_s);
+        [self.x + self.vx_mps * age, self.y + self.vy_mps * age]
+    }
+
     /// Whether every number is finite (others are dropped, not avoided).
     pub fn is_finite(&self) -> bool {
         [
@@ -465,8 +473,7 @@ impl Avoidance {
         let (mut starboard_cost, mut port_cost, mut slow_weight) = (0.0, 0.0, 1.0f64);
         let mut acting = false;
         for n in traffic.iter().take(MAX_NEIGHBOURS) {
-            let age = (own.t_s - n.t_s).clamp(0.0, p.max_extrapolation_s);
-            let at = [n.x + n.vx_mps * age, n.y + n.vy_mps * age];
+            let at = n.position_at(own.t_s, p.max_extrapolation_s);
             let r = [at[0] - own.position[0], at[1] - own.position[1]];
             let (s, c) = n.theta.sin_cos();
             let (legs, until_s) = predicted_legs(n, at, [c, s], p.stationary_mps);

@@ -88,9 +88,9 @@ impl Caps {
     };
 }
 
-/// How far below the gap it was stopped at (or the safety distance, the less) a robot turning
-/// on the spot out of a stop may swing its hull: the most a swing on the spot brings a corner
-/// towards a hull ahead is `HULL_RADIUS_M − HULL_LENGTH_M / 2`, 0.16 m [m].
+/// How far a swing may close inside the floor ([`swing_floor_m`]), and inside the gap a stop
+/// found the robot at ([`stall_floor_m`]): the most a swing on the spot brings a corner towards
+/// a hull ahead is `HULL_RADIUS_M − HULL_LENGTH_M / 2`, 0.16 m [m].
 pub const STALL_SLACK_M: f64 = 0.2;
 
 /// The gap a swing may close to as a rule: [`STALL_SLACK_M`] inside the floor, so that a robot
@@ -129,10 +129,10 @@ pub fn caps(p: &AvoidParams, own: &Motion, traffic: &[Neighbour]) -> Caps {
     let (mut inside_ahead, mut inside_astern) = (false, false);
 
     for n in traffic {
-        let age = (own.t_s - n.t_s).clamp(0.0, p.max_extrapolation_s);
+        let [x, y] = n.position_at(own.t_s, p.max_extrapolation_s);
         let at = HullPose {
-            x: n.x + n.vx_mps * age,
-            y: n.y + n.vy_mps * age,
+            x,
+            y,
             theta: n.theta,
         };
         // farther than it could close from before stopping cannot matter
@@ -172,15 +172,16 @@ pub fn caps(p: &AvoidParams, own: &Motion, traffic: &[Neighbour]) -> Caps {
             let arm = [point[0] - centre[0], point[1] - centre[1]];
             // the commanded motion of that point towards the neighbour: the speed's part and
             // the swing's
+            // how fast the point moves towards it per rad/s of yaw rate [m/rad]
+            let swing_m = -arm[1] * e[0] + arm[0] * e[1];
             let a_v = v[0] * e[0] + v[1] * e[1];
-            let a_w = w * (-arm[1] * e[0] + arm[0] * e[1]);
+            let a_w = w * swing_m;
             if a_v + a_w <= 0.0 {
                 continue;
             }
-            let measured = (own.v_ground[0] * e[0]
-                + own.v_ground[1] * e[1]
-                + own.omega_rad_s * (-arm[1] * e[0] + arm[0] * e[1]))
-                .max(0.0);
+            let measured =
+                (own.v_ground[0] * e[0] + own.v_ground[1] * e[1] + own.omega_rad_s * swing_m)
+                    .max(0.0);
             let theirs_closing = (-(n.vx_mps * e[0] + n.vy_mps * e[1])).max(0.0);
             // how fast this point may close from `floor` on (a square root of the distance
             // left: it can stop in that at `a`)
@@ -207,7 +208,6 @@ pub fn caps(p: &AvoidParams, own: &Motion, traffic: &[Neighbour]) -> Caps {
                 (k_v, k_w)
             };
             caps.speed = caps.speed.min(k_v.clamp(0.0, 1.0));
-
             caps.yaw_rate = caps.yaw_rate.min(k_w.clamp(0.0, 1.0));
         }
     }
