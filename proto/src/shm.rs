@@ -550,7 +550,7 @@ pub struct TrafficHeader {
     Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
 )]
 #[repr(C)]
-#[type_name("skimmer::NeighbourState.v2")]
+#[type_name("skimmer::NeighbourState.v3")]
 pub struct NeighbourState {
     /// the worker's robot this is for (its index in the worker)
     pub robot_index: u32,
@@ -564,6 +564,9 @@ pub struct NeighbourState {
     pub y: f64,
     /// heading [rad]
     pub theta: f64,
+    /// yaw rate [rad/s, counter-clockwise]: how fast its bow and stern swing (its brake sees a
+    /// turning neighbour's swing towards it)
+    pub omega_rad_s: f64,
     /// velocity over ground, east [m/s]
     pub vx_mps: f64,
     /// velocity over ground, north [m/s]

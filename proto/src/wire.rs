@@ -32,7 +32,7 @@ compile_error!("the wire format is the little-endian layout of the shared-memory
 /// The first bytes of every frame.
 pub const MAGIC: [u8; 4] = *b"SKMR";
 /// The wire format's version; a frame of another is refused (a newer one is counted as such).
-pub const VERSION: u16 = 1;
+pub const VERSION: u16 = 2;
 /// Most items one frame carries (neighbours in a traffic frame, events in an events frame).
 pub const MAX_ITEMS: usize = 4096;
 /// The key prefix of the fleet's frames.

@@ -186,6 +186,7 @@ fn benches(c: &mut Criterion) {
         v_ref_mps: 2.0,
         omega_ref_rad_s: 0.2,
         v_ground: [2.0, 0.0],
+        current_mps: [0.0; 2],
         omega_rad_s: 0.2,
         swing_floor_m: 2.0,
     };

@@ -510,6 +510,7 @@ impl Robot {
                 v_ref_mps: g.v_ref_mps,
                 omega_ref_rad_s: g.omega_ref_rad_s,
                 v_ground,
+                current_mps: self.current_estimate,
                 omega_rad_s,
                 swing_floor_m: brake::swing_floor_m(self.avoid.params()),
             };
@@ -640,7 +641,7 @@ impl Robot {
     }
 
     /// This robot as a neighbour of others ([`Robot::set_traffic`]), as the mothership relays it
-    /// (`skimmer_server::fleet::traffic`): its pose, and its velocity over ground as its
+    /// (`skimmer_server::fleet::traffic`): its pose, its yaw rate, and its velocity over ground as its
     /// surge and sway turned into the world frame plus its estimate of the current.
     pub fn as_neighbour(&self, key: u32, restricted: bool) -> Neighbour {
         let s = &self.state;
@@ -652,6 +653,7 @@ impl Robot {
             x: s.x,
             y: s.y,
             theta: s.theta,
+            omega_rad_s: s.omega,
             vx_mps: s.v_x * cos - s.v_y * sin + c[0],
             vy_mps: s.v_x * sin + s.v_y * cos + c[1],
             restricted,

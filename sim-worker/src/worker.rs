@@ -512,6 +512,7 @@ impl Traffic {
                         x: e.x,
                         y: e.y,
                         theta: e.theta,
+                        omega_rad_s: e.omega_rad_s,
                         vx_mps: e.vx_mps,
                         vy_mps: e.vy_mps,
                         restricted: e.restricted != 0,

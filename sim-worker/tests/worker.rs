@@ -286,6 +286,12 @@ fn headless_robots_stop_at_the_sim_time_limit_and_the_clock_starts_where_told() 
         "0",
         "--clock-start-s",
         "100",
+        // at time scale 0 the link's silence is wall time: a test process starved for 1.5 s
+        // on a loaded machine (the whole suite in parallel) lost the link, the robot held
+        // station, and the run finished late (231.1 s). This test is of the lockstep, not of
+        // the link (`link_loss_holds_returns_and_recovers` is)
+        "--link-min-wall-s",
+        "30",
     ]);
     m.sim_limit_s = 103.0;
     m.command(|c| zigzag(c, 0, 12));
@@ -306,8 +312,9 @@ fn headless_robots_stop_at_the_sim_time_limit_and_the_clock_starts_where_told() 
     let fin = m.events_of(EventKind::RunFinished)[0];
     assert!(
         (229.0..231.0).contains(&fin.sim_time_s),
-        "129.6 s after 100 s: {}",
-        fin.sim_time_s
+        "129.6 s after 100 s: {} (link lost {} times)",
+        fin.sim_time_s,
+        m.events_of(EventKind::LinkLost).len()
     );
     m.shutdown();
 }

@@ -488,20 +488,39 @@ impl Fleet<'_> {
             drop(world);
             for b in begun {
                 let id = |slot: u32| self.view.robots[slot as usize].robot_id.clone();
-                let mode = |slot: u32| self.view.robots[slot as usize].mode.as_str();
+                // what each robot was doing as the fleet last heard it: for tracing a near miss
+                let state = |slot: u32| {
+                    let r = &self.view.robots[slot as usize];
+                    format!(
+                        "{} at ({:.2}, {:.2}) heading {:.3} rad, surge {:.2} sway {:.2} m/s, yaw \
+                         rate {:.3} rad/s, references {:.2} m/s {:.3} rad/s",
+                        r.mode.as_str(),
+                        r.x,
+                        r.y,
+                        r.theta.rem_euclid(std::f64::consts::TAU),
+                        r.v_x,
+                        r.v_y,
+                        r.omega,
+                        r.v_ref,
+                        r.omega_ref
+                    )
+                };
                 tracing::debug!(
                     a = %id(b.robots.0),
-                    a_mode = mode(b.robots.0),
                     b = %id(b.robots.1),
-                    b_mode = mode(b.robots.1),
+                    d_m = b.distance_m,
                     contact = b.contact,
                     t_s = self.common_s,
-                    a_at = ?[self.view.robots[b.robots.0 as usize].x, self.view.robots[b.robots.0 as usize].y],
-                    b_at = ?[self.view.robots[b.robots.1 as usize].x, self.view.robots[b.robots.1 as usize].y],
+                    a_state = state(b.robots.0),
+                    b_state = state(b.robots.1),
                     x = b.at[0],
                     y = b.at[1],
-                    "near miss begun"
+                    "{}",
+                    if b.deeper { "near miss closer" } else { "near miss begun" }
                 );
+                if b.deeper {
+                    continue;
+                }
                 emit(
                     &self.backend,
                     FleetEvent::NearMiss {

@@ -1,6 +1,6 @@
 //! The traffic relay: every [`RELAY_PERIOD_S`] of the fleet's clock, each worker is told, for
 //! each of its robots, the [`MAX_NEIGHBOURS`] nearest robots within [`NEIGHBOUR_RANGE_M`] as the
-//! mothership last heard them (position, heading, velocity over ground, where they are headed,
+//! mothership last heard them (position, heading, yaw rate, velocity over ground, where they are headed,
 //! and whether they are restricted in their ability to manoeuvre), so that the robot's collision
 //! avoidance (`skimmer_sim::guidance::avoid`) can keep clear of robots of other workers as of its
 //! own.
@@ -134,6 +134,7 @@ impl Relay {
                         x: o.x,
                         y: o.y,
                         theta: o.theta,
+                        omega_rad_s: o.omega,
                         vx_mps: v[0],
                         vy_mps: v[1],
                         restricted: u32::from(restricted(o.mode)),

@@ -155,7 +155,8 @@ pub struct Separation {
     /// robots heard from and not lost since
     active: Vec<bool>,
     next_t: Option<f64>,
-    episodes: HashMap<(u32, u32), (Episode, u64)>,
+    /// each pair's episode, the instant it was last seen at, and its least distance so far [m]
+    episodes: HashMap<(u32, u32), (Episode, u64, f64)>,
     /// scratch: (cell, slot, pose) of each robot at the instant checked, sorted by cell
     cells: Vec<(u64, u32, HullPose)>,
     fleet: SeparationFigures,
@@ -178,7 +179,13 @@ pub struct Begun {
     pub contact: bool,
     /// midway between them [m]
     pub at: [f64; 2],
+    /// not a new episode: one already begun came closer, by more than [`DEEPER_M`] since it
+    /// was last told (the fleet logs it, for tracing a near miss; it is not a new event)
+    pub deeper: bool,
 }
+
+/// An episode is told again when it comes this much closer [m].
+pub const DEEPER_M: f64 = 0.1;
 
 fn cell_key(x: f64, y: f64) -> (i32, i32) {
     (
@@ -306,7 +313,7 @@ impl Separation {
                 }
             }
         }
-        self.episodes.retain(|_, (_, seen)| *seen == instant);
+        self.episodes.retain(|_, (_, seen, _)| *seen == instant);
     }
 
     /// Pair `(a, b)` is `d` apart at the instant numbered `instant`.
@@ -316,7 +323,7 @@ impl Separation {
             self.rings[b as usize].mission,
         ];
         let missions = [missions[0], missions[1].filter(|m| Some(*m) != missions[0])];
-        let (mut near, mut contact) = (false, false);
+        let (mut near, mut contact, mut deeper) = (false, false, false);
         let safety = self.safety_m;
         match self.episodes.get_mut(&(a, b)) {
             None if d < safety => {
@@ -327,11 +334,15 @@ impl Separation {
                 } else {
                     Episode::Near
                 };
-                self.episodes.insert((a, b), (e, instant));
+                self.episodes.insert((a, b), (e, instant, d));
             }
             None => {}
-            Some((e, seen)) => {
+            Some((e, seen, least_m)) => {
                 *seen = instant;
+                if d < *least_m - DEEPER_M {
+                    *least_m = d;
+                    deeper = true;
+                }
                 match *e {
                     Episode::Near if d <= 0.0 => {
                         contact = true;
@@ -346,7 +357,7 @@ impl Separation {
                 }
             }
         }
-        if near || contact {
+        if near || contact || deeper {
             let (pa, pb) = (
                 self.rings[a as usize].at_newest(),
                 self.rings[b as usize].at_newest(),
@@ -361,6 +372,7 @@ impl Separation {
                     distance_m: d,
                     contact,
                     at: [0.5 * (pa.x + pb.x), 0.5 * (pa.y + pb.y)],
+                    deeper: deeper && !(near || contact),
                 });
             }
         }

@@ -70,7 +70,7 @@
 
 use serde::{Deserialize, Serialize};
 use skimmer_proto::traffic::{
-    DEFAULT_SAFETY_DISTANCE_M, HULL_BEAM_M, HULL_LENGTH_M, HULL_RADIUS_M,
+    DEFAULT_SAFETY_DISTANCE_M, HULL_BEAM_M, HULL_LENGTH_M, HULL_RADIUS_M, HullPose,
 };
 use std::f64::consts::FRAC_1_SQRT_2;
 
@@ -116,6 +116,9 @@ pub struct Neighbour {
     pub y: f64,
     /// heading [rad, counter-clockwise from east]
     pub theta: f64,
+    /// yaw rate [rad/s, counter-clockwise]: the brake counts the swing of its bow and stern
+    /// towards the robot
+    pub omega_rad_s: f64,
     /// velocity over ground, east [m/s]
     pub vx_mps: f64,
     /// velocity over ground, north [m/s]
@@ -135,8 +138,19 @@ impl Neighbour {
     /// velocity, at most `max_extrapolation_s` (an older one is taken as it was then) [m].
     #[inline]
     pub fn position_at(&self, t_s: f64, max_extrapolation_s: f64) -> [f64; 2] {
+        let at = self.pose_at(t_s, max_extrapolation_s);
+        [at.x, at.y]
+    }
+
+    /// Its hull at `t_s`: [`Self::position_at`], the heading turned on at its yaw rate as long.
+    #[inline]
+    pub fn pose_at(&self, t_s: f64, max_extrapolation_s: f64) -> HullPose {
         let age = (t_s - self.t_s).clamp(0.0, max_extrapolation_s);
-        [self.x + self.vx_mps * age, self.y + self.vy_mps * age]
+        HullPose {
+            x: self.x + self.vx_mps * age,
+            y: self.y + self.vy_mps * age,
+            theta: self.theta + self.omega_rad_s * age,
+        }
     }
 
     /// Whether every number is finite (others are dropped, not avoided).
@@ -146,6 +160,7 @@ impl Neighbour {
             self.x,
             self.y,
             self.theta,
+            self.omega_rad_s,
             self.vx_mps,
             self.vy_mps,
         ]
@@ -901,6 +916,7 @@ mod tests {
             x,
             y,
             theta: course_rad,
+            omega_rad_s: 0.0,
             vx_mps: speed * c,
             vy_mps: speed * s,
             restricted: false,

@@ -7,16 +7,19 @@
 //! robot keeps its own share of the closing speed low enough for the gap to stay above a floor.
 //!
 //! **What it does.** Every control step, for each neighbour near enough to matter (extrapolated
-//! to now at its velocity, as the avoidance does): each corner of either hull against the other's
+//! to now at its velocity and yaw rate): each corner of either hull against the other's
 //! outline gives a gap `h` and the unit vector `e` from the robot's point towards the neighbour.
 //! The commanded motion of that point has a part towards the neighbour from the speed reference
 //! (`a_v`, along the heading) and one from the yaw-rate reference (`a_ω`, the point swinging
 //! round the centre). The closing speed allowed is `√(2 a (h − h₀ − τ c))` less the neighbour's
-//! own closing speed, with `a` [`AvoidParams::brake_decel_mps2`], `h₀` the safety distance plus
+//! own closing speed at its point (its velocity, and its swing at its relayed yaw rate), with
+//! `a` [`AvoidParams::brake_decel_mps2`], `h₀` the safety distance plus
 //! [`AvoidParams::brake_margin_m`] (the floor), `τ` [`AvoidParams::brake_lag_s`] (the speed
 //! loop's lag and the relayed state's age) and `c` the point's measured speed towards it. When
-//! `a_v + a_ω` exceeds it, the part that closes is scaled down: the speed first, so that a robot
-//! stopped bow to bow can still turn away on the spot; the swing down to 0.2 m inside the floor
+//! the parts that close, `max(a_v, 0) + max(a_ω, 0)`, exceed it (a part that opens gives the
+//! other no leave: a commanded swing comes later than commanded), they are scaled down: the
+//! speed first, so that a robot stopped bow to bow can still turn away on the spot; the swing
+//! down to 0.2 m inside the floor
 //! ([`swing_floor_m`]: a swing on the spot brings a corner at most 0.16 m towards a hull ahead).
 //! If every robot does this, the gap cannot close faster than a robot can stop, and stops short
 //! of `h₀`, less that 0.2 m for a swing.
@@ -29,12 +32,12 @@
 //! `a_robot_that_finds_itself_close_to_one_holding_station_on_its_path_gets_round_it`).
 //!
 //! **What it does not.** It picks no way round: that is the avoidance's (`avoid`), which sees a
-//! stopped robot as stationary and keeps clear of it. The neighbour's yaw rate is not relayed,
-//! so its swing is not in its closing speed. A neighbour that is not told of the robot, or does
-//! not brake, is met with the robot's share only: it can be struck while it stops. A robot that
-//! finds itself nearer than about 1.8 m to a hull slantwise across its bow can be trapped, turning
-//! back and forth: every way it can move closes some corner. A robot that only slows (on a lane
-//! it sweeps, on the dock's lanes) waits behind a hull stopped on its lane for as long as it stays.
+//! stopped robot as stationary and keeps clear of it. A neighbour that is not told of the
+//! robot, or does not brake, is met with the robot's share only: it can be struck while it
+//! stops. A robot that finds itself nearer than about 1.8 m to a hull slantwise across its bow
+//! can be trapped, turning back and forth: every way it can move closes some corner. A robot
+//! that only slows (on a lane it sweeps, on the dock's lanes) waits behind a hull stopped on its
+//! lane for as long as it stays.
 
 use crate::guidance::avoid::{AvoidParams, Neighbour};
 use skimmer_proto::traffic::{HULL_RADIUS_M, HullPose, hulls_overlap, nearest_on_hull};
@@ -52,6 +55,10 @@ pub struct Motion {
     pub omega_ref_rad_s: f64,
     /// its velocity over ground now [m/s]
     pub v_ground: [f64; 2],
+    /// the current as it estimates it (east, north) [m/s]. The brake works in the water, where
+    /// a current carries both hulls alike: what it can command is the motion through the water
+    /// (a robot it stops drifts), so each hull's velocity is taken less the current
+    pub current_mps: [f64; 2],
     /// its yaw rate now [rad/s]
     pub omega_rad_s: f64,
     /// the gap a swing of the hull may close to: [`swing_floor_m`], or less while it turns on
@@ -100,9 +107,12 @@ pub fn swing_floor_m(p: &AvoidParams) -> f64 {
 }
 
 /// The swing floor of a robot that stops now with `caps`: [`STALL_SLACK_M`] under its nearest
-/// gap or [`swing_floor_m`], the less (it is kept while the stop lasts) [m].
+/// gap or [`swing_floor_m`], the less (it is kept while the stop lasts), but never under the
+/// safety distance plus half [`STALL_SLACK_M`]: each new stop let a robot turning on the spot
+/// beside a passing one close 0.2 m more (it came to 1.8 m, 1 run of 40 10-robot missions) [m].
 pub fn stall_floor_m(p: &AvoidParams, caps: &Caps) -> f64 {
-    caps.nearest_gap_m.min(swing_floor_m(p)) - STALL_SLACK_M
+    (caps.nearest_gap_m.min(swing_floor_m(p)) - STALL_SLACK_M)
+        .max(p.safety_distance_m + 0.5 * STALL_SLACK_M)
 }
 
 /// How fast a robot stopped beside a hull turns away from it [rad/s].
@@ -119,7 +129,10 @@ pub fn caps(p: &AvoidParams, own: &Motion, traffic: &[Neighbour]) -> Caps {
     let mut caps = Caps::NONE;
     let floor_m = p.safety_distance_m + p.brake_margin_m;
     let a = p.brake_decel_mps2;
-    let own_speed = own.v_ground[0].hypot(own.v_ground[1]);
+    let c = own.current_mps;
+    // its velocity through the water
+    let v_water = [own.v_ground[0] - c[0], own.v_ground[1] - c[1]];
+    let own_speed = v_water[0].hypot(v_water[1]);
     let mine = own.pose.corners();
     let centre = [own.pose.x, own.pose.y];
     let (sin, cos) = own.pose.theta.sin_cos();
@@ -129,14 +142,12 @@ pub fn caps(p: &AvoidParams, own: &Motion, traffic: &[Neighbour]) -> Caps {
     let (mut inside_ahead, mut inside_astern) = (false, false);
 
     for n in traffic {
-        let [x, y] = n.position_at(own.t_s, p.max_extrapolation_s);
-        let at = HullPose {
-            x,
-            y,
-            theta: n.theta,
-        };
+        let at = n.pose_at(own.t_s, p.max_extrapolation_s);
+        // the neighbour's velocity through the same water
+        let (n_vx, n_vy) = (n.vx_mps - c[0], n.vy_mps - c[1]);
         // farther than it could close from before stopping cannot matter
-        let closing_max = own.v_ref_mps.abs() + own_speed + n.vx_mps.hypot(n.vy_mps);
+        let swings = (w.abs() + own.omega_rad_s.abs() + n.omega_rad_s.abs()) * HULL_RADIUS_M;
+        let closing_max = own.v_ref_mps.abs() + own_speed + n_vx.hypot(n_vy) + swings;
         let reach_m = floor_m + closing_max * (p.brake_lag_s + closing_max / (2.0 * a));
         let (dx, dy) = (at.x - centre[0], at.y - centre[1]);
         let within = 2.0 * HULL_RADIUS_M + reach_m;
@@ -176,13 +187,25 @@ pub fn caps(p: &AvoidParams, own: &Motion, traffic: &[Neighbour]) -> Caps {
             let swing_m = -arm[1] * e[0] + arm[0] * e[1];
             let a_v = v[0] * e[0] + v[1] * e[1];
             let a_w = w * swing_m;
-            if a_v + a_w <= 0.0 {
+            // what closes: a swing that opens the gap is no leave for the speed to close it (it
+            // comes later than commanded, and turns the point off the line it opens along: a
+            // robot waiting at a neighbour's side, edging on at 0.3 m/s while its small yaw rate
+            // "opened" that corner as fast, came from 2.0 m to 1.6 m)
+            let closing = a_v.max(0.0) + a_w.max(0.0);
+            if closing <= 0.0 {
                 continue;
             }
             let measured =
-                (own.v_ground[0] * e[0] + own.v_ground[1] * e[1] + own.omega_rad_s * swing_m)
-                    .max(0.0);
-            let theirs_closing = (-(n.vx_mps * e[0] + n.vy_mps * e[1])).max(0.0);
+                (v_water[0] * e[0] + v_water[1] * e[1] + own.omega_rad_s * swing_m).max(0.0);
+            // the neighbour's point there, and how fast it comes towards the robot's: its
+            // velocity and its swing about its centre (a sweeper turning at a lane's end
+            // swings its stern out at up to a metre a second)
+            let (tx, ty) = (
+                point[0] + gap_m * e[0] - at.x,
+                point[1] + gap_m * e[1] - at.y,
+            );
+            let their_v = [n_vx - n.omega_rad_s * ty, n_vy + n.omega_rad_s * tx];
+            let theirs_closing = (-(their_v[0] * e[0] + their_v[1] * e[1])).max(0.0);
             // how fast this point may close from `floor` on (a square root of the distance
             // left: it can stop in that at `a`)
             let allowed = |floor: f64| {
@@ -190,14 +213,14 @@ pub fn caps(p: &AvoidParams, own: &Motion, traffic: &[Neighbour]) -> Caps {
                 ((2.0 * a * free_m).sqrt() - theirs_closing).max(0.0)
             };
             let by_speed = allowed(floor_m);
-            if a_v + a_w <= by_speed {
+            if closing <= by_speed {
                 continue;
             }
             // the swing may close 0.2 m further: turning on the spot moves a corner at most
             // `HULL_RADIUS_M − HULL_LENGTH_M / 2` (0.16 m) towards what is ahead of it, then away;
             // and the speed gives way first, so that a robot stopped bow to bow can turn away
             let (k_v, k_w) = if a_w <= 0.0 {
-                ((by_speed - a_w) / a_v, 1.0)
+                (by_speed / a_v, 1.0)
             } else {
                 let k_w = (allowed(own.swing_floor_m) / a_w).min(1.0);
                 let k_v = if a_v > 0.0 {
@@ -282,6 +305,7 @@ mod tests {
             v_ref_mps,
             omega_ref_rad_s,
             v_ground: [v_ref_mps, 0.0],
+            current_mps: [0.0; 2],
             omega_rad_s: omega_ref_rad_s,
             swing_floor_m: swing_floor_m(&AvoidParams::default()),
         }
@@ -370,16 +394,60 @@ mod tests {
         let c = caps(&p, &own, &[across]);
         assert!(c.stalled && c.speed == 0.0, "{c:?}");
         let floor = stall_floor_m(&p, &c);
-        assert!(
-            floor < c.nearest_gap_m && floor < p.safety_distance_m,
-            "{floor}"
-        );
+        // its swing may not close to the safety distance, however near the stop found it
+        assert!(floor > p.safety_distance_m, "{floor} {c:?}");
         // to starboard the bow swings away from it
         let turn = stalled(&p, &own, &[across], &c, (0.0, floor)).unwrap();
         assert!(turn < 0.0, "{turn}");
         // not stopped: none
         let free = caps(&p, &moving(2.0, 0.0), &[]);
         assert_eq!(stalled(&p, &own, &[], &free, (0.0, floor)), None);
+    }
+
+    #[test]
+    fn a_neighbour_swinging_towards_it_takes_its_share() {
+        let p = AvoidParams::default();
+        // a length ahead and 2 m to port, parallel: its stern corner 4 m off the bow
+        let ahead = still(10.0, 2.0, 0.0);
+        let turning = |omega_rad_s: f64| {
+            let mut n = ahead;
+            n.omega_rad_s = omega_rad_s;
+            n
+        };
+        let straight = caps(&p, &moving(2.0, 0.0), &[ahead]);
+        // turning to starboard, its nearer stern corner swings towards the bow
+        let towards = caps(&p, &moving(2.0, 0.0), &[turning(-0.5)]);
+        assert!(towards.speed < straight.speed, "{towards:?} {straight:?}");
+        // and its heading is where its yaw rate has turned it by now
+        let sampled = Neighbour {
+            t_s: -0.1,
+            ..turning(0.5)
+        };
+        let at = sampled.pose_at(0.0, p.max_extrapolation_s);
+        assert!((at.theta - 0.05).abs() < 1e-12, "{at:?}");
+    }
+
+    #[test]
+    fn a_current_that_carries_both_alike_changes_nothing() {
+        let p = AvoidParams::default();
+        let ahead = still(14.0, 0.0, std::f64::consts::PI);
+        let calm = caps(&p, &moving(2.0, 0.0), &[ahead]);
+        // 0.4 m/s towards the robot from ahead, and across: the neighbour stopped in the water
+        // drifts with it, and so does the robot
+        for c in [[-0.4, 0.0], [0.0, 0.4]] {
+            let own = Motion {
+                v_ground: [2.0 + c[0], c[1]],
+                current_mps: c,
+                ..moving(2.0, 0.0)
+            };
+            let drifting = Neighbour {
+                vx_mps: c[0],
+                vy_mps: c[1],
+                ..ahead
+            };
+            let sea = caps(&p, &own, &[drifting]);
+            assert!((sea.speed - calm.speed).abs() < 1e-9, "{sea:?} {calm:?}");
+        }
     }
 
     #[test]
