@@ -37,7 +37,9 @@
 //! stops. A robot that finds itself nearer than about 1.8 m to a hull slantwise across its bow
 //! can be trapped, turning back and forth: every way it can move closes some corner. A robot
 //! that only slows (on a lane it sweeps, on the dock's lanes) waits behind a hull stopped on its
-//! lane for as long as it stays.
+//! lane for as long as it stays. It acts only while the robot tracks a path: one keeping station
+//! drifts inside its hold radius with no brake (in a current, robots idle at parking spots 10 m
+//! apart came into contact: README, "So issue 13 is nearer").
 
 use crate::guidance::avoid::{AvoidParams, Neighbour};
 use skimmer_proto::traffic::{HULL_RADIUS_M, HullPose, hulls_overlap, nearest_on_hull};
