@@ -131,9 +131,9 @@ pub fn caps(p: &AvoidParams, own: &Motion, traffic: &[Neighbour]) -> Caps {
     let mut caps = Caps::NONE;
     let floor_m = p.safety_distance_m + p.brake_margin_m;
     let a = p.brake_decel_mps2;
-    let c = own.current_mps;
+    let current = own.current_mps;
     // its velocity through the water
-    let v_water = [own.v_ground[0] - c[0], own.v_ground[1] - c[1]];
+    let v_water = [own.v_ground[0] - current[0], own.v_ground[1] - current[1]];
     let own_speed = v_water[0].hypot(v_water[1]);
     let mine = own.pose.corners();
     let centre = [own.pose.x, own.pose.y];
@@ -146,7 +146,7 @@ pub fn caps(p: &AvoidParams, own: &Motion, traffic: &[Neighbour]) -> Caps {
     for n in traffic {
         let at = n.pose_at(own.t_s, p.max_extrapolation_s);
         // the neighbour's velocity through the same water
-        let (n_vx, n_vy) = (n.vx_mps - c[0], n.vy_mps - c[1]);
+        let (n_vx, n_vy) = (n.vx_mps - current[0], n.vy_mps - current[1]);
         // farther than it could close from before stopping cannot matter
         let swings = (w.abs() + own.omega_rad_s.abs() + n.omega_rad_s.abs()) * HULL_RADIUS_M;
         let closing_max = own.v_ref_mps.abs() + own_speed + n_vx.hypot(n_vy) + swings;
@@ -427,6 +427,43 @@ mod tests {
         };
         let at = sampled.pose_at(0.0, p.max_extrapolation_s);
         assert!((at.theta - 0.05).abs() < 1e-12, "{at:?}");
+    }
+
+    /// A near miss of the twelfth session, its inputs as the debug log gave them: a robot
+    /// keeping station at its waiting point edges on at 0.26 m/s beside one coming back, 1.82 m
+    /// off, its yaw rate (−0.056 rad/s) opening that corner about as fast as its speed closes it.
+    /// Taken as leave, the swing let the speed through uncapped.
+    #[test]
+    fn a_swing_that_opens_gives_the_speed_no_leave() {
+        let p = AvoidParams::default();
+        let heading = 2.163_f64;
+        let own = Motion {
+            t_s: 0.0,
+            pose: HullPose {
+                x: -90.75,
+                y: 80.55,
+                theta: heading,
+            },
+            v_ref_mps: 0.26,
+            omega_ref_rad_s: -0.056,
+            v_ground: [0.26 * heading.cos(), 0.26 * heading.sin()],
+            current_mps: [0.0; 2],
+            omega_rad_s: -0.054,
+            swing_floor_m: swing_floor_m(&p),
+        };
+        let (theta, v) = (4.819_f64, -0.07);
+        let back = Neighbour {
+            x: -96.17,
+            y: 83.24,
+            theta,
+            omega_rad_s: 0.125,
+            vx_mps: v * theta.cos(),
+            vy_mps: v * theta.sin(),
+            ..still(0.0, 0.0, 0.0)
+        };
+        let c = caps(&p, &own, &[back]);
+        assert!(c.nearest_gap_m < 1.85, "{c:?}");
+        assert_eq!(c.speed, 0.0, "{c:?}");
     }
 
     #[test]
