@@ -20,7 +20,8 @@ fn check_outcome(mission: &Value) -> (f64, f64) {
     let collected = mission["trash_collected_kg"].as_f64().unwrap();
     assert!(
         collected >= 0.99 * planned,
-        "collected {collected} kg of {planned} kg: {mission:#}"
+        "collected {collected} kg of {planned} kg\n{}\n{mission:#}",
+        run_summary(mission)
     );
     assert!(
         collected <= planned * 1.001,
@@ -60,6 +61,59 @@ fn check_outcome(mission: &Value) -> (f64, f64) {
         );
     }
     (collected, planned)
+}
+
+/// One line per run (id, robot, status, parent, waypoints reached, trash) and the trash field's
+/// counts: a CI log cuts the whole mission short before its runs.
+fn run_summary(mission: &Value) -> String {
+    let mut out = format!("trash: {}\nruns:", mission["trash"]);
+    for r in mission["runs"].as_array().into_iter().flatten() {
+        out += &format!(
+            "\n  run {} robot {} (planned {}) {} parent {} waypoint {}/{} trash {} kg",
+            r["id"],
+            r["robot_id"],
+            r["planned_robot"],
+            r["status"],
+            r["parent_run"],
+            r["last_waypoint"],
+            r["waypoint_count"],
+            r["trash_kg"]
+        );
+    }
+    out
+}
+
+/// For a mission that fell short: the cells still holding trash, and the track samples the
+/// mothership stored for it (what a restarted world was rebuilt from).
+async fn where_trash_was_left(m: &Mothership, id: u64) -> String {
+    let mut out = format!("mission {id}: cells left:");
+    if let Ok(t) = m.get(&format!("/api/v1/missions/{id}/trash")).await {
+        let (o, c) = (&t["origin"], t["cell_m"].as_f64().unwrap_or(1.0));
+        let nx = t["nx"].as_u64().unwrap_or(1).max(1) as usize;
+        for (i, kg) in t["cells_kg"].as_array().into_iter().flatten().enumerate() {
+            if kg.as_f64().is_some_and(|k| k > 0.0) {
+                let x = o[0].as_f64().unwrap_or(0.0) + ((i % nx) as f64 + 0.5) * c;
+                let y = o[1].as_f64().unwrap_or(0.0) + ((i / nx) as f64 + 0.5) * c;
+                out += &format!(" ({x}, {y}) {kg} kg;");
+            }
+        }
+    }
+    out += "\ntrack samples (robot run waypoint mode t_sim x y):";
+    if let Ok(t) = m.get(&format!("/api/v1/missions/{id}/tracks")).await {
+        for r in t["tracks"].as_array().into_iter().flatten() {
+            out += &format!(
+                "\n  {} {} {} {} {:.2} {:.2} {:.2}",
+                r["robot_id"],
+                r["run_id"],
+                r["waypoint"],
+                r["mode"],
+                r["t_sim_s"].as_f64().unwrap_or(f64::NAN),
+                r["x"].as_f64().unwrap_or(f64::NAN),
+                r["y"].as_f64().unwrap_or(f64::NAN)
+            );
+        }
+    }
+    out
 }
 
 /// Small hoppers: several runs per robot.
@@ -509,6 +563,15 @@ async fn crash_consistency_at_20_random_points() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(6);
+    // lanes 0.9 m into each other's swath (default 0.3 m): after the turn at the end of a
+    // transit onto a lane that runs back the way it came, the follower swings up to 0.3 m off
+    // the lane for some 15 m, and on this 16 m × 8 m patch the two to four cells that leaves
+    // between lanes are 1–3 % of the trash, more than `check_outcome` allows (README, "Planning
+    // for the follower"). What this test measures is that the kills lose nothing.
+    let overlap_m: f64 = std::env::var("FAULTS_LANE_OVERLAP_M")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0.9);
     let mut rng = Rng(seed);
     let started = Instant::now();
     let mut m = Mothership::start(Options::default()).unwrap();
@@ -527,7 +590,8 @@ async fn crash_consistency_at_20_random_points() {
             .filter(|_| rng.below(2) == 0)
             .collect();
         let ids = if ids.is_empty() { vec!["r1"] } else { ids };
-        let body = json!({"map": map, "fleet": fleet(&ids, 8.0 + rng.below(20) as f64)});
+        let body = json!({"map": map, "fleet": fleet(&ids, 8.0 + rng.below(20) as f64),
+            "params": {"lane_overlap_m": overlap_m}});
         let (status, created) = m.post("/api/v1/missions", &body).await.unwrap();
         assert_eq!(status, 201, "{created}");
         acked.insert(created["id"].as_u64().unwrap(), created["plan"].clone());
@@ -565,6 +629,10 @@ async fn crash_consistency_at_20_random_points() {
             .wait_mission(*id, "done", Duration::from_secs(120))
             .await
             .unwrap();
+        let planned = mission["plan"]["totals"]["planned_trash_kg"].as_f64();
+        if mission["trash_collected_kg"].as_f64() < planned.map(|p| 0.99 * p) {
+            eprintln!("{}", where_trash_was_left(&m, *id).await);
+        }
         check_outcome(&mission);
     }
     restarts_ms.sort_by(f64::total_cmp);

@@ -20,6 +20,7 @@ use std::time::{Duration, Instant};
 
 use skimmer_proto::{Plan, PlanRequest, RobotSpec};
 
+use super::events::RestFrom;
 use super::model::{MissionRecord, MissionStatus, RunRecord, RunStatus};
 use super::remainder::run_densities;
 use super::views::MissionEvent;
@@ -270,7 +271,7 @@ impl Book {
             .map(|r| r.id)
             .collect();
         for id in orphans {
-            self.requeue(id, None, None, now, fx);
+            self.requeue(id, RestFrom::Progress, now, fx);
         }
     }
 

@@ -667,6 +667,40 @@ fn a_full_hopper_sends_the_robot_home_and_requeues_the_rest_from_where_it_filled
 }
 
 #[test]
+fn a_hopper_that_filled_before_the_robot_s_last_progress_is_requeued_from_where_it_filled() {
+    // the world swept a gap in the state stream (a mothership restart) and found the hopper
+    // full on the lane towards waypoint 3, while the robot, full, had flown on to waypoint 5
+    let mut t = T::new(1);
+    t.submit(&["r1"]);
+    let run = starts(&t.dispatch(&idle(&["r1"])))[0].1;
+    t.reached("r1", run, 4);
+    let full = FleetEvent::HopperFull {
+        robot_id: "r1".into(),
+        run_id: run,
+        trash_kg: 3.0,
+        waypoint_index: 3,
+        x: 6.0,
+        y: 1.0,
+    };
+    let fx = t.event(full, &idle(&[]));
+    let rem = published(&fx)
+        .into_iter()
+        .find_map(|e| match e {
+            MissionEvent::RunRequeued { run_id, .. } => Some(run_id),
+            _ => None,
+        })
+        .expect("requeued");
+    let lost = t.run(run).waypoints.clone();
+    let rest = &t.run(rem).waypoints;
+    assert_eq!(rest[1], [6.0, 1.0], "from where it filled: {rest:?}");
+    assert_eq!(
+        &rest[2..],
+        &lost[3..],
+        "then the lost run's path from waypoint 3 on"
+    );
+}
+
+#[test]
 fn the_last_run_finished_makes_the_mission_done_with_its_figures() {
     let mut t = T::new(1);
     let (m, runs) = t.submit(&["r1"]);

@@ -5,6 +5,7 @@
 use skimmer_proto::shm::{MAX_RUN_WAYPOINTS, RobotMode};
 
 use super::core::{Book, Effect, Effects, Now, emit};
+use super::events::RestFrom;
 use super::model::{MissionStatus, RunStatus};
 use super::swaths::Swath;
 use super::views::MissionEvent;
@@ -50,7 +51,7 @@ impl Book {
             fx.push(Effect::Warn(format!(
                 "robot idle but not flying its run {run_id}: requeued"
             )));
-            self.requeue(run_id, None, None, now, fx);
+            self.requeue(run_id, RestFrom::Progress, now, fx);
         }
     }
 

@@ -8,6 +8,23 @@ use super::views::MissionEvent;
 use crate::fleet::{FleetCommand, FleetEvent, FleetSnapshot};
 use crate::ids::{MissionId, RunId};
 
+/// Where a lost run's remainder begins ([`Book::requeue`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum RestFrom {
+    /// its last waypoint reached, as its robot reported it
+    Progress,
+    /// where its robot was: heading for waypoint `heading_for` (or a later one, if its progress
+    /// says so: the fleet's snapshot can be older than the progress event) at `at`
+    Robot {
+        heading_for: Option<u32>,
+        at: Option<[f64; 2]>,
+    },
+    /// where the world saw its hopper fill, heading for `heading_for` at `at`: the water after
+    /// it is untouched whatever progress the robot reported since (in a gap of the state stream,
+    /// a mothership restart, it may have flown on, full, lanes past it)
+    Fill { heading_for: u32, at: [f64; 2] },
+}
+
 impl Book {
     /// Applies one fleet event; `snap` is the fleet's latest snapshot (where an aborting robot is).
     pub fn on_fleet_event(
@@ -34,7 +51,11 @@ impl Book {
                     .iter()
                     .find(|r| &r.robot_id == robot_id)
                     .map(|r| (r.waypoint_index, [r.x, r.y]));
-                self.requeue(*run_id, at.map(|a| a.0), at.map(|a| a.1), now, fx);
+                let from = RestFrom::Robot {
+                    heading_for: at.map(|a| a.0),
+                    at: at.map(|a| a.1),
+                };
+                self.requeue(*run_id, from, now, fx);
             }
             FleetEvent::HopperFull {
                 robot_id,
@@ -69,7 +90,7 @@ impl Book {
                     fx.push(Effect::Warn(format!(
                         "robot {robot_id} refused run {run_id} (command kind {command}); requeued"
                     )));
-                    self.requeue(run_id, None, None, now, fx);
+                    self.requeue(run_id, RestFrom::Progress, now, fx);
                 }
             }
             FleetEvent::RobotUp { .. }
@@ -167,8 +188,15 @@ impl Book {
         fx.push(Effect::Command(FleetCommand::ReturnHome {
             robot_id: robot_id.to_string(),
         }));
-        let heading = (heading_for > 0).then_some(heading_for);
-        self.requeue(run_id, heading, Some(at), now, fx);
+        let from = if heading_for > 0 {
+            RestFrom::Fill { heading_for, at }
+        } else {
+            RestFrom::Robot {
+                heading_for: None,
+                at: Some(at),
+            }
+        };
+        self.requeue(run_id, from, now, fx);
     }
 
     fn on_run_finished(&mut self, robot_id: &str, run_id: RunId, now: Now, fx: &mut Effects) {
@@ -210,22 +238,22 @@ impl Book {
         let Some(run_id) = run_id.or_else(|| entry.and_then(|b| b.busy)) else {
             return;
         };
-        let heading = (heading_for > 0).then_some(heading_for);
-        self.requeue(run_id, heading, at, now, fx);
+        let from = RestFrom::Robot {
+            heading_for: (heading_for > 0).then_some(heading_for),
+            at,
+        };
+        self.requeue(run_id, from, now, fx);
     }
 
-    /// Marks run `run_id` lost and requeues its unswept remainder, from the robot's target
-    /// waypoint `heading_for` and last position `at`, or from its last reached waypoint. A run that
-    /// was never started is simply queued again; one of a finished or cancelled mission is
-    /// cancelled.
-    pub(super) fn requeue(
-        &mut self,
-        run_id: RunId,
-        heading_for: Option<u32>,
-        at: Option<[f64; 2]>,
-        now: Now,
-        fx: &mut Effects,
-    ) {
+    /// Marks run `run_id` lost and requeues its unswept remainder, starting where `from` says.
+    /// A run that was never started is simply queued again; one of a finished or cancelled
+    /// mission is cancelled.
+    pub(super) fn requeue(&mut self, run_id: RunId, from: RestFrom, now: Now, fx: &mut Effects) {
+        let (heading_for, at) = match from {
+            RestFrom::Progress => (None, None),
+            RestFrom::Robot { heading_for, at } => (heading_for, at),
+            RestFrom::Fill { heading_for, at } => (Some(heading_for), Some(at)),
+        };
         let Some(run) = self.runs.get_mut(&run_id) else {
             return;
         };
@@ -255,7 +283,11 @@ impl Book {
             fx.push(Effect::Wake);
             return;
         }
-        let from = heading_for.map_or(run.last_waypoint, |h| h.max(run.last_waypoint));
+        let from = match (from, heading_for) {
+            (RestFrom::Fill { .. }, Some(h)) => h,
+            (_, Some(h)) => h.max(run.last_waypoint),
+            (_, None) => run.last_waypoint,
+        };
         run.status = RunStatus::Lost;
         fx.push(Effect::UpdateRun(run.clone()));
         let lost = run.clone();

@@ -3,7 +3,18 @@
 
 use skimmer_proto::TrashMap;
 
-use crate::plan::geometry::{in_ring, seg_dist2};
+use crate::plan::geometry::{in_ring, nearest_on_segment, seg_dist2};
+
+/// What one pass of an intake took ([`TrashField::sweep`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Take {
+    /// mass taken [kg]
+    pub kg: f64,
+    /// where along the pass the hopper filled: the point of the pass level with the cell that
+    /// filled it (`None`: it did not fill on this pass). The water after it is untouched, so a
+    /// remainder flown from here leaves nothing behind.
+    pub filled_at: Option<[f64; 2]>,
+}
 
 /// The trash of one mission, per cell of a square raster over its trash regions.
 ///
@@ -37,6 +48,12 @@ pub struct TrashField {
     pub trash_cells: usize,
     /// of those, cells an intake passed over
     pub swept_cells: usize,
+    /// the most any cell held at the start [kg]: a pass whose cells cannot hold more than the
+    /// hopper's room takes them in any order ([`TrashField::sweep`])
+    max_cell_kg: f64,
+    /// a pass's cells and their place along it, reused (only a pass that may fill the hopper
+    /// sorts them)
+    scratch: Vec<(f64, usize)>,
 }
 
 impl TrashField {
@@ -73,6 +90,8 @@ impl TrashField {
                 initial_kg: 0.0,
                 trash_cells: 0,
                 swept_cells: 0,
+                max_cell_kg: 0.0,
+                scratch: vec![],
             };
         }
         let (w, h) = ((hi[0] - lo[0]).max(1e-3), (hi[1] - lo[1]).max(1e-3));
@@ -99,6 +118,7 @@ impl TrashField {
             }
         }
         let initial_kg = mass_kg.iter().sum();
+        let max_cell_kg = mass_kg.iter().copied().fold(0.0, f64::max);
         TrashField {
             origin: lo,
             cell_m,
@@ -112,6 +132,8 @@ impl TrashField {
             initial_kg,
             trash_cells,
             swept_cells: 0,
+            max_cell_kg,
+            scratch: vec![],
         }
     }
 
@@ -125,9 +147,13 @@ impl TrashField {
     }
 
     /// Passes an intake of width `width_m` along `a → b`, taking at most `room_kg` from the cells
-    /// whose centre lies within half the width of the segment (in cell order; the cell that
-    /// fills the hopper keeps its rest). `pass` names the lane pass it belongs to (for the
-    /// overlap figure). Returns the mass taken [kg].
+    /// whose centre lies within half the width of the segment, in the order the intake meets
+    /// them (by their place along `a → b`): the cell that fills the hopper keeps its rest, and
+    /// the cells after it keep theirs ([`Take::filled_at`]). Taking them in row order instead
+    /// left cells behind the point a remainder was flown from: a gap in the state stream (a
+    /// mothership restart) is swept as one long pass, and a hopper that filled on it had taken
+    /// cells from the whole pass. `pass` names the lane pass it belongs to (for the overlap
+    /// figure).
     pub fn sweep(
         &mut self,
         a: [f64; 2],
@@ -135,11 +161,12 @@ impl TrashField {
         width_m: f64,
         room_kg: f64,
         pass: u32,
-    ) -> f64 {
+    ) -> Take {
+        let mut take = Take::default();
         if self.nx == 0
             || !(a[0].is_finite() && a[1].is_finite() && b[0].is_finite() && b[1].is_finite())
         {
-            return 0.0;
+            return take;
         }
         let r = width_m / 2.0;
         let r2 = r * r;
@@ -148,7 +175,7 @@ impl TrashField {
         let east = self.origin[0] + self.nx as f64 * self.cell_m;
         let north = self.origin[1] + self.ny as f64 * self.cell_m;
         if x1 < self.origin[0] || y1 < self.origin[1] || x0 > east || y0 > north {
-            return 0.0;
+            return take;
         }
         // cells whose centre may be in the capsule: centre in [lo, hi] ⇔ index in
         // [ceil((lo - o)/c - 0.5), floor((hi - o)/c - 0.5)]
@@ -159,11 +186,20 @@ impl TrashField {
         };
         let (ix0, ix1) = span(x0, x1, self.origin[0], self.nx);
         let (iy0, iy1) = span(y0, y1, self.origin[1], self.ny);
-        let mut taken = 0.0;
+        let boxed = (ix1 - ix0 as isize + 1).max(0) * (iy1 - iy0 as isize + 1).max(0);
+        // the common pass: its cells cannot fill the hopper, so their order does not matter
+        let in_order = room_kg > 0.0 && boxed as f64 * self.max_cell_kg > room_kg;
+        let mut cells = std::mem::take(&mut self.scratch);
+        cells.clear();
+        let (d, l2) = (
+            [b[0] - a[0], b[1] - a[1]],
+            (b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2),
+        );
         for iy in iy0 as isize..=iy1 {
             for ix in ix0 as isize..=ix1 {
                 let i = iy as usize * self.nx + ix as usize;
-                if !self.had_trash[i] || seg_dist2(self.centre(i), a, b) > r2 {
+                let c = self.centre(i);
+                if !self.had_trash[i] || seg_dist2(c, a, b) > r2 {
                     continue;
                 }
                 if !self.swept[i] {
@@ -174,14 +210,32 @@ impl TrashField {
                     self.last_pass[i] = pass;
                     self.passes[i] = self.passes[i].saturating_add(1);
                 }
-                let take = self.mass_kg[i].min(room_kg - taken);
-                if take > 0.0 {
-                    self.mass_kg[i] -= take;
-                    taken += take;
+                if in_order {
+                    let along = (c[0] - a[0]) * d[0] + (c[1] - a[1]) * d[1];
+                    cells.push((if l2 > 0.0 { along / l2 } else { 0.0 }, i));
+                } else {
+                    let kg = self.mass_kg[i].min(room_kg - take.kg);
+                    if kg > 0.0 {
+                        self.mass_kg[i] -= kg;
+                        take.kg += kg;
+                    }
                 }
             }
         }
-        taken
+        cells.sort_unstable_by(|p, q| p.0.total_cmp(&q.0).then(p.1.cmp(&q.1)));
+        for &(_, i) in &cells {
+            let kg = self.mass_kg[i].min(room_kg - take.kg);
+            if kg > 0.0 {
+                self.mass_kg[i] -= kg;
+                take.kg += kg;
+                if take.kg >= room_kg {
+                    take.filled_at = Some(nearest_on_segment(self.centre(i), a, b));
+                    break;
+                }
+            }
+        }
+        self.scratch = cells;
+        take
     }
 
     /// Remaining mass [kg], summed over the cells.
@@ -236,35 +290,65 @@ mod tests {
         let mut taken = 0.0;
         for k in 0..5 {
             let y = 1.0 + 2.0 * k as f64;
-            taken += f.sweep([0.0, y], [10.0, y], 2.0, f64::INFINITY, k);
+            taken += f.sweep([0.0, y], [10.0, y], 2.0, f64::INFINITY, k).kg;
         }
         assert!(f.remaining_kg().abs() < 1e-12, "{}", f.remaining_kg());
         assert!((taken - 10.0).abs() < 1e-9);
         assert_eq!(f.swept_area_fraction(), 1.0);
-        assert_eq!(f.sweep([0.0, 1.0], [10.0, 1.0], 2.0, f64::INFINITY, 0), 0.0);
+        assert_eq!(
+            f.sweep([0.0, 1.0], [10.0, 1.0], 2.0, f64::INFINITY, 0).kg,
+            0.0
+        );
     }
 
     #[test]
     fn a_full_hopper_leaves_the_rest_in_the_cell() {
         let mut f = TrashField::new(&square_map(), 1000);
         // one lane holds 2 rows × 10 cells × 0.1 kg = 2 kg; room for 0.25 kg
-        let taken = f.sweep([0.0, 1.0], [10.0, 1.0], 2.0, 0.25, 0);
+        let taken = f.sweep([0.0, 1.0], [10.0, 1.0], 2.0, 0.25, 0).kg;
         assert!((taken - 0.25).abs() < 1e-12);
         assert!((f.remaining_kg() + taken - f.initial_kg).abs() < 1e-12);
         // the same pass with room takes the rest of that lane only
-        let rest = f.sweep([0.0, 1.0], [10.0, 1.0], 2.0, f64::INFINITY, 0);
+        let rest = f.sweep([0.0, 1.0], [10.0, 1.0], 2.0, f64::INFINITY, 0).kg;
         assert!((rest - 1.75).abs() < 1e-9, "{rest}");
+    }
+
+    #[test]
+    fn a_full_hopper_takes_the_cells_the_intake_meets_first_and_says_where_it_filled() {
+        let mut f = TrashField::new(&square_map(), 1000);
+        // westward along y = 1: 2 rows of 0.1 kg cells; room for 7.5 of them, so the cells of
+        // x = 9.5, 8.5, 7.5 and part of 6.5 (row order would have taken x = 0.5 … 3.5)
+        let take = f.sweep([10.0, 1.0], [0.0, 1.0], 2.0, 0.75, 0);
+        assert!((take.kg - 0.75).abs() < 1e-12, "{take:?}");
+        let at = take.filled_at.expect("filled");
+        assert!(
+            (at[0] - 6.5).abs() < 1e-9 && (at[1] - 1.0).abs() < 1e-9,
+            "{at:?}"
+        );
+        for i in 0..f.nx * f.ny {
+            let c = f.centre(i);
+            if c[1] < 2.0 && c[0] < 6.0 {
+                assert_eq!(f.mass_kg[i], 0.1, "cell {c:?} is after the fill");
+            }
+        }
+        // a pass with room to spare fills nothing
+        let rest = f.sweep([10.0, 1.0], [0.0, 1.0], 2.0, 10.0, 0);
+        assert!(
+            (rest.kg - 1.25).abs() < 1e-9 && rest.filled_at.is_none(),
+            "{rest:?}"
+        );
     }
 
     #[test]
     fn a_swath_off_the_field_takes_nothing() {
         let mut f = TrashField::new(&square_map(), 1000);
         assert_eq!(
-            f.sweep([0.0, 20.0], [10.0, 20.0], 2.0, f64::INFINITY, 0),
+            f.sweep([0.0, 20.0], [10.0, 20.0], 2.0, f64::INFINITY, 0).kg,
             0.0
         );
         assert_eq!(
-            f.sweep([-30.0, 5.0], [-20.0, 5.0], 2.0, f64::INFINITY, 0),
+            f.sweep([-30.0, 5.0], [-20.0, 5.0], 2.0, f64::INFINITY, 0)
+                .kg,
             0.0
         );
         assert_eq!(f.swept_cells, 0);

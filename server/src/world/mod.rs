@@ -174,9 +174,10 @@ pub struct HopperFull {
     pub run_id: RunId,
     /// trash on board [kg]
     pub trash_kg: f64,
-    /// the waypoint it was heading for
+    /// the waypoint it was heading for where it filled (in a gap of the state stream, the
+    /// robot may have flown on since, taking nothing)
     pub waypoint_index: u32,
-    /// where it filled [m]
+    /// where it filled, in the frame of the run's trash [m]: the water after it is untouched
     pub at: [f64; 2],
 }
 
@@ -692,6 +693,9 @@ impl World {
             }
         }
         let mut full = None;
+        // where the hopper filled on this state's sweep, and the target of that piece of the
+        // path: in a gap of the stream the robot may be lanes on since
+        let mut filled_at: Option<(u32, [f64; 2])> = None;
         if let Some(t) = &mut r.task
             && t.started
             && let Some(m) = self.missions.get_mut(&t.mission)
@@ -732,9 +736,13 @@ impl World {
             {
                 let mut taken = 0.0;
                 let mut sweep = |a: [f64; 2], b: [f64; 2], target: u32| {
-                    taken += m
+                    let got = m
                         .field
                         .sweep(a, b, r.intake_m, room - taken, t.pass(target));
+                    taken += got.kg;
+                    if let Some(p) = got.filled_at {
+                        filled_at = Some((target, p));
+                    }
                 };
                 let n = t.waypoints.len() as u32;
                 let chord = prev.mode == RobotMode::Sweeping
@@ -801,12 +809,13 @@ impl World {
                 && !t.full_sent
             {
                 t.full_sent = true;
+                let (waypoint_index, at) = filled_at.unwrap_or((obs.target, obs.p));
                 full = Some(HopperFull {
                     robot_id: r.id.clone(),
                     run_id: t.run,
                     trash_kg: r.hopper.iter().map(|h| h.1).sum(),
-                    waypoint_index: obs.target,
-                    at: obs.p,
+                    waypoint_index,
+                    at,
                 });
             }
         }
@@ -927,7 +936,8 @@ impl World {
                     t.fly_rest(last, &mut |a, b, target| {
                         taken += m
                             .field
-                            .sweep(a, b, r.intake_m, room - taken, t.pass(target));
+                            .sweep(a, b, r.intake_m, room - taken, t.pass(target))
+                            .kg;
                     });
                 }
                 credit(&mut r.hopper, m, (t.mission, t.run), slot, taken);

@@ -317,6 +317,34 @@ fn the_same_path_gives_the_same_figures_at_any_state_rate() {
 }
 
 #[test]
+fn a_hopper_that_fills_in_a_gap_of_the_stream_says_where_it_filled() {
+    let mut w = world(&[("a", 0.75)]);
+    w.register_run(RunId(7), MS, &RUN, &DENS);
+    let mut a = Fly::new(0);
+    assert!(a.at(&mut w, [0.5, 1.0], RobotMode::Sweeping, 2).is_empty());
+    // nothing heard while it flew on to lane 2 (a mothership restart): its hopper filled on
+    // lane 1, after 7.5 cells, at x = 3.5
+    a.t_s += 10.0;
+    a.odo_m += 20.0;
+    let full = a.at(&mut w, [5.0, 3.0], RobotMode::Sweeping, 4);
+    assert_eq!(full.len(), 1, "{full:?}");
+    assert_eq!(full[0].waypoint_index, 2, "on lane 1: {full:?}");
+    assert!(
+        (full[0].at[0] - 3.5).abs() < 1e-9 && (full[0].at[1] - 1.0).abs() < 1e-9,
+        "{full:?}"
+    );
+    // the cells after it, on lane 1 and beyond, are all still there
+    check_conserved(&w);
+    let m = w.mission(MS).unwrap();
+    for i in 0..m.field.nx * m.field.ny {
+        let c = m.field.centre(i);
+        if c[0] > 4.0 || c[1] > 2.0 {
+            assert_eq!(m.field.mass_kg[i], 0.1, "cell {c:?}");
+        }
+    }
+}
+
+#[test]
 fn a_gap_in_the_stream_is_swept_along_the_run_s_path() {
     let mut w = world(&[("a", 100.0)]);
     w.register_run(RunId(7), MS, &RUN, &DENS);
@@ -327,7 +355,9 @@ fn a_gap_in_the_stream_is_swept_along_the_run_s_path() {
     a.odo_m += 20.0;
     a.at(&mut w, [5.0, 3.0], RobotMode::Sweeping, 4);
     let f = check_conserved(&w);
-    let straight = field().sweep([2.0, 1.0], [5.0, 3.0], 2.0, f64::INFINITY, 0);
+    let straight = field()
+        .sweep([2.0, 1.0], [5.0, 3.0], 2.0, f64::INFINITY, 0)
+        .kg;
     // (2,1)→(10,1): 2 rows × 9 cells, →(10,3) and →(5,3): rows 2.5, 3.5 from x = 4.5 on … well
     // more than the straight chord would take
     assert!(
