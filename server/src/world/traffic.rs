@@ -147,6 +147,20 @@ enum Episode {
     Contact,
 }
 
+/// A pair's episode: what it is at, the instant it was last seen at, its least distance so far
+/// [m], and the missions it has been counted for, as a near miss and as a contact. A mission
+/// counts an episode it joins midway (a robot given its run while it lies beside another at
+/// its parking spot): its report had a least distance under the safety distance and no near
+/// miss.
+#[derive(Debug, Clone)]
+struct Ep {
+    state: Episode,
+    seen: u64,
+    least_m: f64,
+    near_for: Vec<MissionId>,
+    contact_for: Vec<MissionId>,
+}
+
 /// The separation monitor (module docs).
 #[derive(Debug)]
 pub struct Separation {
@@ -155,8 +169,8 @@ pub struct Separation {
     /// robots heard from and not lost since
     active: Vec<bool>,
     next_t: Option<f64>,
-    /// each pair's episode, the instant it was last seen at, and its least distance so far [m]
-    episodes: HashMap<(u32, u32), (Episode, u64, f64)>,
+    /// each pair's episode
+    episodes: HashMap<(u32, u32), Ep>,
     /// scratch: (cell, slot, pose) of each robot at the instant checked, sorted by cell
     cells: Vec<(u64, u32, HullPose)>,
     fleet: SeparationFigures,
@@ -313,7 +327,7 @@ impl Separation {
                 }
             }
         }
-        self.episodes.retain(|_, (_, seen, _)| *seen == instant);
+        self.episodes.retain(|_, e| e.seen == instant);
     }
 
     /// Pair `(a, b)` is `d` apart at the instant numbered `instant`.
@@ -329,31 +343,40 @@ impl Separation {
             None if d < safety => {
                 near = true;
                 contact = d <= 0.0;
-                let e = if contact {
+                let state = if contact {
                     Episode::Contact
                 } else {
                     Episode::Near
                 };
-                self.episodes.insert((a, b), (e, instant, d));
+                let ep = Ep {
+                    state,
+                    seen: instant,
+                    least_m: d,
+                    near_for: Vec::new(),
+                    contact_for: Vec::new(),
+                };
+                self.episodes.insert((a, b), ep);
             }
             None => {}
-            Some((e, seen, least_m)) => {
-                *seen = instant;
-                if d < *least_m - DEEPER_M {
-                    *least_m = d;
+            Some(ep) => {
+                ep.seen = instant;
+                if d < ep.least_m - DEEPER_M {
+                    ep.least_m = d;
                     deeper = true;
                 }
-                match *e {
+                match ep.state {
                     Episode::Near if d <= 0.0 => {
                         contact = true;
-                        *e = Episode::Contact;
+                        ep.state = Episode::Contact;
+                        // a new touch: every mission of the pair counts it
+                        ep.contact_for.clear();
                     }
-                    Episode::Contact if d > HYSTERESIS_M => *e = Episode::Near,
+                    Episode::Contact if d > HYSTERESIS_M => ep.state = Episode::Near,
                     _ => {}
                 }
                 if d > safety + HYSTERESIS_M {
                     // over: the next approach is a new near miss
-                    *seen = 0;
+                    ep.seen = 0;
                 }
             }
         }
@@ -376,16 +399,28 @@ impl Separation {
                 });
             }
         }
-        let figs = std::iter::once(&mut self.fleet).chain(
-            self.missions
-                .iter_mut()
-                .filter(|(id, _)| missions.contains(&Some(**id)))
-                .map(|(_, f)| f),
-        );
-        for f in figs {
+        self.fleet.record(d);
+        self.fleet.near_misses += u64::from(near);
+        self.fleet.contacts += u64::from(contact);
+        // each mission of the pair counts the episode once, the first instant it is part of it
+        // under the safety distance (and the touch, touching)
+        let mut ep = self.episodes.get_mut(&(a, b)).filter(|e| e.seen == instant);
+        for id in missions.into_iter().flatten() {
+            let Some(f) = self.missions.get_mut(&id) else {
+                continue;
+            };
             f.record(d);
-            f.near_misses += u64::from(near);
-            f.contacts += u64::from(contact);
+            let Some(e) = ep.as_deref_mut() else {
+                continue;
+            };
+            if d < safety && !e.near_for.contains(&id) {
+                e.near_for.push(id);
+                f.near_misses += 1;
+            }
+            if d <= 0.0 && e.state == Episode::Contact && !e.contact_for.contains(&id) {
+                e.contact_for.push(id);
+                f.contacts += 1;
+            }
         }
     }
 
@@ -436,6 +471,39 @@ mod tests {
         let f = sep.fleet();
         assert_eq!((f.near_misses, f.contacts), (1, 1), "{f:?}");
         assert_eq!(f.min_separation_m, Some(0.0));
+    }
+
+    #[test]
+    fn a_mission_counts_a_near_miss_it_joins_midway() {
+        // two robots 1.5 m apart, hull to hull, idle; then robot 0 takes up mission 1's run
+        // beside the other and draws away: the mission's report has the near miss it was in
+        let mut sep = Separation::new(2, 2.0);
+        sep.add_mission(MissionId(1));
+        let mut t = 0.0;
+        while t <= 10.0 {
+            let mission = (t >= 5.0).then_some(MissionId(1));
+            let x = if t < 5.0 { 0.0 } else { 0.5 * (t - 5.0) };
+            sep.observe(
+                0,
+                t,
+                HullPose {
+                    x,
+                    y: 0.0,
+                    theta: 0.0,
+                },
+                mission,
+            );
+            sep.observe(1, t, pose(0.0, 3.5), None);
+            sep.evaluate();
+            t += 0.02;
+        }
+        let (fleet, m) = (sep.fleet(), sep.mission(MissionId(1)));
+        assert_eq!((fleet.near_misses, fleet.contacts), (1, 0), "{fleet:?}");
+        assert!(
+            m.min_separation_m.is_some_and(|d| (d - 1.5).abs() < 1e-9),
+            "{m:?}"
+        );
+        assert_eq!((m.near_misses, m.contacts), (1, 0), "{m:?}");
     }
 
     #[test]
