@@ -177,6 +177,29 @@ fn starts(fx: &Effects) -> Vec<(String, RunId)> {
         .collect()
 }
 
+/// The run requeued by `fx` (the remainder of a lost one).
+fn requeued(fx: &Effects) -> RunId {
+    published(fx)
+        .into_iter()
+        .find_map(|e| match e {
+            MissionEvent::RunRequeued { run_id, .. } => Some(run_id),
+            _ => None,
+        })
+        .expect("requeued")
+}
+
+/// r1's hopper found full on run `run`, heading for `waypoint_index`, at (`x`, 1).
+fn hopper_full(run: RunId, waypoint_index: u32, x: f64) -> FleetEvent {
+    FleetEvent::HopperFull {
+        robot_id: "r1".into(),
+        run_id: run,
+        trash_kg: 3.0,
+        waypoint_index,
+        x,
+        y: 1.0,
+    }
+}
+
 fn published(fx: &Effects) -> Vec<MissionEvent> {
     fx.iter()
         .filter_map(|e| match e {
@@ -479,13 +502,7 @@ fn restart_recovery_gives_runs_back_to_their_robots_and_requeues_the_rest() {
     let fx = u.sample(&s);
     assert_eq!(u.run(r2_run).status, RunStatus::Lost);
     assert_eq!(u.run(r1_run).status, RunStatus::Active);
-    let rem = published(&fx)
-        .into_iter()
-        .find_map(|e| match e {
-            MissionEvent::RunRequeued { run_id, .. } => Some(run_id),
-            _ => None,
-        })
-        .expect("requeued");
+    let rem = requeued(&fx);
     assert!(
         rem.0 > t.book.runs.keys().max().unwrap().0,
         "new ids follow the stored ones"
@@ -609,13 +626,7 @@ fn an_aborted_run_after_return_is_requeued_from_where_the_robot_was() {
         &snap(vec![at]),
     );
     assert_eq!(t.run(run).status, RunStatus::Lost);
-    let rem = published(&fx)
-        .into_iter()
-        .find_map(|e| match e {
-            MissionEvent::RunRequeued { run_id, .. } => Some(run_id),
-            _ => None,
-        })
-        .expect("requeued");
+    let rem = requeued(&fx);
     // where the robot was, on the lane it was heading along (waypoint 1 → 2), moved back by the
     // plan's lane extension (2 × l_min = 3 m) for the robot that takes the rest over
     let orig = t.run(run).clone();
@@ -634,14 +645,7 @@ fn a_full_hopper_sends_the_robot_home_and_requeues_the_rest_from_where_it_filled
     let (m, _) = t.submit(&["r1"]);
     let run = starts(&t.dispatch(&idle(&["r1"])))[0].1;
     t.reached("r1", run, 2);
-    let full = FleetEvent::HopperFull {
-        robot_id: "r1".into(),
-        run_id: run,
-        trash_kg: 3.0,
-        waypoint_index: 3,
-        x: 6.0,
-        y: 1.0,
-    };
+    let full = hopper_full(run, 3, 6.0);
     let fx = t.event(full.clone(), &idle(&[]));
     assert_eq!(stored_kinds(&fx)[0], "hopper_full");
     assert!(matches!(&fx[0], Effect::StoreEvent(r) if r.mission_id == Some(m.0)));
@@ -650,13 +654,7 @@ fn a_full_hopper_sends_the_robot_home_and_requeues_the_rest_from_where_it_filled
     ));
     assert_eq!(t.run(run).status, RunStatus::Lost);
     assert_eq!(t.busy("r1"), None);
-    let rem = published(&fx)
-        .into_iter()
-        .find_map(|e| match e {
-            MissionEvent::RunRequeued { run_id, .. } => Some(run_id),
-            _ => None,
-        })
-        .expect("requeued");
+    let rem = requeued(&fx);
     assert_eq!(t.run(rem).waypoints[1], [6.0, 1.0], "from where it filled");
     // the same event again (a late duplicate) changes nothing
     let fx = t.event(full, &idle(&[]));
@@ -674,22 +672,9 @@ fn a_hopper_that_filled_before_the_robot_s_last_progress_is_requeued_from_where_
     t.submit(&["r1"]);
     let run = starts(&t.dispatch(&idle(&["r1"])))[0].1;
     t.reached("r1", run, 4);
-    let full = FleetEvent::HopperFull {
-        robot_id: "r1".into(),
-        run_id: run,
-        trash_kg: 3.0,
-        waypoint_index: 3,
-        x: 6.0,
-        y: 1.0,
-    };
+    let full = hopper_full(run, 3, 6.0);
     let fx = t.event(full, &idle(&[]));
-    let rem = published(&fx)
-        .into_iter()
-        .find_map(|e| match e {
-            MissionEvent::RunRequeued { run_id, .. } => Some(run_id),
-            _ => None,
-        })
-        .expect("requeued");
+    let rem = requeued(&fx);
     let lost = t.run(run).waypoints.clone();
     let rest = &t.run(rem).waypoints;
     assert_eq!(rest[1], [6.0, 1.0], "from where it filled: {rest:?}");
