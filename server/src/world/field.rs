@@ -3,7 +3,7 @@
 
 use skimmer_proto::TrashMap;
 
-use crate::plan::geometry::{in_ring, nearest_on_segment, seg_dist2};
+use crate::plan::geometry::{in_ring, seg_dist2};
 
 /// What one pass of an intake took ([`TrashField::sweep`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -188,13 +188,16 @@ impl TrashField {
         let (iy0, iy1) = span(y0, y1, self.origin[1], self.ny);
         let boxed = (ix1 - ix0 as isize + 1).max(0) * (iy1 - iy0 as isize + 1).max(0);
         // the common pass: its cells cannot fill the hopper, so their order does not matter
+        // and they are taken as met; one that may fill it collects them to take by their place
         let in_order = room_kg > 0.0 && boxed as f64 * self.max_cell_kg > room_kg;
-        let mut cells = std::mem::take(&mut self.scratch);
+        let mut cells = if in_order {
+            std::mem::take(&mut self.scratch)
+        } else {
+            Vec::new()
+        };
         cells.clear();
-        let (d, l2) = (
-            [b[0] - a[0], b[1] - a[1]],
-            (b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2),
-        );
+        let d = [b[0] - a[0], b[1] - a[1]];
+        let l2 = d[0] * d[0] + d[1] * d[1];
         for iy in iy0 as isize..=iy1 {
             for ix in ix0 as isize..=ix1 {
                 let i = iy as usize * self.nx + ix as usize;
@@ -211,31 +214,39 @@ impl TrashField {
                     self.passes[i] = self.passes[i].saturating_add(1);
                 }
                 if in_order {
+                    // its place along a → b, in [0, 1]: the foot of its centre on the pass
                     let along = (c[0] - a[0]) * d[0] + (c[1] - a[1]) * d[1];
-                    cells.push((if l2 > 0.0 { along / l2 } else { 0.0 }, i));
+                    let t = if l2 > 0.0 { along / l2 } else { 0.0 };
+                    cells.push((t.clamp(0.0, 1.0), i));
                 } else {
-                    let kg = self.mass_kg[i].min(room_kg - take.kg);
-                    if kg > 0.0 {
-                        self.mass_kg[i] -= kg;
-                        take.kg += kg;
-                    }
+                    take.kg += self.take_from(i, room_kg - take.kg);
                 }
             }
         }
-        cells.sort_unstable_by(|p, q| p.0.total_cmp(&q.0).then(p.1.cmp(&q.1)));
-        for &(_, i) in &cells {
-            let kg = self.mass_kg[i].min(room_kg - take.kg);
-            if kg > 0.0 {
-                self.mass_kg[i] -= kg;
-                take.kg += kg;
-                if take.kg >= room_kg {
-                    take.filled_at = Some(nearest_on_segment(self.centre(i), a, b));
+        if in_order {
+            cells.sort_unstable_by(|p, q| p.0.total_cmp(&q.0).then(p.1.cmp(&q.1)));
+            for &(t, i) in &cells {
+                take.kg += self.take_from(i, room_kg - take.kg);
+                // (to rounding: taken + (room − taken) can fall an ulp short of room)
+                if take.kg >= room_kg * (1.0 - 1e-12) {
+                    take.filled_at = Some([a[0] + t * d[0], a[1] + t * d[1]]);
                     break;
                 }
             }
+            self.scratch = cells;
         }
-        self.scratch = cells;
         take
+    }
+
+    /// Takes up to `room_kg` from cell `i`; returns what it took [kg].
+    fn take_from(&mut self, i: usize, room_kg: f64) -> f64 {
+        let kg = self.mass_kg[i].min(room_kg);
+        if kg > 0.0 {
+            self.mass_kg[i] -= kg;
+            kg
+        } else {
+            0.0
+        }
     }
 
     /// Remaining mass [kg], summed over the cells.
