@@ -26,6 +26,11 @@ pub const PARK_STRAIGHT_WITHIN_M: f64 = 12.0;
 /// the way in from the berth's staging point (20 m) and a little.
 pub const BERTH_LANE_M: f64 = 25.0;
 
+/// Farther than this from the point it is to hold, a robot sails there on a path (with the
+/// avoidance, under way); nearer, it keeps station by the robot's own controller
+/// ([`Robot::set_station`]) [m].
+pub const STATION_SAIL_M: f64 = 6.0;
+
 /// Mission parameters of an agent (the control loops' come with [`RobotParams`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AgentParams {
@@ -38,8 +43,8 @@ pub struct AgentParams {
     /// station keeping moves the robot back only when it is farther than this from its hold
     /// point [m]
     pub hold_radius_m: f64,
-    /// guidance used to get back to a hold point: slow, and with l_min below the hold radius so
-    /// that arriving does not immediately re-trigger it
+    /// guidance used to sail back to a hold point farther than [`STATION_SAIL_M`] (slow, and
+    /// with l_min below the hold radius); its cruise speed is station keeping's speed back
     pub hold_guidance: GuidanceParams,
 }
 
@@ -740,7 +745,7 @@ impl SkimmerAgent {
         }
         let [x, y] = self.position();
         let (dx, dy) = (point[0] - x, point[1] - y);
-        if dx * dx + dy * dy > self.params.hold_radius_m * self.params.hold_radius_m {
+        if dx * dx + dy * dy > STATION_SAIL_M * STATION_SAIL_M {
             let g = self.params.hold_guidance;
             self.scratch.clear();
             self.push_side_point(point, g.l_min_m);
@@ -749,6 +754,10 @@ impl SkimmerAgent {
             self.robot.set_guidance(g);
             self.robot.set_path(&self.scratch);
             self.hold_tracking = true;
+        } else if self.robot.station() != Some(point) {
+            let p = &self.params;
+            self.robot
+                .set_station(point, p.hold_radius_m, p.hold_guidance.v_d_mps);
         }
     }
 
@@ -1288,6 +1297,109 @@ mod tests {
     }
 
     #[test]
+    fn an_idle_robot_keeps_station_in_a_current_and_a_wind() {
+        // set at its spot heading north, across the current: it turns into it and stays
+        let mut a = SkimmerAgent::new(
+            0,
+            AgentParams::default(),
+            RobotParams::default(),
+            [10.0, 0.0, std::f64::consts::FRAC_PI_2],
+        );
+        a.set_environment(current_and_wind(), 1);
+        let mut worst_m: f64 = 0.0;
+        for _ in 0..(600.0 / DT) as usize {
+            a.update_link(Some(0.0), &mut |_| {});
+            a.step(&mut |_| {});
+            let [x, y] = a.position();
+            worst_m = worst_m.max((x - 10.0).hypot(y));
+        }
+        eprintln!("alone: at most {worst_m:.2} m off its station");
+        // 7.6 m when the pure pursuit brought it back, circling for a point behind it
+        assert!(worst_m < 2.0, "drifted {worst_m:.1} m off its station");
+    }
+
+    /// The sea of README's traffic runs in a current: 0.3 m/s towards 060°, 6 m/s from 200°.
+    fn current_and_wind() -> crate::vessel::Environment {
+        crate::vessel::Environment {
+            current: skimmer_proto::sea::Current {
+                speed_mps: 0.3,
+                to_deg: 60.0,
+                ..Default::default()
+            },
+            wind: skimmer_proto::sea::Wind {
+                speed_mps: 6.0,
+                from_deg: 200.0,
+                ..Default::default()
+            },
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn idle_robots_abreast_keep_their_stations_and_their_distance_in_a_current_and_a_wind() {
+        use skimmer_proto::traffic::{HullPose, hull_distance_m};
+        // parked as the fleet parks them, abreast 10 m apart, but heading three ways across
+        // the current; told of each other at 20 Hz as the mothership relays them (234.9 m off
+        // when the pure pursuit brought them back; 1.47 m now, hulls 2.63 m apart)
+        let spots = [[10.0, 0.0], [20.0, 0.0], [30.0, 0.0]];
+        let headings_deg: [f64; 3] = [90.0, 30.0, 150.0];
+        let mut fleet: Vec<SkimmerAgent> = spots
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let mut a = SkimmerAgent::new(
+                    i as u32,
+                    AgentParams::default(),
+                    RobotParams::default(),
+                    [p[0], p[1], headings_deg[i].to_radians()],
+                );
+                a.set_environment(current_and_wind(), i as u64 + 1);
+                a
+            })
+            .collect();
+        let (mut worst_m, mut least_gap_m) = (0.0_f64, f64::INFINITY);
+        let hull = |a: &SkimmerAgent| {
+            let s = a.robot.state();
+            HullPose {
+                x: s.x,
+                y: s.y,
+                theta: s.theta,
+            }
+        };
+        for step in 0..(900.0 / DT) as usize {
+            if step % 10 == 0 {
+                let all: Vec<Neighbour> = fleet
+                    .iter()
+                    .enumerate()
+                    .map(|(i, a)| a.robot.as_neighbour(i as u32 + 1, true))
+                    .collect();
+                for (i, a) in fleet.iter_mut().enumerate() {
+                    let others: Vec<Neighbour> = all
+                        .iter()
+                        .filter(|n| n.key != i as u32 + 1)
+                        .copied()
+                        .collect();
+                    a.set_traffic(&others);
+                }
+            }
+            for a in &mut fleet {
+                a.update_link(Some(0.0), &mut |_| {});
+                a.step(&mut |_| {});
+            }
+            for (i, a) in fleet.iter().enumerate() {
+                let [x, y] = a.position();
+                worst_m = worst_m.max((x - spots[i][0]).hypot(y - spots[i][1]));
+                for b in &fleet[i + 1..] {
+                    least_gap_m = least_gap_m.min(hull_distance_m(&hull(a), &hull(b)));
+                }
+            }
+        }
+        eprintln!("worst {worst_m:.2} m off a station, hulls {least_gap_m:.2} m apart at least");
+        assert!(worst_m < 2.0, "drifted {worst_m:.1} m off its station");
+        assert!(least_gap_m >= 2.0, "hulls came {least_gap_m:.2} m apart");
+    }
+
+    #[test]
     fn pause_holds_then_resume_finishes() {
         let mut a = agent();
         let mut ev = Vec::new();
@@ -1309,6 +1421,7 @@ mod tests {
             assert_eq!(s.mode, RobotMode::Paused as u32);
             worst = worst.max((s.x - hold[0]).hypot(s.y - hold[1]));
         }
+        eprintln!("paused: at most {worst:.3} m from the hold point");
         assert!(worst < 2.0, "drifted {worst} m from the hold point");
         // a second pause is refused
         assert!(a.command(&pause, &mut |e| ev.push(e)).is_err());

@@ -70,6 +70,9 @@ pub enum Mode {
     Tracking,
     /// arrived at the last waypoint: speed references are zero
     Finished,
+    /// keeping station at a point by its own controller ([`Robot::set_station`]), not the pure
+    /// pursuit
+    Station,
 }
 
 /// One control step's record: the state at the start of the step and what was commanded over it.
@@ -106,6 +109,32 @@ pub const CURRENT_SPEED_FLOOR: f64 = 3.0;
 /// in `experiment current` after a standing start, 2 s 0.09 m: a simulated GNSS is exact; a real
 /// one's 5 cm/s of velocity noise would want more).
 pub const CURRENT_ESTIMATE_TAU_S: f64 = 2.0;
+
+/// Station keeping ([`Robot::set_station`]): the yaw-rate reference per radian of heading error
+/// [1/s], and its bound [rad/s] (as the brake's turn on the spot).
+const STATION_YAW_GAIN_PER_S: f64 = 0.8;
+const STATION_YAW_RATE_RAD_S: f64 = 0.3;
+/// Station keeping's speed reference per metre of the point ahead [1/s], and the most it backs
+/// off at [m/s].
+const STATION_SPEED_GAIN_PER_S: f64 = 0.5;
+const STATION_ASTERN_MPS: f64 = 0.2;
+/// A point farther off the bow than this is turned to on the spot first [rad] (60°, as a
+/// skid-steer rover's pivot turn: ArduPilot Rover's `WP_PIVOT_ANGLE`).
+const STATION_PIVOT_RAD: f64 = std::f64::consts::FRAC_PI_3;
+/// Below this estimated current the robot keeps its heading at its station [m/s].
+const STATION_STILL_WATER_MPS: f64 = 0.05;
+
+/// Where a robot keeps station, and how ([`Robot::set_station`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Station {
+    point: [f64; 2],
+    /// set off farther than this, it heads back for the point [m]
+    radius_m: f64,
+    /// its speed back [m/s]
+    speed_mps: f64,
+    /// heading back (until within half the radius)
+    returning: bool,
+}
 
 /// A skimmer robot: its vessel state and its two control loops.
 #[derive(Debug, Clone)]
@@ -154,6 +183,8 @@ pub struct Robot {
     /// the avoidance only slows it, never shifts its path ([`Robot::set_keep_track`])
     keep_track: bool,
     avoid: Avoidance,
+    /// the station it keeps in [`Mode::Station`]
+    station: Station,
 }
 
 impl Robot {
@@ -185,6 +216,7 @@ impl Robot {
             restricted: false,
             keep_track: false,
             avoid: Avoidance::new(AvoidParams::default()),
+            station: Station::default(),
         }
     }
 
@@ -271,6 +303,74 @@ impl Robot {
         } else {
             Mode::Tracking
         };
+    }
+
+    /// Keep station at `point` (over ground) from the next step on, by a controller of its own
+    /// rather than the pure pursuit, after ArduPilot Rover's loiter for boats: inside `radius_m`
+    /// it faces into the estimated current and holds its speed over ground at what brings it
+    /// back along its axis (in still water, at rest, its heading kept); set off farther, it
+    /// turns to the point (on the spot when the point is more than 60° off its bow) and comes
+    /// back at up to `speed_mps`, until within half the radius. Others' hulls are kept clear of
+    /// by the brake alone (no path to shift). Why: a drift-and-return by the pure pursuit in a
+    /// current left the robot broadside, set off sideways, then circling for a point behind it:
+    /// three idle robots 10 m apart in 0.3 m/s and a 6 m/s wind strayed 234.9 m
+    /// (`agent` test `idle_robots_abreast_keep_their_stations_and_their_distance_in_a_current_and_a_wind`).
+    pub fn set_station(&mut self, point: [f64; 2], radius_m: f64, speed_mps: f64) {
+        let returning = self.mode == Mode::Station && self.station.returning;
+        // no path (as `set_path(&[])`), then its own mode
+        self.set_path(&[]);
+        self.mode = Mode::Station;
+        self.station = Station {
+            point,
+            radius_m,
+            speed_mps,
+            returning,
+        };
+    }
+
+    /// The point it keeps station at, in [`Mode::Station`].
+    pub fn station(&self) -> Option<[f64; 2]> {
+        (self.mode == Mode::Station).then_some(self.station.point)
+    }
+
+    /// The station keeping's references ([`Robot::set_station`]) at `pose`.
+    fn station_guidance(
+        &mut self,
+        pose: (f64, f64, f64),
+        (sin, cos): (f64, f64),
+    ) -> GuidanceOutput {
+        let st = &mut self.station;
+        let (dx, dy) = (st.point[0] - pose.0, st.point[1] - pose.1);
+        let d2 = dx * dx + dy * dy;
+        if d2 > st.radius_m * st.radius_m {
+            st.returning = true;
+        } else if d2 < 0.25 * st.radius_m * st.radius_m {
+            st.returning = false;
+        }
+        // the way it is to face: to the point, or into the current; none in still water
+        let c = self.current_estimate;
+        let still = c[0] * c[0] + c[1] * c[1] <= STATION_STILL_WATER_MPS * STATION_STILL_WATER_MPS;
+        let error = match (st.returning, still) {
+            (true, _) => avoid::bearing([cos, sin], [dx, dy]),
+            (false, false) => avoid::bearing([cos, sin], [-c[0], -c[1]]),
+            (false, true) => 0.0,
+        };
+        let omega =
+            (STATION_YAW_GAIN_PER_S * error).clamp(-STATION_YAW_RATE_RAD_S, STATION_YAW_RATE_RAD_S);
+        let ahead_m = cos * dx + sin * dy;
+        let v = if st.returning && error.abs() > STATION_PIVOT_RAD {
+            0.0
+        } else {
+            (STATION_SPEED_GAIN_PER_S * ahead_m).clamp(-STATION_ASTERN_MPS, st.speed_mps)
+        };
+        GuidanceOutput {
+            l_d_m: 0.0,
+            v_ref_mps: v,
+            omega_ref_rad_s: omega,
+            lookahead: st.point,
+            on_path: true,
+            arrived: false,
+        }
     }
 
     /// Makes room for paths of up to `waypoints` waypoints, so that later [`Robot::set_path`]
@@ -411,6 +511,12 @@ impl Robot {
                 }
             }
         }
+        if self.mode == Mode::Station {
+            g = self.station_guidance(pose, trig);
+            if self.traffic_len > 0 {
+                g = self.brake(g, pose, v_ground, s.omega);
+            }
+        }
         if self.mode == Mode::Tracking {
             if self.traffic_len > 0 || self.avoid.is_active() {
                 g = self.keep_clear(g, pose, trig, v_ground, s.omega);
@@ -500,35 +606,49 @@ impl Robot {
         g.v_ref_mps *= k;
         g.omega_ref_rad_s *= k;
         if self.traffic_len > 0 {
-            let motion = brake::Motion {
-                t_s: self.t_s,
-                pose: HullPose {
-                    x: pose.0,
-                    y: pose.1,
-                    theta: pose.2,
-                },
-                v_ref_mps: g.v_ref_mps,
-                omega_ref_rad_s: g.omega_ref_rad_s,
-                v_ground,
-                current_mps: self.current_estimate,
-                omega_rad_s,
-                swing_floor_m: brake::swing_floor_m(self.avoid.params()),
-            };
-            let caps = brake::caps(self.avoid.params(), &motion, traffic);
-            g.v_ref_mps = if caps.astern_mps > 0.0 {
-                -caps.astern_mps
-            } else {
-                g.v_ref_mps * caps.speed
-            };
-            let p = self.avoid.params();
-            if self.stall_turn_rad_s == 0.0 {
-                self.stall_floor_m = brake::stall_floor_m(p, &caps);
-            }
-            let last = (self.stall_turn_rad_s, self.stall_floor_m);
-            let stalled = brake::stalled(p, &motion, traffic, &caps, last);
-            self.stall_turn_rad_s = stalled.unwrap_or(0.0);
-            g.omega_ref_rad_s = stalled.unwrap_or(g.omega_ref_rad_s * caps.yaw_rate);
+            g = self.brake(g, pose, v_ground, omega_rad_s);
         }
+        g
+    }
+
+    /// The brake's step ([`brake`]): caps the speed and the swing of `g` towards any hull near
+    /// enough to matter, backs off or turns on the spot when stopped inside its floor.
+    fn brake(
+        &mut self,
+        mut g: GuidanceOutput,
+        pose: (f64, f64, f64),
+        v_ground: [f64; 2],
+        omega_rad_s: f64,
+    ) -> GuidanceOutput {
+        let traffic = &self.traffic[..self.traffic_len];
+        let motion = brake::Motion {
+            t_s: self.t_s,
+            pose: HullPose {
+                x: pose.0,
+                y: pose.1,
+                theta: pose.2,
+            },
+            v_ref_mps: g.v_ref_mps,
+            omega_ref_rad_s: g.omega_ref_rad_s,
+            v_ground,
+            current_mps: self.current_estimate,
+            omega_rad_s,
+            swing_floor_m: brake::swing_floor_m(self.avoid.params()),
+        };
+        let caps = brake::caps(self.avoid.params(), &motion, traffic);
+        g.v_ref_mps = if caps.astern_mps > 0.0 {
+            -caps.astern_mps
+        } else {
+            g.v_ref_mps * caps.speed
+        };
+        let p = self.avoid.params();
+        if self.stall_turn_rad_s == 0.0 {
+            self.stall_floor_m = brake::stall_floor_m(p, &caps);
+        }
+        let last = (self.stall_turn_rad_s, self.stall_floor_m);
+        let stalled = brake::stalled(p, &motion, traffic, &caps, last);
+        self.stall_turn_rad_s = stalled.unwrap_or(0.0);
+        g.omega_ref_rad_s = stalled.unwrap_or(g.omega_ref_rad_s * caps.yaw_rate);
         g
     }
 

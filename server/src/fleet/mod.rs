@@ -126,6 +126,18 @@ pub struct RobotTelemetry {
     pub intent: Option<[[f64; 2]; skimmer_proto::shm::INTENT_POINTS]>,
 }
 
+impl RobotTelemetry {
+    /// Its velocity over ground: its surge and sway through the water, turned into the world
+    /// frame, plus its estimate of the current [m/s, east and north].
+    pub fn ground_velocity(&self) -> [f64; 2] {
+        let (s, c) = self.theta.sin_cos();
+        [
+            self.v_x * c - self.v_y * s + self.current_estimate.east_mps,
+            self.v_x * s + self.v_y * c + self.current_estimate.north_mps,
+        ]
+    }
+}
+
 /// A robot's estimate of the surface current. Only the components are kept (a state is written
 /// into the telemetry 1.5 M times a second headless); the speed and the direction are worked
 /// out when it is serialised: `{"east_mps", "north_mps", "speed_mps", "to_deg"}`, `to_deg`

@@ -51,16 +51,6 @@ fn pack(c: (i32, i32)) -> u64 {
     (u64::from(c.0 as u32) << 32) | u64::from(c.1 as u32)
 }
 
-/// A robot's velocity over ground: its surge and sway through the water, turned into the world
-/// frame, plus its estimate of the current [m/s].
-fn ground_velocity(r: &RobotTelemetry) -> [f64; 2] {
-    let (s, c) = r.theta.sin_cos();
-    [
-        r.v_x * c - r.v_y * s + r.current_estimate.east_mps,
-        r.v_x * s + r.v_y * c + r.current_estimate.north_mps,
-    ]
-}
-
 impl Relay {
     /// Sends every worker its traffic batch if one is due at `now_s` on the fleet's `clock`
     /// (`now_unix_ns`: the wall clock now). `robots`/`slots` are the fleet's, `first_slot` each
@@ -126,7 +116,7 @@ impl Relay {
                 let t_me = now_of(me);
                 for &(_, j) in self.near.iter().take(MAX_NEIGHBOURS) {
                     let o = &robots[j as usize];
-                    let v = ground_velocity(o);
+                    let v = o.ground_velocity();
                     self.batch.push(NeighbourState {
                         robot_index: k as u32,
                         key: j,

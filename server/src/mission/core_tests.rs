@@ -344,7 +344,14 @@ fn robots_near_one_setting_out_wait() {
     s.robots[2] = bot("r3", RobotMode::Idle, [-10.0, -20.0]);
     s.robots[2].v_y = -1.0;
     assert!(starts(&t.dispatch(&s)).is_empty());
+    // at rest over ground, holding station into a current: 0.4 m/s through the water
     s.robots[2].v_y = 0.0;
+    s.robots[2].theta = 0.0;
+    s.robots[2].v_x = 0.4;
+    s.robots[2].current_estimate = crate::fleet::CurrentEstimate {
+        east_mps: -0.4,
+        north_mps: 0.0,
+    };
     let sent = starts(&t.dispatch(&s));
     assert_eq!(sent, vec![("r3".to_string(), first_of(&runs, "r3"))]);
 }

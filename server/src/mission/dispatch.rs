@@ -13,8 +13,11 @@ use crate::fleet::{FleetCommand, FleetSnapshot, Health, RunDispatch};
 use crate::ids::{MissionId, RunId};
 use crate::plan::geometry::dist;
 
-/// A robot faster than this through the water counts as under way for the departure rule
-/// [m/s] (a robot holding station or drifting at rest moves slower).
+/// A robot faster than this over ground counts as under way for the departure rule [m/s] (a
+/// robot holding station moves slower). Over ground, not through the water: one holding station
+/// in a current faces into it at the current's speed through the water and goes nowhere
+/// (counted as under way, three robots holding in 0.3 m/s kept each other from being sent out
+/// for hours of sim time).
 pub const UNDER_WAY_MPS: f64 = 0.3;
 
 /// Default departure clearance: no robot is sent out while another robot setting out or under
@@ -22,9 +25,10 @@ pub const UNDER_WAY_MPS: f64 = 0.3;
 /// and 15 s at cruise speed for the one ahead to get clear.
 pub const DEPARTURE_CLEARANCE_M: f64 = 30.0;
 
-/// Whether `rt` moves faster than [`UNDER_WAY_MPS`].
+/// Whether `rt` moves faster than [`UNDER_WAY_MPS`] over ground.
 fn under_way(rt: &crate::fleet::RobotTelemetry) -> bool {
-    rt.v_x.hypot(rt.v_y) >= UNDER_WAY_MPS
+    let [east, north] = rt.ground_velocity();
+    east.hypot(north) >= UNDER_WAY_MPS
 }
 
 impl Book {

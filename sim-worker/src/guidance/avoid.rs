@@ -846,7 +846,7 @@ fn gap_m(r: [f64; 2], axis: [f64; 2]) -> f64 {
 }
 
 /// The angle of `v` off the direction `course` [rad, positive to port, in (−π, π]].
-fn bearing(course: [f64; 2], v: [f64; 2]) -> f64 {
+pub(crate) fn bearing(course: [f64; 2], v: [f64; 2]) -> f64 {
     let cross = course[0] * v[1] - course[1] * v[0];
     let dot = course[0] * v[0] + course[1] * v[1];
     cross.atan2(dot)

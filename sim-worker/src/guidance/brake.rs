@@ -37,9 +37,11 @@
 //! stops. A robot that finds itself nearer than about 1.8 m to a hull slantwise across its bow
 //! can be trapped, turning back and forth: every way it can move closes some corner. A robot
 //! that only slows (on a lane it sweeps, on the dock's lanes) waits behind a hull stopped on its
-//! lane for as long as it stays. It acts only while the robot tracks a path: one keeping station
-//! drifts inside its hold radius with no brake (in a current, robots idle at parking spots 10 m
-//! apart came into contact: README, "So issue 13 is nearer").
+//! lane for as long as it stays. It acts while the robot tracks a path and while it keeps
+//! station (`Robot::set_station`). In a current its frame is the water's: a robot that holds
+//! station over ground moves through the water, and is taken as closing on those up-current of
+//! it; a robot stopped beside a hull while the current sets it sideways onto that hull has no
+//! way out but its turn on the spot (README, "At sea").
 
 use crate::guidance::avoid::{AvoidParams, Neighbour};
 use skimmer_proto::traffic::{HULL_RADIUS_M, HullPose, hulls_overlap, nearest_on_hull};
