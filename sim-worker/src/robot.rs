@@ -178,6 +178,8 @@ pub struct Robot {
     stall_turn_rad_s: f64,
     /// and the gap its swing may close to meanwhile ([`brake::stall_floor_m`]) [m]
     stall_floor_m: f64,
+    /// sim time of the brake's last debug line for a hull inside the safety distance [s]
+    brake_logged_s: f64,
     /// whether this robot is restricted in its ability to manoeuvre (others keep clear)
     restricted: bool,
     /// the avoidance only slows it, never shifts its path ([`Robot::set_keep_track`])
@@ -213,6 +215,7 @@ impl Robot {
             traffic_len: 0,
             stall_turn_rad_s: 0.0,
             stall_floor_m: 0.0,
+            brake_logged_s: f64::NEG_INFINITY,
             restricted: false,
             keep_track: false,
             avoid: Avoidance::new(AvoidParams::default()),
@@ -649,6 +652,35 @@ impl Robot {
         let stalled = brake::stalled(p, &motion, traffic, &caps, last);
         self.stall_turn_rad_s = stalled.unwrap_or(0.0);
         g.omega_ref_rad_s = stalled.unwrap_or(g.omega_ref_rad_s * caps.yaw_rate);
+        // what the brake saw and did with a hull inside the safety distance, at most once a
+        // second of sim time: the robot's side of the mothership's "near miss" lines
+        if caps.nearest_gap_m < p.safety_distance_m
+            && self.t_s - self.brake_logged_s >= 1.0
+            && tracing::enabled!(tracing::Level::DEBUG)
+        {
+            self.brake_logged_s = self.t_s;
+            let seen: [(f64, f64, f64, f64, f64, f64); 2] = std::array::from_fn(|i| {
+                traffic
+                    .get(i)
+                    .map_or((f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0), |n| {
+                        let at = n.pose_at(self.t_s, p.max_extrapolation_s);
+                        (self.t_s - n.t_s, at.x, at.y, at.theta, n.vx_mps, n.vy_mps)
+                    })
+            });
+            tracing::debug!(
+                t_s = self.t_s,
+                at = ?motion.pose,
+                v_ground = ?v_ground,
+                omega_rad_s,
+                asked = ?(motion.v_ref_mps, motion.omega_ref_rad_s),
+                sent = ?(g.v_ref_mps, g.omega_ref_rad_s),
+                ?caps,
+                stall_turn_rad_s = self.stall_turn_rad_s,
+                neighbours = self.traffic_len,
+                nearest_two = ?seen,
+                "brake inside the safety distance (neighbours: age s, x, y, heading, vx, vy)"
+            );
+        }
         g
     }
 
@@ -808,5 +840,55 @@ impl Robot {
             points[i + 1..].fill(p);
         }
         Some(points)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::{Arc, Mutex};
+
+    /// Collects what a `tracing` subscriber writes.
+    #[derive(Clone, Default)]
+    struct Sink(Arc<Mutex<Vec<u8>>>);
+
+    impl std::io::Write for Sink {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn the_brake_logs_a_hull_inside_the_safety_distance_once_a_second() {
+        let sink = Sink::default();
+        let writer = sink.clone();
+        let subscriber = tracing_subscriber::fmt()
+            .with_max_level(tracing::Level::DEBUG)
+            .with_ansi(false)
+            .with_writer(move || writer.clone())
+            .finish();
+        let mut r = Robot::new(RobotParams::default(), VesselState::default());
+        r.set_path(&[[0.0, 0.0], [60.0, 0.0]]);
+        // a hull held still abeam to port, 1.5 m off (the safety distance is 2 m)
+        let beside = Neighbour {
+            key: 1,
+            y: 3.5,
+            ..Neighbour::default()
+        };
+        tracing::subscriber::with_default(subscriber, || {
+            for _ in 0..500 {
+                r.set_traffic(&[beside]);
+                r.step();
+            }
+        });
+        let log = String::from_utf8(sink.0.lock().unwrap().clone()).unwrap();
+        let lines = log.matches("brake inside the safety distance").count();
+        // 2.5 s of sim time: at its first step, 1 s and 2 s on
+        assert_eq!(lines, 3, "{log}");
+        assert!(log.contains("neighbours=1"), "{log}");
     }
 }

@@ -53,7 +53,14 @@ try {
   await page.waitForFunction((r) => document.getElementById('toast').textContent === `pause sent to ${r}`, id, { timeout: 15000 });
   log(`pause: ${await text('#toast')}`);
   clearInterval(answer);
-  expect(await page.$('#robot-resume[disabled]'), 'Resume is enabled for a robot that is not paused');
+  // Resume is enabled exactly while the robot shows as paused, read together (an idle robot
+  // refuses the pause, but one the fleet gave a run meanwhile is paused, and its mode may come
+  // before this check)
+  const resume = await page.evaluate(() => ({
+    mode: document.getElementById('rd-mode').textContent,
+    disabled: document.getElementById('robot-resume').disabled,
+  }));
+  expect(resume.disabled === !resume.mode.startsWith('paused'), `Resume ${resume.disabled ? 'disabled' : 'enabled'} for a robot shown as ${resume.mode}`);
 
   // unselect by clicking the row again
   await page.click(`#robot-list .robot-row[data-robot-id="${id}"]`);
